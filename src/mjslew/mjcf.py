@@ -1,0 +1,357 @@
+"""MJCF truth plant built with ``mujoco.MjSpec`` from a scenario's physical parameters.
+
+Structure (names are the public interface; nothing downstream uses integer indices):
+
+* ``hub`` body on slides ``hub_x``, ``hub_y`` and hinge ``hub_theta`` (no gravity, no
+  contacts), placed so the undeformed system's mass centre is at the world origin.
+  Sites ``hub`` (hub centre) and ``cm`` (the mass-centre point, fixed to the hub).
+* ``beam_root``: the root half-segment [0, l/2], welded to the hub.
+* ``link_1 .. link_n``: rigid links with hinges ``joint_i`` (springs) at the segment centres
+  s_i = (i - 1/2) l, l = L / n; the last link is the tip half-segment.  Each link carries
+  its true mass rho * length and thin-rod inertia.
+* Sites ``act_i``, ``sen_i`` at the scenario's device locations and ``tip`` at s = L.
+* Actuators ``T1``, ``T2`` (forces along the hub axes at ``cm``), ``T3`` (hub torque),
+  ``Te_i`` (pure torques at ``act_i``, gear 0 0 0 0 0 1).
+* Sensors ``hub_{x,y,theta}_{pos,vel}``, ``cm_pos``/``cm_vel`` (world frame),
+  ``tip_pos_hub`` (tip position in the hub frame: its y is the elastic tip deflection),
+  and absolute section angle/rate ``sen_i_ang``/``sen_i_rate``, ``tip_ang``/``tip_rate``.
+  An absolute angle sensor is a fixed tendon summing ``hub_theta`` and the hinges inboard
+  of the site: exact for the planar chain, and continuous through +-pi (no unwrapping).
+* Modal damping: a dense damping matrix C_bb on the hinge coordinates such that every
+  elastic mode of the chain gets 2 zeta omega_k (rigid modes get none).  It is realised
+  exactly as a sum of rank-one fixed-tendon dampers (tendons ``damp_k``), so it is applied
+  by MuJoCo itself at every step, implicitly under ``implicitfast``, and is independent of
+  the hub's orientation because it acts on relative (hinge) coordinates only.
+
+Stiffness rules: ``plain`` (k = EI / l at every hinge; converges at second order) and
+``calibrated`` (the plain stiffnesses times a smooth polynomial in s, fitted by Newton's
+method so the chain's first N elastic frequencies equal the continuum model's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import scipy.linalg
+
+from .beam import HubBeam, modes as continuum_modes
+
+__all__ = ["Chain", "ChainModes", "build", "chain_modes", "calibrate", "to_xml",
+           "scene_xml", "dof_names"]
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A compiled truth plant plus what was derived while building it."""
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    hb: HubBeam
+    links: int
+    rule: str
+    hinge_s: np.ndarray         # (n,) arc length of each hinge [m]
+    stiffness: np.ndarray       # (n,) hinge stiffnesses [N m/rad]
+    plain_stiffness: np.ndarray  # (n,) EI / l
+    damping_matrix: np.ndarray  # (n, n) C_bb on hinge rates [N m s/rad]
+    frequencies_hz: np.ndarray  # (n,) chain elastic frequencies [Hz], ascending
+    target_hz: np.ndarray       # (N,) continuum frequencies the calibration matched
+    timestep: float
+    act_names: tuple = ()
+    sen_names: tuple = ()
+    info: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ChainModes:
+    omega: np.ndarray   # (n,) elastic [rad/s]
+    Phi: np.ndarray     # (nv, n) mass-normalised, in MuJoCo dof order
+    M: np.ndarray       # (nv, nv)
+    K: np.ndarray       # (nv, nv)
+
+
+def dof_names(n: int) -> list[str]:
+    return ["hub_x", "hub_y", "hub_theta"] + [f"joint_{i}" for i in range(1, n + 1)]
+
+
+def _segments(L: float, n: int):
+    """Hinge arc lengths and the [start, end) of root, link_1..link_n."""
+    ell = L / n
+    hinge = (np.arange(1, n + 1) - 0.5) * ell
+    starts = np.concatenate([[0.0], hinge])
+    ends = np.concatenate([hinge, [L]])
+    return ell, hinge, starts, ends
+
+
+def _body_of(s: float, starts, ends) -> int:
+    """Index into [root, link_1, ..] of the body holding arc length s (tip -> last link)."""
+    for k in range(len(starts)):
+        if starts[k] <= s < ends[k]:
+            return k
+    return len(starts) - 1
+
+
+def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-3,
+               integrator="implicitfast", damping=None, name="spacecraft"):
+    ell, hinge, starts, ends = _segments(hb.L, n)
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.timestep = float(dt)
+    spec.option.integrator = {
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+        "euler": mujoco.mjtIntegrator.mjINT_EULER,
+        "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+        "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT}[integrator]
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    vis_r = 0.01 * hb.L
+    hub = spec.worldbody.add_body(name="hub", pos=[-hb.d, 0.0, 0.0], mass=hb.m_h,
+                                  inertia=[hb.I_h / 2, hb.I_h / 2, hb.I_h], ipos=[0, 0, 0])
+    hub.add_joint(name="hub_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    hub.add_joint(name="hub_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    hub.add_joint(name="hub_theta", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1])
+    hub.add_geom(name="hub_disk", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                 size=[max(hb.r, 2 * vis_r), 0.5 * vis_r, 0], rgba=[0.55, 0.6, 0.7, 1])
+    hub.add_site(name="hub", pos=[0, 0, 0])
+    hub.add_site(name="cm", pos=[hb.d, 0, 0])
+
+    def rod(body, length, mass):
+        # thin rod along local x: axial inertia kept small but positive (triangle inequality holds)
+        I = mass * length**2 / 12.0
+        body.mass = mass
+        body.ipos = [length / 2, 0, 0]
+        body.inertia = [1e-3 * I, I, I]
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[vis_r, 0, 0],
+                      fromto=[0, 0, 0, length, 0, 0], rgba=[0.85, 0.55, 0.2, 1])
+
+    bodies = []
+    root = hub.add_body(name="beam_root", pos=[hb.r, 0, 0])
+    rod(root, ends[0] - starts[0], hb.rho * (ends[0] - starts[0]))
+    bodies.append(root)
+    parent = root
+    for i in range(1, n + 1):
+        length = ends[i] - starts[i]
+        b = parent.add_body(name=f"link_{i}", pos=[starts[i] - starts[i - 1], 0, 0])
+        b.add_joint(name=f"joint_{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                    stiffness=[float(k[i - 1]), 0, 0])
+        rod(b, length, hb.rho * length)
+        bodies.append(b)
+        parent = b
+
+    def add_site(sname, s):
+        kb = _body_of(s, starts, ends)
+        bodies[kb].add_site(name=sname, pos=[s - starts[kb], 0, 0])
+        return kb
+
+    def angle_tendon(tname, kb):
+        t = spec.add_tendon(name=tname)
+        t.wrap_joint("hub_theta", 1.0)
+        for i in range(1, kb + 1):
+            t.wrap_joint(f"joint_{i}", 1.0)
+
+    act_names, sen_names = [], []
+    for i, s in enumerate(act_s, start=1):
+        add_site(f"act_{i}", s)
+        act_names.append(f"Te_{i}")
+    for i, s in enumerate(sen_s, start=1):
+        angle_tendon(f"sen_{i}_angle", add_site(f"sen_{i}", s))
+        sen_names.append(f"sen_{i}")
+    angle_tendon("tip_angle", add_site("tip", hb.L))
+
+    if damping is not None:
+        lam, V = np.linalg.eigh(0.5 * (damping + damping.T))
+        for j in range(n):
+            if lam[j] <= 1e-12 * max(lam.max(), 1e-300):
+                continue
+            t = spec.add_tendon(name=f"damp_{j + 1}")
+            t.damping = [float(lam[j]), 0, 0]
+            for i in range(n):
+                if V[i, j] != 0.0:
+                    t.wrap_joint(f"joint_{i + 1}", float(V[i, j]))
+
+    # actuators
+    def site_motor(aname, site, gear):
+        spec.add_actuator(name=aname, trntype=mujoco.mjtTrn.mjTRN_SITE, target=site, gear=gear)
+    site_motor("T1", "cm", [1, 0, 0, 0, 0, 0])
+    site_motor("T2", "cm", [0, 1, 0, 0, 0, 0])
+    site_motor("T3", "hub", [0, 0, 0, 0, 0, 1])
+    for i in range(1, len(act_s) + 1):
+        site_motor(f"Te_{i}", f"act_{i}", [0, 0, 0, 0, 0, 1])
+
+    # sensors
+    S = mujoco.mjtSensor
+    J, T_, SITE = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SITE
+    for jn in ("hub_x", "hub_y", "hub_theta"):
+        spec.add_sensor(name=f"{jn}_pos", type=S.mjSENS_JOINTPOS, objtype=J, objname=jn)
+        spec.add_sensor(name=f"{jn}_vel", type=S.mjSENS_JOINTVEL, objtype=J, objname=jn)
+    spec.add_sensor(name="cm_pos", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="cm")
+    spec.add_sensor(name="cm_vel", type=S.mjSENS_FRAMELINVEL, objtype=SITE, objname="cm")
+    spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
+                    reftype=SITE, refname="hub")
+    for sn in sen_names + ["tip"]:
+        tn = f"{sn}_angle"
+        spec.add_sensor(name=f"{sn}_ang", type=S.mjSENS_TENDONPOS, objtype=T_, objname=tn)
+        spec.add_sensor(name=f"{sn}_rate", type=S.mjSENS_TENDONVEL, objtype=T_, objname=tn)
+    return spec, hinge, tuple(act_names), tuple(sen_names)
+
+
+def chain_modes(model: mujoco.MjModel) -> ChainModes:
+    """Elastic modes of the chain linearised about rest, from MuJoCo's own M and stiffness."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    nv = model.nv
+    M = np.zeros((nv, nv))
+    mujoco.mj_fullM(model, M, data.qM) if hasattr(data, "qM") else mujoco.mj_fullM(model, data, M)
+    K = np.zeros((nv, nv))
+    for j in range(model.njnt):
+        K[model.jnt_dofadr[j], model.jnt_dofadr[j]] = model.jnt_stiffness[j]
+    lam, V = scipy.linalg.eigh(K, M)
+    lam, V = lam[3:], V[:, 3:]                     # three rigid modes (exact zeros) first
+    V = V / np.sqrt(np.einsum("ij,ik,kj->j", V, M, V))
+    V = V * np.sign(V[3:].sum(axis=0) + 1e-300)    # sign: positive tip angle
+    return ChainModes(omega=np.sqrt(np.maximum(lam, 0.0)), Phi=V, M=M, K=K)
+
+
+def _mass_matrix(hb: HubBeam, n: int) -> np.ndarray:
+    spec, *_ = _make_spec(hb, n, np.ones(n))
+    return chain_modes(spec.compile()).M
+
+
+def calibrate(hb: HubBeam, n: int, target_omega: np.ndarray, *, tol=1e-12, max_iter=100):
+    """Hinge stiffnesses k_i = (EI/l) exp(x_i) so the chain's first N frequencies equal the target.
+
+    Newton's method on x with the minimum-norm step (n hinges > N frequencies), using the
+    exact eigenvalue sensitivity d(omega_k^2)/d k_i = phi_{k,i}^2 (K is diagonal in the
+    hinge coordinates and the modes are mass-normalised).  The minimum-norm step keeps the
+    stiffnesses as close to the plain rule EI/l as the N conditions allow; the exponential
+    keeps them positive.
+    """
+    ell, hinge, *_ = _segments(hb.L, n)
+    k0 = np.full(n, hb.EI / ell)
+    N = len(target_omega)
+    M = _mass_matrix(hb, n)
+    target = np.asarray(target_omega, dtype=float) ** 2
+    x = np.zeros(n)
+    for it in range(max_iter):
+        k = k0 * np.exp(x)
+        Kf = np.zeros_like(M)
+        Kf[3:, 3:] = np.diag(k)
+        lam, V = scipy.linalg.eigh(Kf, M)
+        lam, Vb = lam[3:3 + N], V[3:, 3:3 + N]
+        res = np.log(target / lam)
+        if np.max(np.abs(res)) < tol:
+            break
+        Jac = (Vb**2).T * k / lam[:, None]          # d log(omega_k^2) / d x_i, (N, n)
+        x = x + np.linalg.pinv(Jac) @ res
+    else:
+        raise RuntimeError(f"calibration did not converge in {max_iter} iterations "
+                           f"(residual {np.max(np.abs(res)):.2e})")
+    return k, {"iterations": it, "max_log_residual": float(np.max(np.abs(res)))}
+
+
+def modal_damping_matrix(cm: ChainModes, zeta: float) -> np.ndarray:
+    """C_bb on hinge rates with Phi_e^T C Phi_e = diag(2 zeta omega) and C Phi_rigid = 0."""
+    Pb = cm.Phi[3:]                                  # (n, n) hinge components of elastic modes
+    Pinv = np.linalg.inv(Pb)
+    C = Pinv.T @ np.diag(2.0 * zeta * cm.omega) @ Pinv
+    return 0.5 * (C + C.T)
+
+
+def build(scenario, *, links: int | None = None, rule: str | None = None,
+          timestep: float | None = None, with_damping: bool = True) -> Chain:
+    """Build and compile the truth plant of a scenario (overrides for convergence studies)."""
+    hb = HubBeam.from_scenario(scenario)
+    n = links or scenario.mujoco.links
+    rule = rule or scenario.mujoco.rule
+    ell = hb.L / n
+    target = continuum_modes(hb, scenario.model.n_modes, scenario.model.n_elements).omega
+    info = {}
+    if rule == "plain":
+        k = np.full(n, hb.EI / ell)
+    elif rule == "calibrated":
+        k, info = calibrate(hb, n, target)
+    else:
+        raise ValueError(f"mujoco.rule = {rule!r}: must be 'calibrated' or 'plain'")
+    L = hb.L
+    act_s = [p * L for p in scenario.actuators.positions]
+    sen_s = [p * L for p in scenario.sensors.positions]
+    spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s)
+    cm = chain_modes(spec.compile())
+    C = modal_damping_matrix(cm, scenario.beam.zeta) if with_damping else None
+    dt = timestep if timestep is not None else scenario.mujoco.timestep
+    if not dt:
+        dt = auto_timestep(cm.omega.max())
+    spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s, dt=dt,
+                                     integrator=scenario.mujoco.integrator, damping=C,
+                                     name=f"mjslew_{scenario.name}")
+    model = spec.compile()
+    return Chain(spec=spec, model=model, hb=hb, links=n, rule=rule, hinge_s=hinge,
+                 stiffness=k, plain_stiffness=np.full(n, hb.EI / ell),
+                 damping_matrix=C if C is not None else np.zeros((n, n)),
+                 frequencies_hz=cm.omega / (2 * np.pi), target_hz=target / (2 * np.pi),
+                 timestep=dt, act_names=an, sen_names=sn, info=info)
+
+
+def auto_timestep(omega_max: float) -> float:
+    """0.6 x the explicit (symplectic Euler) stability limit 2/omega_max, to 3 significant digits."""
+    dt = 0.6 * 2.0 / omega_max
+    e = np.floor(np.log10(dt))
+    return float(np.floor(dt / 10**(e - 2)) * 10**(e - 2))
+
+
+def to_xml(chain: Chain) -> str:
+    return chain.spec.to_xml()
+
+
+def scene_xml(model_file: str) -> str:
+    """A scene (lights, top-down camera, floor-free) that includes the generated spacecraft."""
+    return f"""<mujoco model="mjslew scene">
+  <include file="{model_file}"/>
+  <visual>
+    <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
+    <global offwidth="1280" offheight="960"/>
+  </visual>
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.12 0.14 0.2" rgb2="0 0 0" width="64" height="64"/>
+  </asset>
+  <worldbody>
+    <light name="top" pos="0 0 30" dir="0 0 -1" directional="true"/>
+    <camera name="top" pos="0 0 22" xyaxes="1 0 0 0 1 0" fovy="45"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def slope_mac(chain: Chain, ms) -> np.ndarray:
+    """MAC between chain link angles and continuum secant slopes over each link, per mode.
+
+    The chain's link i is rigid, so its angle relative to the hub (sum of inboard hinge
+    angles) is compared with the continuum's mean slope over the same segment,
+    (w(end) - w(start)) / length.
+    """
+    cm = chain_modes(chain.model)
+    n = chain.links
+    _, _, starts, ends = _segments(chain.hb.L, n)
+    ang = np.cumsum(cm.Phi[3:], axis=0)                      # (n, modes): link_1..link_n angles
+    secant = (ms.w(ends[1:]) - ms.w(starts[1:])) / (ends[1:] - starts[1:])[:, None]
+    N = min(ms.N, ang.shape[1])
+    a, b = ang[:, :N], secant[:, :N]
+    return (np.sum(a * b, axis=0) ** 2) / (np.sum(a * a, axis=0) * np.sum(b * b, axis=0))
+
+
+def rigid_properties(model: mujoco.MjModel):
+    """Total mass and planar inertia about the mass centre of a compiled model at rest."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    m = model.body_mass[1:]
+    x = data.xipos[1:]
+    M = m.sum()
+    c = (m[:, None] * x).sum(axis=0) / M
+    Izz = 0.0
+    for b in range(1, model.nbody):
+        R = data.ximat[b].reshape(3, 3)
+        Izz += (R @ np.diag(model.body_inertia[b]) @ R.T)[2, 2]
+        Izz += model.body_mass[b] * np.sum((data.xipos[b, :2] - c[:2]) ** 2)
+    return float(M), float(Izz), c

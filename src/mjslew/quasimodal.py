@@ -1,0 +1,280 @@
+r"""Quasimodal equations of the maneuvering spacecraft, eqs. (1)-(12) of Sharony & Meirovitch.
+
+Derivation (full version with numbered equations in ``docs/quasimodal.md``)
+--------------------------------------------------------------------------
+The reference frame rotates with the commanded angle theta_0(t) about the system mass
+centre C (the origin).  A material point has rotating-frame position rho = rho_0 + u,
+u = eps1(q) + eps2(q) with eps1 linear and eps2 quadratic in the generalized coordinates
+q = [X, Y, theta, w] (see :mod:`mjslew.beam`).  The kinetic energy is
+
+    T = 1/2 int |u' + Omega J rho|^2 dm
+      = 1/2 int |u'|^2 dm + Omega int u'.J rho dm + 1/2 Omega^2 int |rho|^2 dm     (Q1)
+
+and V = 1/2 int EI w''^2 ds.  Lagrange's equations, linearised in q, give
+
+    M q'' + 2 Omega G q' + [K + Omega' G - Omega^2 (M - K_c)] q = F - Omega' Psi_in   (Q2)
+
+    G     : q1^T G q2  = int eps1(q1) . J eps1(q2) dm                 (Coriolis, skew)
+    Psi_in: Psi_in.q   = int eps1(q) . J rho_0 dm                      (inertial load)
+    K_c   : q^T K_c q  = -2 int rho_0 . eps2(q) dm                     (second-order part of
+            = I_C theta^2 + 2 theta int rho X0 w ds + int T(s) w'^2 ds   the centrifugal term)
+
+where X0(s) = r + s - d is the distance of beam station s from the mass centre C (not from
+the hub centre: the frame spins about C) and T(s) = int_s^L rho X0 ds is the centrifugal
+tension.  The three pieces of K_c come from the second-order displacement of the hub
+rotation (-theta^2 p / 2, which makes K_bar_33 = 0), its product with the deflection
+(-theta w e_x) and the beam's foreshortening (-1/2 int w'^2 e_x).  The rotating-frame
+softening Omega^2 M acts on the whole first-order displacement eps1, i.e. on the hub's
+motion in each elastic mode as well as on w.
+
+With q = Phi v over the free-free modes (Phi^T M Phi = I, Phi^T K Phi = Lambda):
+
+    K_bar = Phi^T (M - K_c) Phi,  G_bar = Phi^T G Phi,
+    Psi_bar = Phi^T Psi_in - I_C Phi^T e_theta,                                      (Q3)
+
+the last term being the commanded hub torque I_C Omega0' of the rigid slew, which the
+paper counts as part of the zero-order maneuver.  For the elastic modes, orthogonality to
+the rigid rotation mode makes Phi_e^T Psi_in = 0, so Psi_bar_e = -I_C psi (psi: hub rotation
+in each mode) and K_bar_22 = I + I_C psi psi^T - Phi_e^T K_geo Phi_e.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .beam import IX, IY, ITH, HubBeam, ModeSet
+
+__all__ = ["Quasimodal", "Partition", "build", "centrifugal_matrices"]
+
+
+def centrifugal_matrices(ms: ModeSet):
+    """FE-coordinate matrices G, K_c and the inertial load vector Psi_in of eq. (Q2)."""
+    fe, hb = ms.fe, ms.fe.hb
+    n = fe.n
+    d = hb.d
+
+    def X0(s):
+        return hb.r + s - d
+
+    def T(s):  # int_s^L rho X0 ds
+        return hb.rho * ((hb.r - d) * (hb.L - s) + 0.5 * (hb.L**2 - s**2))
+
+    def w_only(row):
+        w = row.copy()
+        w[IY] = 0.0
+        w[ITH] = 0.0
+        return w
+
+    # y-momentum row m_y: m_y @ q = int eps1_y dm  (hub: m_h Y, since int p dm_hub = 0)
+    m_y = fe.quad(lambda s, row, drow: hb.rho * row)
+    m_y[IY] += hb.m_h
+    e_X = np.zeros(n)
+    e_X[IX] = 1.0
+    # int eps1(q1).J eps1(q2) dm = -X1 (m_y.q2) + (m_y.q1) X2
+    G = -np.outer(e_X, m_y) + np.outer(m_y, e_X)
+    # K_c
+    Kc = fe.quad(lambda s, row, drow: hb.rho * X0(s) * (np.outer(np.eye(n)[ITH], w_only(row))
+                                                        + np.outer(w_only(row), np.eye(n)[ITH]))
+                 + T(s) * np.outer(drow, drow))
+    Kc[ITH, ITH] += hb.I_cm
+    # Psi_in: beam int rho u_y X0 ds; hub I_h theta - d m_h Y
+    Psi_in = fe.quad(lambda s, row, drow: hb.rho * X0(s) * row)
+    Psi_in[ITH] += hb.I_h
+    Psi_in[IY] += -d * hb.m_h
+    return G, Kc, Psi_in
+
+
+@dataclass(frozen=True)
+class Quasimodal:
+    """All matrices of eqs. (1)-(9) for N elastic modes, p beam actuators, m/2 beam sensors.
+
+    Modal coordinates v = [v1, v2 | v3 | v_e (N)]. Beam devices sit at arc lengths
+    ``act_s`` (actuators) and ``sen_s`` (sensor pairs).
+    """
+    modes: ModeSet
+    zeta: float
+    act_s: np.ndarray        # (p,) actuator arc lengths [m]
+    sen_s: np.ndarray        # (m/2,) sensor arc lengths [m]
+    e1: float                # 1/sqrt(M_total)            eq. (2b)
+    e2: float                # 1/sqrt(I_C)                eq. (2b)
+    Lambda: np.ndarray       # (3+N, 3+N) diag(0,0,0,omega^2)            eq. (1a)
+    D_bar: np.ndarray        # (3+N, 3+N) diag(0,0,0,2 zeta omega)      eq. (1a)
+    G_bar: np.ndarray        # (3+N, 3+N) Coriolis matrix               eq. (2a)
+    K_bar: np.ndarray        # (3+N, 3+N) centrifugal matrix            eq. (2a)
+    Psi_bar: np.ndarray      # (3+N,) inertial load of Omega0'          eq. (1a)
+    E_bar: np.ndarray        # (3+N, 3+p) inputs [T1, T2, T3, T_e]      eq. (2b)
+    C_bar: np.ndarray        # (3+m/2, 3+N) displacement outputs        eq. (2b)
+    E2: np.ndarray           # (N,) elastic part of the T2 column (= its sensor row)
+    E3: np.ndarray           # (N,) elastic part of the T3 column: hub rotation psi_j
+    E_e: np.ndarray          # (N, p) beam torque participation psi_j + w_j'(y_i)
+    C_e: np.ndarray          # (m/2, N) beam angle sensors psi_j + w_j'(y_i)
+    E_e_star: np.ndarray     # (N, p) eq. (4): E_e - E3 1^T  = w_j'(y_i)
+    C_e_star: np.ndarray     # (m/2, N) eq. (4): C_e - 1 E3^T = w_j'(y_i)
+    tip_w: np.ndarray        # (N,) tip deflection w_j(L) per unit v_j
+    tip_slope: np.ndarray    # (N,) tip slope w_j'(L)
+
+    @property
+    def N(self) -> int:
+        return self.modes.N
+
+    @property
+    def omega(self) -> np.ndarray:
+        return self.modes.omega
+
+    @property
+    def Lambda_e(self) -> np.ndarray:
+        return self.Lambda[3:, 3:]
+
+    @property
+    def D_e(self) -> np.ndarray:
+        return self.D_bar[3:, 3:]
+
+    @property
+    def K22(self) -> np.ndarray:
+        return self.K_bar[3:, 3:]
+
+    @property
+    def Psi_e(self) -> np.ndarray:
+        return self.Psi_bar[3:]
+
+    # -- state form of the elastic motion, eqs. (5)-(9) -----------------------------
+    def A(self, Omega0) -> np.ndarray:
+        """Eq. (5a): A(t) = [[0, I], [-Lambda_e + Omega0^2 K_22, -D_e]]  (2N x 2N)."""
+        N = self.N
+        A = np.zeros((2 * N, 2 * N))
+        A[:N, N:] = np.eye(N)
+        A[N:, :N] = -self.Lambda_e + Omega0**2 * self.K22
+        A[N:, N:] = -self.D_e
+        return A
+
+    @property
+    def A0(self) -> np.ndarray:
+        return self.A(0.0)
+
+    @property
+    def A2(self) -> np.ndarray:
+        """d A / d(Omega0^2): A(t) = A0 + Omega0(t)^2 A2."""
+        return self.A(1.0) - self.A(0.0)
+
+    @property
+    def B(self) -> np.ndarray:
+        """Eq. (5b): B = [0; E_e*]  (2N x p)."""
+        return np.vstack([np.zeros_like(self.E_e_star), self.E_e_star])
+
+    @property
+    def R(self) -> np.ndarray:
+        """Eq. (6a): R = [0; Psi_bar_e]  (2N,)."""
+        return np.concatenate([np.zeros(self.N), self.Psi_e])
+
+    @property
+    def B_rigid(self) -> np.ndarray:
+        """Eq. (6b): d(t) = B_rigid @ [T2, T_r]  with columns [0; E2], [0; E3]  (2N x 2)."""
+        z = np.zeros(self.N)
+        return np.column_stack([np.concatenate([z, self.E2]), np.concatenate([z, self.E3])])
+
+    @property
+    def C(self) -> np.ndarray:
+        """Eq. (9): C = [[C_e*, 0], [0, C_e*]]  (m x 2N)."""
+        Z = np.zeros_like(self.C_e_star)
+        return np.block([[self.C_e_star, Z], [Z, self.C_e_star]])
+
+    def truncate(self, N: int) -> "Quasimodal":
+        """The same spacecraft and devices with only the first N elastic modes."""
+        return build(self.modes.truncate(N), zeta=self.zeta, act_s=self.act_s, sen_s=self.sen_s)
+
+    def partition(self, n_C: int, n_O: int) -> "Partition":
+        return Partition(self, n_C, n_O)
+
+
+class Partition:
+    """C/O/R partition of eqs. (11)-(12): z_e = [z_C | z_O | z_R], each [positions; rates].
+
+    ``n_C`` and ``n_O`` are state dimensions (twice the number of modes), as in the paper.
+    """
+
+    def __init__(self, qm: Quasimodal, n_C: int, n_O: int):
+        N = qm.N
+        if n_C % 2 or n_O % 2 or n_C < 2 or n_O < 0 or n_C + n_O > 2 * N:
+            raise ValueError(f"n_C = {n_C}, n_O = {n_O}: must be even, n_C >= 2, n_C + n_O <= n_M = {2 * N}")
+        self.qm, self.n_C, self.n_O, self.n_R = qm, n_C, n_O, 2 * N - n_C - n_O
+        groups = [range(0, n_C // 2), range(n_C // 2, (n_C + n_O) // 2), range((n_C + n_O) // 2, N)]
+        idx = []
+        for g in groups:
+            idx += list(g) + [N + j for j in g]
+        self.perm = np.array(idx, dtype=int)          # z_part = z_e[perm]
+        self.slices = {"C": slice(0, n_C), "O": slice(n_C, n_C + n_O), "R": slice(n_C + n_O, 2 * N)}
+
+    def permute(self, M: np.ndarray, rows: bool = True, cols: bool = True) -> np.ndarray:
+        M = M[self.perm] if rows else M
+        return M[:, self.perm] if cols and M.ndim == 2 else M
+
+    def block(self, M: np.ndarray, i: str, j: str) -> np.ndarray:
+        """Block (i, j) of a 2N x 2N matrix given in z_e ordering, e.g. block(A, 'C', 'R')."""
+        P = self.permute(M)
+        return P[self.slices[i], self.slices[j]]
+
+    def A_blocks(self, Omega0):
+        """Eq. (12): the 3 x 3 block partition of A(t) as a dict {'CC': ..., 'CO': ...}."""
+        A = self.qm.A(Omega0)
+        return {i + j: self.block(A, i, j) for i in "COR" for j in "COR"}
+
+    def rows(self, v: np.ndarray, i: str) -> np.ndarray:
+        """Rows of a 2N-row array (B, R) belonging to part i."""
+        return v[self.perm][self.slices[i]]
+
+    def C_part(self, i: str) -> np.ndarray:
+        """Eq. (11b): columns of C belonging to part i."""
+        return self.qm.C[:, self.perm][:, self.slices[i]]
+
+
+def build(ms: ModeSet, *, zeta: float, act_s=(), sen_s=()) -> Quasimodal:
+    """Assemble eqs. (1)-(4) from a free-free mode set and device locations (arc lengths)."""
+    fe, hb = ms.fe, ms.fe.hb
+    act_s = np.asarray(act_s, dtype=float).reshape(-1)
+    sen_s = np.asarray(sen_s, dtype=float).reshape(-1)
+    N, n = ms.N, fe.n
+    Phi = np.hstack([ms.Phi_rigid, ms.Phi])           # (n, 3+N)
+    G, Kc, Psi_in = centrifugal_matrices(ms)
+    e_th = np.zeros(n)
+    e_th[ITH] = 1.0
+    Lambda = np.diag(np.concatenate([np.zeros(3), ms.omega**2]))
+    D_bar = np.diag(np.concatenate([np.zeros(3), 2.0 * zeta * ms.omega]))
+    G_bar = Phi.T @ G @ Phi
+    K_bar = Phi.T @ (fe.M - Kc) @ Phi
+    Psi_bar = Phi.T @ Psi_in - hb.I_cm * (Phi.T @ e_th)
+    # generalized-force vectors (FE coordinates) of each input, eq. (2b)
+    fx = np.zeros(n); fx[IX] = 1.0                       # T1: x force at the mass-centre site
+    fy = np.zeros(n); fy[IY] = 1.0; fy[ITH] = hb.d       # T2: y force at the mass-centre site
+    slope_rows = fe.shape_rows(act_s, 1) if len(act_s) else np.zeros((0, n))
+    F = np.column_stack([fx, fy, e_th] + [e_th + row for row in slope_rows])
+    E_bar = Phi.T @ F
+    sen_rows = fe.shape_rows(sen_s, 1) if len(sen_s) else np.zeros((0, n))
+    # displacement outputs: x, y of the mass-centre site, hub angle, beam section angles
+    C_bar = np.vstack([fx, fy, e_th] + [e_th + row for row in sen_rows]) @ Phi
+    E2, E3 = E_bar[3:, 1], E_bar[3:, 2]
+    E_e = E_bar[3:, 3:]
+    C_e = C_bar[3:, 3:]
+    return Quasimodal(
+        modes=ms, zeta=zeta, act_s=act_s, sen_s=sen_s,
+        e1=1.0 / np.sqrt(hb.M), e2=1.0 / np.sqrt(hb.I_cm),
+        Lambda=Lambda, D_bar=D_bar, G_bar=G_bar, K_bar=K_bar, Psi_bar=Psi_bar,
+        E_bar=E_bar, C_bar=C_bar, E2=E2, E3=E3, E_e=E_e, C_e=C_e,
+        E_e_star=E_e - np.outer(E3, np.ones(len(act_s))),      # eq. (4)
+        C_e_star=C_e - np.outer(np.ones(len(sen_s)), E3),      # eq. (4)
+        tip_w=ms.w([hb.L])[0], tip_slope=ms.slope([hb.L])[0],
+    )
+
+
+def from_scenario(s, *, n_modes: int | None = None) -> Quasimodal:
+    """Quasimodal model of a scenario's spacecraft and devices."""
+    hb = HubBeam.from_scenario(s)
+    from .beam import modes
+    ms = modes(hb, n_modes or s.model.n_modes, s.model.n_elements)
+    L = s.beam.length
+    return build(ms, zeta=s.beam.zeta, act_s=np.array(s.actuators.positions) * L,
+                 sen_s=np.array(s.sensors.positions) * L)
+
+
+__all__.append("from_scenario")

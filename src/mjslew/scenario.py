@@ -1,0 +1,445 @@
+"""Scenarios: frozen parameter dataclasses, TOML loading, validation, overrides.
+
+A scenario is the single input of every run: a run is a pure function of it.
+Built-in scenarios live in ``mjslew/scenarios/*.toml``; a user's TOML file may be
+given by path instead of a name.  Overrides use dotted keys whose values are TOML
+literals, e.g. ``beam.EI=300``, ``actuators.positions=[0.5]``.
+
+Every number inside is SI (m, kg, s, N, rad) unless the key's name says otherwise
+(``angle_deg``, ``*_hz``).  Validation lives in one place, :func:`validate`, and every
+error names the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Optional, get_args, get_origin, get_type_hints
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+import tomli_w
+
+__all__ = [
+    "ScenarioError", "Hub", "Beam", "Maneuver", "MujocoSettings", "ModelSettings",
+    "Placement", "Reference", "Compensator", "Controller", "Scenario",
+    "builtin_names", "load", "parse_override", "validate",
+]
+
+
+class ScenarioError(ValueError):
+    """A user mistake in a scenario: one line naming key, value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Hub:
+    radius: float            # r   [m]      hub radius; the beam is clamped radially at the rim
+    mass: float              # m_h [kg]     hub mass
+    inertia: float           # I_h [kg m^2] hub moment of inertia about its own centre
+
+
+@dataclass(frozen=True)
+class Beam:
+    length: float            # L   [m]      uniform Euler-Bernoulli beam
+    rho: float               # rho [kg/m]   mass per unit length
+    EI: float                # EI  [N m^2]  bending stiffness
+    zeta: float = 0.01       # zeta [-]     modal damping factor on every elastic mode
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    angle_deg: float = 180.0         # theta_f [deg]  slew angle
+    c: float = 0.0                   # c  [rad/s^2]   bang-bang hub acceleration (eq. 10); 0 -> from tf
+    tf: float = 0.0                  # t_f [s]        maneuver time; 0 -> from c
+    post_s: float = 5.0              # [s]            post-maneuver period simulated after t_f
+
+    @property
+    def theta_f(self) -> float:
+        """Slew angle [rad]."""
+        return math.radians(self.angle_deg)
+
+    @property
+    def accel(self) -> float:
+        """c [rad/s^2], derived from t_f when only t_f is given (theta_f = c t_f^2 / 4)."""
+        return self.c if self.c > 0 else 4.0 * abs(self.theta_f) / self.tf**2
+
+    @property
+    def duration(self) -> float:
+        """t_f [s], derived from c when only c is given."""
+        return self.tf if self.tf > 0 else 2.0 * math.sqrt(abs(self.theta_f) / self.c)
+
+
+@dataclass(frozen=True)
+class MujocoSettings:
+    links: int = 16                  # moving rigid links of the beam chain
+    timestep: float = 0.0            # dt [s]; 0 -> 0.6 x explicit stability limit of stiffest chain mode
+    rule: str = "calibrated"         # "calibrated" (stiffnesses fitted to continuum) | "plain" (k = EI/l)
+    integrator: str = "euler"        # MuJoCo integrator: euler | implicitfast | rk4 | implicit
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    n_modes: int = 7                 # N  elastic modes of the quasimodal model
+    n_elements: int = 40             # Hermite-cubic finite elements for the continuum eigen-solution
+
+
+@dataclass(frozen=True)
+class Placement:
+    positions: tuple[float, ...] = ()  # y/L of each device along the beam, in (0, 1]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Published numbers the scenario is meant to reproduce (for display only)."""
+    source: str = ""
+    frequencies_hz: tuple[float, ...] = ()   # elastic natural frequencies [Hz]
+    total_mass: float = 0.0                  # [kg]
+    inertia_cm: float = 0.0                  # [kg m^2] about the system mass centre
+
+
+@dataclass(frozen=True)
+class Compensator:
+    """Design parameters of the reduced-order compensator (Secs. V-VII)."""
+    alpha: float = 3.0                       # alpha [1/s] convergence factor, controller (eq. 15)
+    beta: float = 0.0                        # beta [1/s] convergence factor, observer (eq. 34); 0 -> 3 alpha
+    n_modeled: int = 7                       # N   elastic modes in the modeled system (n_M = 2N)
+    n_controlled: int = 4                    # n_C/2 controlled elastic modes
+    n_observed: int = 0                      # n_O/2 observed-but-uncontrolled elastic modes
+    disturbance_modes: tuple[int, ...] = (1, 2)   # modes (1-based) whose -dOmega0 Psi component is in f_E
+    Ly_positions: tuple[float, ...] = (1.0, 0.85, 0.75, 0.65, 0.55, 0.35, 0.25)  # y/L of L_y slopes (eq. 44)
+    q_weight: float = 1.0                    # Q = q I (eq. 14)
+    r_weight: float = 1.0                    # R = r I (eq. 14)
+    qe_weight: float = 1.0                   # Q_E = qe I (eq. 37a)
+    rigid_alpha: float = 2.0                 # [1/s] convergence factor of the rigid-body perturbation LQR
+    rigid_q: float = 1.0                     # state weight of the rigid-body LQR
+    rigid_r: float = 1.0e-4                  # control weight of the rigid-body LQR
+    grid_dt: float = 1.0e-3                  # [s] spacing of the precomputed gain schedule
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Presence of this table closes the loop."""
+    kind: str = "paper"                      # "paper": reduced-order compensator of Secs. V-VII
+    accommodation: bool = True               # disturbance accommodation u_D during the maneuver
+    rigid: bool = True                       # rigid-body perturbation control T1, T2, T_r
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    hub: Hub
+    beam: Beam
+    description: str = ""
+    maneuver: Maneuver = field(default_factory=Maneuver)
+    mujoco: MujocoSettings = field(default_factory=MujocoSettings)
+    model: ModelSettings = field(default_factory=ModelSettings)
+    actuators: Placement = field(default_factory=Placement)
+    sensors: Placement = field(default_factory=Placement)
+    reference: Reference = field(default_factory=Reference)
+    compensator: Compensator = field(default_factory=Compensator)
+    controller: Optional[Controller] = None
+
+    # -- derived rigid-body properties (SI) ---------------------------------
+    @property
+    def beam_mass(self) -> float:
+        return self.beam.rho * self.beam.length
+
+    @property
+    def total_mass(self) -> float:
+        return self.hub.mass + self.beam_mass
+
+    @property
+    def cm_offset(self) -> float:
+        """d [m]: distance from hub centre to the system mass centre, along the beam axis."""
+        return self.beam_mass * (self.hub.radius + 0.5 * self.beam.length) / self.total_mass
+
+    @property
+    def inertia_cm(self) -> float:
+        """I [kg m^2]: moment of inertia of the undeformed spacecraft about its mass centre."""
+        r, L, rho = self.hub.radius, self.beam.length, self.beam.rho
+        i_hub_centre = self.hub.inertia + rho * ((r + L) ** 3 - r**3) / 3.0
+        return i_hub_centre - self.total_mass * self.cm_offset**2
+
+    def replace(self, **changes) -> "Scenario":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return _to_dict(self)
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.to_dict())
+
+
+# --------------------------------------------------------------------------------------
+# dict <-> dataclass, with unknown-key and type errors that name the key
+# --------------------------------------------------------------------------------------
+
+def _to_dict(obj) -> dict:
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if v is None:
+            continue
+        if dataclasses.is_dataclass(v):
+            out[f.name] = _to_dict(v)
+        elif isinstance(v, tuple):
+            out[f.name] = list(v)
+        else:
+            out[f.name] = v
+    return out
+
+
+def _unwrap_optional(tp):
+    if get_origin(tp) is Optional or (get_origin(tp) is not None and type(None) in get_args(tp)):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        return args[0]
+    return tp
+
+
+def _coerce(key: str, value: Any, tp) -> Any:
+    tp = _unwrap_optional(tp)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{key} = {value!r}: must be a number")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not (isinstance(value, int) or
+                                           (isinstance(value, float) and value.is_integer())):
+            raise ScenarioError(f"{key} = {value!r}: must be an integer")
+        return int(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{key} = {value!r}: must be true or false")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{key} = {value!r}: must be a string")
+        return value
+    if get_origin(tp) is tuple:
+        (elt,) = [a for a in get_args(tp) if a is not Ellipsis]
+        if not isinstance(value, (list, tuple)):
+            raise ScenarioError(f"{key} = {value!r}: must be a list, e.g. [0.5, 1.0]")
+        return tuple(_coerce(f"{key}[{i}]", v, elt) for i, v in enumerate(value))
+    raise TypeError(tp)  # pragma: no cover - schema error, not a user error
+
+
+def _from_dict(cls, data: dict, prefix: str = ""):
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for k in data:
+        if k not in names:
+            allowed = ", ".join(sorted(names))
+            raise ScenarioError(f"{prefix}{k}: unknown key (allowed here: {allowed})")
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}{f.name}"
+        if f.name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ScenarioError(f"{key}: missing (required)")
+            continue
+        tp = _unwrap_optional(hints[f.name])
+        v = data[f.name]
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(v, dict):
+                raise ScenarioError(f"{key} = {v!r}: must be a table")
+            kwargs[f.name] = _from_dict(tp, v, key + ".")
+        else:
+            kwargs[f.name] = _coerce(key, v, tp)
+    return cls(**kwargs)
+
+
+# --------------------------------------------------------------------------------------
+# validation: the one place where values are checked
+# --------------------------------------------------------------------------------------
+
+_INTEGRATORS = ("implicitfast", "euler", "rk4", "implicit")
+_RULES = ("calibrated", "plain")
+
+
+def _positive(key, v):
+    if not (v > 0 and math.isfinite(v)):
+        raise ScenarioError(f"{key} = {v!r}: must be a finite number > 0")
+
+
+def _positions(key, ps, *, allow_empty=True):
+    if not ps and not allow_empty:
+        raise ScenarioError(f"{key} = []: needs at least one position")
+    for p in ps:
+        if not (0.0 < p <= 1.0):
+            raise ScenarioError(f"{key} = {list(ps)!r}: every y/L must lie in (0, 1], got {p!r}")
+
+
+def validate(s: Scenario) -> Scenario:
+    """Check every value; raise :class:`ScenarioError` naming the first bad key."""
+    _positive("hub.radius", s.hub.radius) if s.hub.radius != 0 else None
+    if s.hub.radius < 0:
+        raise ScenarioError(f"hub.radius = {s.hub.radius!r}: must be >= 0")
+    _positive("hub.mass", s.hub.mass)
+    _positive("hub.inertia", s.hub.inertia)
+    # A hub whose mass lies within radius r cannot have more inertia than a ring, m r^2.
+    if s.hub.radius > 0 and s.hub.inertia > s.hub.mass * s.hub.radius**2 * (1 + 1e-12):
+        raise ScenarioError(
+            f"hub.inertia = {s.hub.inertia!r}: unsatisfiable for a hub of mass {s.hub.mass!r} kg "
+            f"within radius {s.hub.radius!r} m (must be <= m r^2 = {s.hub.mass * s.hub.radius**2:.6g})")
+    _positive("beam.length", s.beam.length)
+    _positive("beam.rho", s.beam.rho)
+    _positive("beam.EI", s.beam.EI)
+    if not (0 <= s.beam.zeta < 1):
+        raise ScenarioError(f"beam.zeta = {s.beam.zeta!r}: must lie in [0, 1)")
+    m = s.maneuver
+    if not (0 < abs(m.angle_deg) <= 3600):
+        raise ScenarioError(f"maneuver.angle_deg = {m.angle_deg!r}: must be nonzero, |angle| <= 3600")
+    if m.c < 0 or not math.isfinite(m.c):
+        raise ScenarioError(f"maneuver.c = {m.c!r}: must be > 0 (or 0 to derive it from maneuver.tf)")
+    if m.tf < 0 or not math.isfinite(m.tf):
+        raise ScenarioError(f"maneuver.tf = {m.tf!r}: must be > 0 (or 0 to derive it from maneuver.c)")
+    if (m.c > 0) == (m.tf > 0):
+        raise ScenarioError(f"maneuver.c = {m.c!r}, maneuver.tf = {m.tf!r}: give exactly one of them (> 0)")
+    if m.post_s < 0 or not math.isfinite(m.post_s):
+        raise ScenarioError(f"maneuver.post_s = {m.post_s!r}: must be >= 0")
+    if s.mujoco.links < 2:
+        raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: must be >= 2")
+    if s.mujoco.links > 400:
+        raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: must be <= 400")
+    if s.mujoco.timestep < 0 or not math.isfinite(s.mujoco.timestep):
+        raise ScenarioError(f"mujoco.timestep = {s.mujoco.timestep!r}: must be > 0 (or 0 for automatic)")
+    if s.mujoco.integrator not in _INTEGRATORS:
+        raise ScenarioError(f"mujoco.integrator = {s.mujoco.integrator!r}: must be one of {', '.join(_INTEGRATORS)}")
+    if s.mujoco.rule not in _RULES:
+        raise ScenarioError(f"mujoco.rule = {s.mujoco.rule!r}: must be one of {', '.join(_RULES)}")
+    if not (1 <= s.model.n_modes <= 30):
+        raise ScenarioError(f"model.n_modes = {s.model.n_modes!r}: must lie in 1..30")
+    if s.model.n_elements < max(4, 2 * s.model.n_modes):
+        raise ScenarioError(f"model.n_elements = {s.model.n_elements!r}: must be >= max(4, 2 x model.n_modes)")
+    if s.mujoco.rule == "calibrated" and s.mujoco.links < s.model.n_modes + 1:
+        raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: the calibrated rule needs links > model.n_modes "
+                            f"= {s.model.n_modes}")
+    _positions("actuators.positions", s.actuators.positions)
+    _positions("sensors.positions", s.sensors.positions)
+    c = s.compensator
+    if c.alpha < 0:
+        raise ScenarioError(f"compensator.alpha = {c.alpha!r}: must be >= 0")
+    if c.beta < 0:
+        raise ScenarioError(f"compensator.beta = {c.beta!r}: must be >= 0 (0 means 3 x alpha)")
+    if not (1 <= c.n_modeled <= s.model.n_modes):
+        raise ScenarioError(f"compensator.n_modeled = {c.n_modeled!r}: must lie in 1..model.n_modes = {s.model.n_modes}")
+    if not (1 <= c.n_controlled <= c.n_modeled):
+        raise ScenarioError(f"compensator.n_controlled = {c.n_controlled!r}: must lie in 1..compensator.n_modeled "
+                            f"= {c.n_modeled}")
+    if not (0 <= c.n_observed <= c.n_modeled - c.n_controlled):
+        raise ScenarioError(f"compensator.n_observed = {c.n_observed!r}: must lie in 0..n_modeled - n_controlled "
+                            f"= {c.n_modeled - c.n_controlled}")
+    for k in c.disturbance_modes:
+        if not (1 <= k <= c.n_controlled + c.n_observed):
+            raise ScenarioError(f"compensator.disturbance_modes = {list(c.disturbance_modes)!r}: each must lie in "
+                                f"1..n_controlled + n_observed = {c.n_controlled + c.n_observed}")
+    if len(set(c.disturbance_modes)) != len(c.disturbance_modes):
+        raise ScenarioError(f"compensator.disturbance_modes = {list(c.disturbance_modes)!r}: repeated mode")
+    _positions("compensator.Ly_positions", c.Ly_positions, allow_empty=False)
+    for key in ("q_weight", "r_weight", "qe_weight", "rigid_q", "rigid_r", "grid_dt"):
+        _positive(f"compensator.{key}", getattr(c, key))
+    if c.rigid_alpha < 0:
+        raise ScenarioError(f"compensator.rigid_alpha = {c.rigid_alpha!r}: must be >= 0")
+    if s.controller is not None:
+        if s.controller.kind != "paper":
+            raise ScenarioError(f"controller.kind = {s.controller.kind!r}: must be 'paper'")
+        if not s.actuators.positions:
+            raise ScenarioError("actuators.positions = []: a controller needs at least one beam actuator")
+        if not s.sensors.positions:
+            raise ScenarioError("sensors.positions = []: a controller needs at least one beam sensor pair")
+    return s
+
+
+# --------------------------------------------------------------------------------------
+# loading and overrides
+# --------------------------------------------------------------------------------------
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    pkg = resources.files("mjslew") / "scenarios"
+    return sorted(p.name[:-5] for p in pkg.iterdir() if p.name.endswith(".toml"))
+
+
+def _read_builtin(name: str) -> dict:
+    pkg = resources.files("mjslew") / "scenarios" / f"{name}.toml"
+    return tomllib.loads(pkg.read_text())
+
+
+def _read_source(source: str) -> dict:
+    """A built-in name, or a path to a TOML file. ``extends = "name"`` merges onto a base."""
+    p = Path(source)
+    if source in builtin_names():
+        data = _read_builtin(source)
+        data.setdefault("name", source)
+    elif p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise ScenarioError(f"scenario = {source!r}: no such file")
+        try:
+            data = tomllib.loads(p.read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"scenario = {source!r}: invalid TOML ({e})") from None
+        data.setdefault("name", p.stem)
+    else:
+        raise ScenarioError(f"scenario = {source!r}: not a built-in ({', '.join(builtin_names())}) "
+                            "and not a TOML file")
+    base = data.pop("extends", None)
+    if base is not None:
+        if not isinstance(base, str) or base not in builtin_names():
+            raise ScenarioError(f"extends = {base!r}: must name a built-in scenario ({', '.join(builtin_names())})")
+        merged = _read_source(base)
+        _deep_merge(merged, data)
+        data = merged
+    return data
+
+
+def _deep_merge(dst: dict, src: dict) -> None:
+    for k, v in src.items():
+        if isinstance(v, dict) and isinstance(dst.get(k), dict):
+            _deep_merge(dst[k], v)
+        else:
+            dst[k] = v
+        # c and tf are alternatives: giving one clears the other
+        if k in ("c", "tf") and not isinstance(v, dict):
+            dst.pop("tf" if k == "c" else "c", None)
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"beam.EI=300"`` -> (["beam", "EI"], 300.0). Values are TOML literals; a bare word is a string."""
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected dotted.key=value")
+    key, raw = text.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ScenarioError(f"--set {text!r}: empty key")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if raw and all(ch.isalnum() or ch in "_-" for ch in raw):
+            value = raw
+        else:
+            raise ScenarioError(f"--set {key}={raw}: value is not a TOML literal") from None
+    return key.split("."), value
+
+
+def load(source: str | dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load a built-in scenario name, a TOML path or a dict, apply ``--set`` overrides, validate."""
+    data = dict(source) if isinstance(source, dict) else _read_source(source)
+    for text in overrides:
+        path, value = parse_override(text)
+        cur = data
+        for part in path[:-1]:
+            nxt = cur.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ScenarioError(f"--set {'.'.join(path)}: {part!r} is not a table")
+            cur = nxt
+        _deep_merge(cur, {path[-1]: value})
+    if "name" not in data:
+        data["name"] = "unnamed"
+    return validate(_from_dict(Scenario, data))
