@@ -29,7 +29,7 @@ import tomli_w
 
 __all__ = [
     "ScenarioError", "Hub", "Beam", "Maneuver", "MujocoSettings", "ModelSettings",
-    "Placement", "Reference", "Compensator", "Controller", "Scenario",
+    "Placement", "Reference", "Compensator", "Controller", "RiccatiDemo", "Scenario",
     "builtin_names", "load", "parse_override", "validate",
 ]
 
@@ -121,6 +121,18 @@ class Compensator:
     rigid_q: float = 1.0                     # state weight of the rigid-body LQR
     rigid_r: float = 1.0e-4                  # control weight of the rigid-body LQR
     grid_dt: float = 1.0e-3                  # [s] spacing of the precomputed gain schedule
+    S1_scale: float = 1.0                    # S(t_h) = S1_scale * S_bar_0 (eq. 19; Fig. 4 uses 0.85)
+
+
+@dataclass(frozen=True)
+class RiccatiDemo:
+    """The paper's extreme 2nd-order case, eq. (62): phi(t) = phi0 t^2 on [0, t_end)."""
+    omega1: float = 0.2                      # [rad/s]
+    K22: float = 1.0                         # [-]
+    zeta: float = 0.01                       # [-]
+    phi0: float = 0.25                       # [rad^2/s^4]  phi(t) = phi0 t^2
+    t_end: float = 2.5                       # [s]
+    alphas: tuple[float, ...] = (0.0, 1.0, 2.0, 4.0, 8.0, 12.0)   # values plotted in Figs. 4/5
 
 
 @dataclass(frozen=True)
@@ -145,6 +157,7 @@ class Scenario:
     reference: Reference = field(default_factory=Reference)
     compensator: Compensator = field(default_factory=Compensator)
     controller: Optional[Controller] = None
+    riccati_demo: Optional[RiccatiDemo] = None
 
     # -- derived rigid-body properties (SI) ---------------------------------
     @property
@@ -343,7 +356,7 @@ def validate(s: Scenario) -> Scenario:
     if len(set(c.disturbance_modes)) != len(c.disturbance_modes):
         raise ScenarioError(f"compensator.disturbance_modes = {list(c.disturbance_modes)!r}: repeated mode")
     _positions("compensator.Ly_positions", c.Ly_positions, allow_empty=False)
-    for key in ("q_weight", "r_weight", "qe_weight", "rigid_q", "rigid_r", "grid_dt"):
+    for key in ("q_weight", "r_weight", "qe_weight", "rigid_q", "rigid_r", "grid_dt", "S1_scale"):
         _positive(f"compensator.{key}", getattr(c, key))
     if c.rigid_alpha < 0:
         raise ScenarioError(f"compensator.rigid_alpha = {c.rigid_alpha!r}: must be >= 0")

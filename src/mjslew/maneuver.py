@@ -1,0 +1,73 @@
+"""Zero-order maneuver: the minimum-time bang-bang slew of eq. (10).
+
+    Omega0'(t) = +c on [t0, t1),  -c on [t1, tf];   t1 = (t0 + tf) / 2
+    Omega0(t)  = c (t - t0)  on [t0, t1),  -c (t - tf) on [t1, tf]          (10b)
+    theta_f    = c (tf - t0)^2 / 4
+
+Beyond tf the commanded motion is at rest at theta_f. Negative slew angles flip the sign of
+c. The commanded torque of the rigid slew is I_C Omega0'(t) about the mass centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["BangBang"]
+
+
+@dataclass(frozen=True)
+class BangBang:
+    theta_f: float          # slew angle [rad] (sign gives direction)
+    c: float                # |Omega0'| [rad/s^2]
+    t0: float = 0.0         # start [s]
+
+    @classmethod
+    def from_scenario(cls, s) -> "BangBang":
+        return cls(theta_f=s.maneuver.theta_f, c=s.maneuver.accel)
+
+    @property
+    def duration(self) -> float:
+        return 2.0 * np.sqrt(abs(self.theta_f) / self.c)
+
+    @property
+    def t1(self) -> float:
+        """Switching time (end of the first half-interval)."""
+        return self.t0 + 0.5 * self.duration
+
+    @property
+    def tf(self) -> float:
+        return self.t0 + self.duration
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.theta_f >= 0 else -1.0
+
+    @property
+    def half_intervals(self):
+        """The paper's control/estimation intervals tau = [t_i, t_h) (Sec. V)."""
+        return [(self.t0, self.t1), (self.t1, self.tf)]
+
+    def accel(self, t):
+        """Omega0'(t) [rad/s^2], eq. (10a); zero outside [t0, tf)."""
+        t = np.asarray(t, dtype=float)
+        a = np.where(t < self.t1, self.c, -self.c) * self.sign
+        return np.where((t >= self.t0) & (t < self.tf), a, 0.0)
+
+    def rate(self, t):
+        """Omega0(t) [rad/s], eq. (10b)."""
+        t = np.asarray(t, dtype=float)
+        up = self.c * (t - self.t0)
+        down = -self.c * (t - self.tf)
+        w = np.where(t < self.t1, up, down)
+        return self.sign * np.where((t >= self.t0) & (t < self.tf), w, 0.0)
+
+    def angle(self, t):
+        """theta0(t) [rad]."""
+        t = np.asarray(t, dtype=float)
+        tau = np.clip(t - self.t0, 0.0, self.duration)
+        h = 0.5 * self.duration
+        up = 0.5 * self.c * tau**2
+        down = 0.5 * self.c * h**2 + self.c * h * (tau - h) - 0.5 * self.c * (tau - h) ** 2
+        return self.sign * np.where(tau < h, up, down)
