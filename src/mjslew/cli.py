@@ -95,6 +95,117 @@ def cmd_model(args):
     print(f"wrote {args.output}" + (f" and {args.scene}" if args.scene else ""))
 
 
+def _out_dir(path: str):
+    from pathlib import Path
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UserError(f"--out {path!r}: exists and is not a directory")
+    return p
+
+
+def cmd_run(args):
+    from . import run as runmod
+    s = _load(args)
+    out = _out_dir(args.out)
+    plants = runmod.PLANTS if args.plant == "both" else (args.plant,)
+    res = _run_or_fail(runmod.run, s, plants, quiet=args.quiet)
+    write_run_outputs(res, out)
+    if not args.quiet:
+        _print_summary(res.summary)
+        print(f"wrote {out}/summary.json, trajectories and plots")
+
+
+def _run_or_fail(fn, *a, **k):
+    from .simulate.common import SimulationError
+    try:
+        return fn(*a, **k)
+    except SimulationError as e:
+        raise UserError(f"simulation failed: {e}") from None
+
+
+def write_run_outputs(res, out):
+    """Trajectories, summary.json and PNG plots of a run; every file written atomically."""
+    from . import plots
+    from .io import write_json
+    from .maneuver import BangBang
+    out.mkdir(parents=True, exist_ok=True)
+    man = BangBang.from_scenario(res.scenario)
+    for name, tr in res.trajectories.items():
+        tr.save(out / f"trajectory_{name}.npz")
+    title = f"{res.scenario.name}: {res.scenario.maneuver.angle_deg:g} deg slew, c = {man.c:.3g} rad/s^2"
+    plots.save(plots.tip_plot(res.trajectories, t1=man.t1, tf=man.tf, title=title), out / "tip.png")
+    plots.save(plots.hub_plot(res.trajectories, t1=man.t1, tf=man.tf, title=title), out / "hub.png")
+    write_json(out / "summary.json", {"scenario": res.scenario.name, "t1_s": man.t1, "tf_s": man.tf,
+                                      **res.summary})
+
+
+def _print_summary(sm):
+    for name in ("linear", "mujoco"):
+        if name in sm:
+            m = sm[name]
+            extra = f", {m['steps_per_s']:.0f} steps/s ({m['real_time_factor']:.1f}x real time)" \
+                if "steps_per_s" in m else ""
+            print(f"{name:>7}: max |tip| {m['max_abs_tip_ft']:.4g} ft, tip at t_f {m['tip_at_tf_ft']:.4g} ft, "
+                  f"residual RMS {m['residual_tip_rms_m']:.3g} m, wall {m['wall_s']:.2f} s{extra}")
+    if "tip_nrmse" in sm:
+        print(f"tip NRMSE (MuJoCo vs linear): {100 * sm['tip_nrmse']:.3f} %")
+
+
+def cmd_render(args):
+    from .render import ensure_gl_backend
+    ensure_gl_backend()
+    from . import run as runmod
+    from .render import render_run, write_video
+    s = _load(args)
+    if args.fps <= 0 or args.fps > 240:
+        raise UserError(f"--fps {args.fps}: must lie in (0, 240]")
+    for key, v in (("--width", args.width), ("--height", args.height)):
+        if v < 16 or v > 4096 or v % 2:
+            raise UserError(f"{key} {v}: must be an even number of pixels in 16..4096")
+    if args.magnify <= 0:
+        raise UserError(f"--magnify {args.magnify}: must be > 0")
+    if not str(args.out).endswith(".mp4"):
+        raise UserError(f"--out {args.out!r}: must end in .mp4")
+    res = _run_or_fail(runmod.run, s, ("mujoco",), quiet=args.quiet, keep_qpos=True)
+    frames = render_run(res.chain, res.trajectories["mujoco"], res.qpos, fps=args.fps,
+                        width=args.width, height=args.height, magnify=args.magnify)
+    n = write_video(frames, args.out, fps=args.fps)
+    if not args.quiet:
+        print(f"wrote {args.out}: {n} frames, {args.width}x{args.height} at {args.fps} fps")
+
+
+def cmd_validity(args):
+    from . import plots
+    from . import run as runmod
+    from .io import write_json
+    s = _load(args)
+    out = _out_dir(args.out)
+    try:
+        cs = [float(x) for x in args.c.split(",")]
+    except ValueError:
+        raise UserError(f"--c {args.c!r}: must be comma-separated numbers") from None
+    if not cs or any(c <= 0 for c in cs):
+        raise UserError(f"--c {args.c!r}: every value must be > 0")
+    rows = []
+    for c in cs:
+        sc = scn.load(args.scenario, (args.set or []) + [f"maneuver.c={c}"])
+        res = _run_or_fail(runmod.run, sc, quiet=True)
+        sm = res.summary
+        rows.append({"c": c, "tf_s": sc.maneuver.duration, "tip_nrmse": sm["tip_nrmse"],
+                     "linear_max_abs_tip_m": sm["linear"]["max_abs_tip_m"],
+                     "mujoco_max_abs_tip_m": sm["mujoco"]["max_abs_tip_m"],
+                     "peak_over_L": sm["mujoco"]["max_abs_tip_m"] / sc.beam.length})
+        if not args.quiet:
+            r = rows[-1]
+            print(f"c = {c:<7g} t_f = {r['tf_s']:6.2f} s  tip NRMSE {100 * r['tip_nrmse']:7.3f} %  "
+                  f"peak/L MuJoCo {r['peak_over_L']:.4f}, linear {r['linear_max_abs_tip_m'] / sc.beam.length:.4f}")
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "validity.json", {"scenario": s.name, "rows": rows})
+    plots.save(plots.validity_plot(rows, L=s.beam.length), out / "validity.png")
+    if not args.quiet:
+        print(f"wrote {out}/validity.json and validity.png")
+
+
 # ----------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjslew", description=__doc__)
@@ -118,6 +229,31 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("-o", "--output", required=True, help="output .xml")
     q.add_argument("--scene", default=None, help="also write a scene .xml (lights, camera) including it")
     q.set_defaults(func=cmd_model)
+
+    q = sub.add_parser("run", help="simulate a scenario on the linear model and/or MuJoCo")
+    _add_scenario_args(q)
+    q.add_argument("--plant", choices=("linear", "mujoco", "both"), default="both")
+    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--quiet", action="store_true", help="no progress or summary output")
+    q.set_defaults(func=cmd_run)
+
+    q = sub.add_parser("render", help="offscreen H.264 video of the MuJoCo run")
+    _add_scenario_args(q)
+    q.add_argument("--out", required=True, help="output .mp4")
+    q.add_argument("--fps", type=float, default=30.0)
+    q.add_argument("--width", type=int, default=640)
+    q.add_argument("--height", type=int, default=480)
+    q.add_argument("--magnify", type=float, default=1.0, help="render-only magnification of the deflection")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=cmd_render)
+
+    q = sub.add_parser("validity", help="linear-model validity map: tip NRMSE and peak/L against c")
+    _add_scenario_args(q)
+    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--c", default="0.005,0.01,0.02,0.05,0.1,0.2,0.5",
+                   help="comma-separated hub accelerations [rad/s^2]")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=cmd_validity)
     return p
 
 

@@ -49,6 +49,14 @@ class BangBang:
         """The paper's control/estimation intervals tau = [t_i, t_h) (Sec. V)."""
         return [(self.t0, self.t1), (self.t1, self.tf)]
 
+    def scalars(self, t: float):
+        """(Omega0, Omega0') at one time, as plain floats (fast path for per-step loops)."""
+        if t < self.t0 or t >= self.tf:
+            return 0.0, 0.0
+        if t < self.t1:
+            return self.sign * self.c * (t - self.t0), self.sign * self.c
+        return -self.sign * self.c * (t - self.tf), -self.sign * self.c
+
     def accel(self, t):
         """Omega0'(t) [rad/s^2], eq. (10a); zero outside [t0, tf)."""
         t = np.asarray(t, dtype=float)

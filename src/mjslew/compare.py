@@ -1,0 +1,52 @@
+"""Metrics of one trajectory and of a linear-vs-MuJoCo pair (the numbers in summary.json)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .trajectory import Trajectory
+from .units import m_to_ft
+
+__all__ = ["metrics", "tip_nrmse", "summary"]
+
+
+def _rms(x) -> float:
+    x = np.asarray(x)
+    return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
+
+
+def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
+    """Per-plant numbers: peak and residual tip motion, values at t_h, control effort."""
+    post = tr.t >= tf - 1e-12
+    i_tf = tr.at(tf)
+    out = {
+        "max_abs_tip_m": float(np.max(np.abs(tr.tip))),
+        "max_abs_tip_ft": float(m_to_ft(np.max(np.abs(tr.tip)))),
+        "tip_at_tf_m": float(tr.tip[i_tf]),
+        "tip_at_tf_ft": float(m_to_ft(tr.tip[i_tf])),
+        "residual_tip_rms_m": _rms(tr.tip[post]),
+        "sim_time_s": tr.duration,
+        "wall_s": float(tr.meta.get("wall_s", float("nan"))),
+    }
+    if t1 is not None:
+        i1 = tr.at(t1)
+        out["tip_at_t1_m"] = float(tr.tip[i1])
+        out["tip_at_t1_ft"] = float(m_to_ft(tr.tip[i1]))
+    if "steps_per_s" in tr.meta:
+        out["steps_per_s"] = float(tr.meta["steps_per_s"])
+        out["real_time_factor"] = tr.duration / out["wall_s"] if out["wall_s"] > 0 else float("nan")
+    return out
+
+
+def tip_nrmse(mujoco: Trajectory, linear: Trajectory) -> float:
+    """RMS(mujoco - linear) / RMS(mujoco) of the tip displacement over the whole run."""
+    if len(mujoco.t) != len(linear.t) or not np.allclose(mujoco.t, linear.t, atol=1e-9):
+        raise ValueError("trajectories are on different time grids")
+    return _rms(mujoco.tip - linear.tip) / _rms(mujoco.tip)
+
+
+def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
+    out = {name: metrics(tr, tf=tf, t1=t1) for name, tr in trajs.items()}
+    if "linear" in trajs and "mujoco" in trajs:
+        out["tip_nrmse"] = tip_nrmse(trajs["mujoco"], trajs["linear"])
+    return out

@@ -1,0 +1,85 @@
+"""Matplotlib figures (Agg backend; files only, never a window)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .io import atomic_path  # noqa: E402
+from .units import m_to_ft  # noqa: E402
+
+__all__ = ["tip_plot", "hub_plot", "validity_plot", "save"]
+
+COLORS = {"linear": "tab:blue", "mujoco": "tab:red"}
+STYLE = {"linear": "--", "mujoco": "-"}
+
+
+def save(fig, path) -> None:
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    plt.close(fig)
+
+
+def _marks(ax, t1, tf):
+    for t, lab in ((t1, "$t_1$"), (tf, "$t_f$")):
+        ax.axvline(t, color="0.6", lw=0.8, ls=":")
+        ax.text(t, 1.0, lab, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8)
+
+
+def tip_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
+    """Tip displacement [ft] of every plant on one axis (the paper's Figs. 2, 3, 6, 7)."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for name, tr in trajs.items():
+        ax.plot(tr.t, m_to_ft(tr.tip), STYLE.get(name, "-"), color=COLORS.get(name), lw=1.2, label=name)
+    _marks(ax, t1, tf)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tip displacement [ft]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def hub_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
+    """Hub angle and its deviation from the commanded slew."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    any_tr = next(iter(trajs.values()))
+    a1.plot(any_tr.t, np.degrees(any_tr.theta0), color="0.5", lw=3, alpha=0.4, label="commanded")
+    for name, tr in trajs.items():
+        a1.plot(tr.t, np.degrees(tr.hub[:, 2]), STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
+        a2.plot(tr.t, np.degrees(tr.v_hub[:, 2]), STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
+    for a in (a1, a2):
+        _marks(a, t1, tf)
+        a.grid(alpha=0.3)
+    a1.set_ylabel("hub angle [deg]")
+    a2.set_ylabel(r"hub angle $-\ \theta_0$ [deg]")
+    a2.set_xlabel("t [s]")
+    a1.legend(fontsize=8)
+    a1.set_title(title, fontsize=10)
+    return fig
+
+
+def validity_plot(rows: list, *, L: float, targets=((0.02, 0.01), (0.1, 0.02))):
+    """tip NRMSE and peak deflection / L against c (linear-model validity map)."""
+    c = np.array([r["c"] for r in rows])
+    e = np.array([r["tip_nrmse"] for r in rows])
+    pk = np.array([r["mujoco_max_abs_tip_m"] for r in rows]) / L
+    pl = np.array([r["linear_max_abs_tip_m"] for r in rows]) / L
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
+    a1.loglog(c, 100 * e, "o-", color="k")
+    for tc, tv in targets:
+        a1.plot([tc], [100 * tv], "v", color="tab:green", ms=9, label=f"target at c = {tc}")
+    a1.set_ylabel("tip NRMSE, MuJoCo vs linear [%]")
+    a1.grid(alpha=0.3, which="both")
+    a1.legend(fontsize=8)
+    a2.loglog(c, pk, "o-", color=COLORS["mujoco"], label="MuJoCo")
+    a2.loglog(c, pl, "s--", color=COLORS["linear"], label="linear")
+    a2.set_xlabel(r"hub angular acceleration c [rad/s$^2$] (180$^\circ$ slew)")
+    a2.set_ylabel("peak |tip| / L")
+    a2.grid(alpha=0.3, which="both")
+    a2.legend(fontsize=8)
+    a1.set_title("Validity of the quasimodal linear model", fontsize=10)
+    return fig

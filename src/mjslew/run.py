@@ -1,0 +1,52 @@
+"""A run is a pure function of its scenario: build both models, simulate, compare."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from . import mjcf, quasimodal
+from .compare import summary
+from .maneuver import BangBang
+from .progress import Progress
+from .simulate import linear as lin
+from .simulate import mujoco as mjsim
+from .simulate.common import time_grid
+
+__all__ = ["RunResult", "run", "PLANTS"]
+
+PLANTS = ("linear", "mujoco")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    scenario: object
+    trajectories: dict          # plant name -> Trajectory
+    summary: dict
+    chain: object
+    qpos: object = None         # MuJoCo joint positions per sample (when asked for)
+
+
+def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
+        output_dt: float = 0.005) -> RunResult:
+    """Simulate scenario ``s`` on the requested plants, on one shared time grid."""
+    for p in plants:
+        if p not in PLANTS:
+            raise ValueError(f"plant = {p!r}: must be one of {', '.join(PLANTS)}")
+    man = BangBang.from_scenario(s)
+    chain = mjcf.build(s)
+    grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
+    I_C = s.inertia_cm
+    trajs, qpos = {}, None
+    if "linear" in plants:
+        qm = quasimodal.from_scenario(s)
+        plant = lin.LinearPlant(qm, man)
+        pr = Progress("linear", grid.t[-1], quiet=quiet)
+        trajs["linear"] = lin.simulate(plant, grid, scenario=s.name, I_C=I_C, d=s.cm_offset, progress=pr)
+        pr.close()
+    if "mujoco" in plants:
+        pr = Progress("mujoco", grid.t[-1], quiet=quiet)
+        res = mjsim.simulate(chain, man, grid, scenario=s.name, I_C=I_C, progress=pr, keep_qpos=keep_qpos)
+        pr.close()
+        trajs["mujoco"], qpos = res if keep_qpos else (res, None)
+    return RunResult(scenario=s, trajectories=trajs, summary=summary(trajs, tf=man.tf, t1=man.t1),
+                     chain=chain, qpos=qpos)

@@ -1,0 +1,39 @@
+"""Shared pieces of both simulators: the time grid and failure reporting."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SimulationError", "TimeGrid", "time_grid"]
+
+
+class SimulationError(RuntimeError):
+    """Numerical failure (NaN, MuJoCo warning, divergence), with the time it happened."""
+
+    def __init__(self, message: str, t: float):
+        super().__init__(f"{message} at t = {t:.4f} s")
+        self.t = t
+
+
+@dataclass(frozen=True)
+class TimeGrid:
+    dt: float          # physics step [s]
+    n_steps: int       # total steps
+    decim: int         # steps between recorded samples
+
+    @property
+    def n_samples(self) -> int:
+        return self.n_steps // self.decim + 1
+
+    @property
+    def t(self) -> np.ndarray:
+        return np.arange(self.n_samples) * self.decim * self.dt
+
+
+def time_grid(duration: float, dt: float, output_dt: float = 0.005) -> TimeGrid:
+    """Steps of ``dt`` covering ``duration``; samples every ~``output_dt`` (a whole number of steps)."""
+    decim = max(1, int(round(output_dt / dt)))
+    n_samples = int(np.ceil(duration / (decim * dt) - 1e-9))
+    return TimeGrid(dt=dt, n_steps=n_samples * decim, decim=decim)

@@ -1,0 +1,132 @@
+"""The MuJoCo truth plant under the maneuver feedforward (and, optionally, a controller).
+
+The commanded torque of the rigid slew, I_C Omega0'(t), is applied at the hub as the exact
+impulse per step (the step average of Omega0', so the bang-bang switch inside a step costs
+nothing). Modal damping is part of the model (tendon dampers, :mod:`mjslew.mjcf`).
+
+Open loop, Python touches the physics only at recorded samples: ``mj_step(m, d, n)`` runs
+the steps between them in C, and each sample is read between ``mj_step1`` and ``mj_step2``
+so the sensors describe the state at exactly the sample time. Any MuJoCo warning, a
+non-finite state or a divergence (|tip| > 2 L) stops the run with the time it happened.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from ..maneuver import BangBang
+from ..mjcf import Chain
+from ..trajectory import Trajectory
+from .common import SimulationError, TimeGrid
+
+__all__ = ["SensorMap", "simulate", "feedforward"]
+
+
+class SensorMap:
+    """Named sensor slices into ``d.sensordata`` (resolved once, used every sample)."""
+
+    def __init__(self, m: mujoco.MjModel, sen_names):
+        def adr(name):
+            s = m.sensor(name)
+            return int(s.adr[0]), int(s.dim[0])
+
+        def one(name, k=0):
+            a, _ = adr(name)
+            return a + k
+        self.hub = np.array([one("hub_x_pos"), one("hub_y_pos"), one("hub_theta_pos")])
+        self.hub_rate = np.array([one("hub_x_vel"), one("hub_y_vel"), one("hub_theta_vel")])
+        self.cm = np.array([one("cm_pos", 0), one("cm_pos", 1)])
+        self.cm_vel = np.array([one("cm_vel", 0), one("cm_vel", 1)])
+        self.tip = one("tip_pos_hub", 1)
+        self.tip_ang, self.tip_rate = one("tip_ang"), one("tip_rate")
+        self.sen_ang = np.array([one(f"{s}_ang") for s in sen_names], dtype=int)
+        self.sen_rate = np.array([one(f"{s}_rate") for s in sen_names], dtype=int)
+
+
+def feedforward(man: BangBang, I_C: float, n_steps: int, dt: float) -> np.ndarray:
+    """Hub torque per step: I_C times the step average of Omega0' (exact angular impulse)."""
+    t = np.arange(n_steps) * dt
+    return I_C * (man.rate(t + dt) - man.rate(t)) / dt
+
+
+def _check(m, d, L, where=""):
+    """Raise on any MuJoCo warning or a non-finite state (cheap enough to call every sample)."""
+    if not np.isfinite(d.qvel.sum() + d.qpos.sum()):
+        raise SimulationError("MuJoCo: non-finite state", d.time)
+    counts = d.warning.number
+    if counts.any():
+        i = int(np.flatnonzero(counts)[0])
+        raise SimulationError(f"MuJoCo warning {mujoco.mjtWarning(i).name}{where}", d.time)
+
+
+def simulate(chain: Chain, man: BangBang, grid: TimeGrid, *, scenario: str, I_C: float,
+             progress=None, keep_qpos: bool = False):
+    """Open-loop run of the truth plant under the maneuver feedforward.
+
+    Returns the :class:`Trajectory`, or ``(trajectory, qpos)`` with ``keep_qpos`` (the joint
+    positions at every sample, for rendering).
+    """
+    m = chain.model
+    if abs(m.opt.timestep - grid.dt) > 1e-15:
+        raise ValueError(f"time grid dt {grid.dt} differs from the model's {m.opt.timestep}")
+    d = mujoco.MjData(m)
+    sm = SensorMap(m, chain.sen_names)
+    a_T3 = m.actuator("T3").id
+    ff = feedforward(man, I_C, grid.n_steps, grid.dt)
+    ns, m2, nu = grid.n_samples, len(chain.sen_names), m.nu
+    S = np.zeros((ns, len(d.sensordata)))
+    U = np.zeros((ns, nu))
+    Q = np.zeros((ns, m.nq))
+    L = chain.hb.L
+    wall = time.perf_counter()
+    step = 0
+    for k in range(ns):
+        mujoco.mj_step1(m, d)                    # sensors (pos, vel) at t = step * dt
+        S[k] = d.sensordata
+        Q[k] = d.qpos
+        if abs(S[k, sm.tip]) > 2 * L:
+            raise SimulationError("MuJoCo: diverged (|tip| > 2 L)", d.time)
+        if step >= grid.n_steps:
+            U[k] = d.ctrl
+            break
+        d.ctrl[a_T3] = ff[step]
+        U[k] = d.ctrl
+        mujoco.mj_step2(m, d)
+        step += 1
+        end = step + grid.decim - 1
+        while step < end:                        # runs of constant feedforward, in C
+            run = step + 1
+            while run < end and ff[run] == ff[step]:
+                run += 1
+            d.ctrl[a_T3] = ff[step]
+            mujoco.mj_step(m, d, run - step)
+            step = run
+        _check(m, d, L)
+        if progress is not None:
+            progress.update(d.time)
+    wall = time.perf_counter() - wall
+    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall)
+    return (traj, Q) if keep_qpos else traj
+
+
+def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
+    t = grid.t
+    theta0, Om0 = man.angle(t), man.rate(t)
+    c, s = np.cos(theta0), np.sin(theta0)
+    cm = S[:, sm.cm]
+    cmv = S[:, sm.cm_vel]
+    # mass-centre point and its velocity in the commanded (rotating) frame
+    dx, dy = c * cm[:, 0] + s * cm[:, 1], -s * cm[:, 0] + c * cm[:, 1]
+    hub = S[:, sm.hub]
+    v_hub = np.column_stack([dx, dy, hub[:, 2] - theta0])
+    sensors = np.stack([S[:, sm.sen_ang], S[:, sm.sen_rate]], axis=2)
+    meta = {"dt": grid.dt, "steps": grid.n_steps, "wall_s": wall,
+            "steps_per_s": grid.n_steps / wall if wall > 0 else float("nan"),
+            "links": chain.links, "rule": chain.rule}
+    meta.update(extra_meta or {})
+    return Trajectory(plant="mujoco", scenario=scenario, t=t, hub=hub, hub_rate=S[:, sm.hub_rate],
+                      v_hub=v_hub, tip=S[:, sm.tip], tip_angle=S[:, sm.tip_ang], sensors=sensors,
+                      controls=U, theta0=theta0, meta=meta)
