@@ -15,6 +15,8 @@ definitions, so comparison and plotting never care where a trajectory came from:
 * ``controls``   (T, 3 + p)  actuator commands [T1, T2, T3, T_e...] [N, N, N m, N m]
                          including the maneuver feedforward on T3
 * ``theta0``     (T,)    commanded hub angle [rad]
+* ``tip_est``    (T,)    closed loop only: tip deflection implied by the observer's estimate [m]
+* ``f_est``      (T, n_W/2) closed loop only: the observer's disturbance estimate f_E_hat
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -30,6 +33,7 @@ from .io import atomic_path
 __all__ = ["Trajectory"]
 
 _ARRAYS = ("t", "hub", "hub_rate", "v_hub", "tip", "tip_angle", "sensors", "controls", "theta0")
+_OPTIONAL = ("tip_est", "f_est")
 
 
 @dataclass(frozen=True)
@@ -46,12 +50,14 @@ class Trajectory:
     controls: np.ndarray
     theta0: np.ndarray
     meta: dict = field(default_factory=dict)   # dt, wall_s, steps, failure info, ...
+    tip_est: Optional[np.ndarray] = None
+    f_est: Optional[np.ndarray] = None
 
     def __post_init__(self):
         T = len(self.t)
-        for name in _ARRAYS:
+        for name in _ARRAYS + _OPTIONAL:
             a = getattr(self, name)
-            if len(a) != T:
+            if a is not None and len(a) != T:
                 raise ValueError(f"Trajectory.{name}: {len(a)} samples, expected {T} (time is axis 0)")
 
     @property
@@ -66,19 +72,23 @@ class Trajectory:
         """Atomic ``.npz``: arrays plus plant, scenario and meta (as JSON)."""
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as f:
+                opt = {k: getattr(self, k) for k in _OPTIONAL if getattr(self, k) is not None}
                 np.savez(f, plant=self.plant, scenario=self.scenario,
-                         meta=json.dumps(self.meta), **{k: getattr(self, k) for k in _ARRAYS})
+                         meta=json.dumps(self.meta), **{k: getattr(self, k) for k in _ARRAYS}, **opt)
 
     @classmethod
     def load(cls, path) -> "Trajectory":
         with np.load(Path(path), allow_pickle=False) as z:
-            kw = {k: z[k] for k in _ARRAYS}
+            kw = {k: z[k] for k in _ARRAYS + _OPTIONAL if k in z.files}
             return cls(plant=str(z["plant"]), scenario=str(z["scenario"]),
                        meta=json.loads(str(z["meta"])), **kw)
 
     def equals(self, other: "Trajectory", rtol=0.0, atol=0.0) -> bool:
-        return all(np.allclose(getattr(self, k), getattr(other, k), rtol=rtol, atol=atol)
-                   for k in _ARRAYS)
+        def same(a, b):
+            if a is None or b is None:
+                return a is None and b is None
+            return a.shape == b.shape and np.allclose(a, b, rtol=rtol, atol=atol)
+        return all(same(getattr(self, k), getattr(other, k)) for k in _ARRAYS + _OPTIONAL)
 
 
 assert {f.name for f in fields(Trajectory)} >= set(_ARRAYS)

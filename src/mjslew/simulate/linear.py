@@ -123,12 +123,18 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
     u = np.zeros(3 + plant.p)
+    est = hasattr(controller, "tip_estimate")
+    TE = np.zeros(ns) if est else None
+    FE = np.zeros((ns, len(controller.f_estimate()))) if est else None
+    step_fn = controller.step if hasattr(controller, "step") else controller
     wall = time.perf_counter()
     k = 0
     for i in range(grid.n_steps + 1):
         t = i * dt
+        if est and i % grid.decim == 0:           # estimate of the state at t (before this step's update)
+            TE[k], FE[k] = controller.tip_estimate(), controller.f_estimate()
         if controller is not None:
-            u = np.asarray(controller(t, plant.measure(x)), dtype=float)
+            u = np.asarray(step_fn(t, plant.measure(x)), dtype=float)
         if i % grid.decim == 0:
             X[k], U[k] = x, u
             k += 1
@@ -157,8 +163,9 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     controls[:, 2] += I_C * _step_average_accel(man, tt, dt)
     return Trajectory(plant="linear", scenario=scenario, t=tt, hub=hub, hub_rate=hub_rate,
                       v_hub=Y[:, :3].copy(), tip=X @ plant.tip_row, tip_angle=theta0 + X @ plant.tip_ang_row,
-                      sensors=sensors, controls=controls, theta0=theta0,
-                      meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N})
+                      sensors=sensors, controls=controls, theta0=theta0, tip_est=TE, f_est=FE,
+                      meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
+                            "closed_loop": controller is not None})
 
 
 def _step_average_accel(man: BangBang, t, dt):

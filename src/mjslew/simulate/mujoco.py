@@ -130,3 +130,104 @@ def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
     return Trajectory(plant="mujoco", scenario=scenario, t=t, hub=hub, hub_rate=S[:, sm.hub_rate],
                       v_hub=v_hub, tip=S[:, sm.tip], tip_angle=S[:, sm.tip_ang], sensors=sensors,
                       controls=U, theta0=theta0, meta=meta)
+
+
+# ------------------------------------------------------------------------------------------
+# closed loop: the compensator as a per-step control callback
+# ------------------------------------------------------------------------------------------
+
+from contextlib import contextmanager  # noqa: E402
+
+
+@contextmanager
+def control_callback(fn):
+    """Install ``fn`` as MuJoCo's process-global ``mjcb_control``; always removed on exit."""
+    mujoco.set_mjcb_control(fn)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> np.ndarray:
+    """Perturbed measurements from sensor data (layout of :mod:`mjslew.controller`)."""
+    c, s = np.cos(theta0), np.sin(theta0)
+    px, py = sd[sm.cm[0]], sd[sm.cm[1]]
+    vx, vy = sd[sm.cm_vel[0]], sd[sm.cm_vel[1]]
+    dx, dy = c * px + s * py, -s * px + c * py
+    # rate in the commanded frame: R^T v - Omega0 J r
+    ddx, ddy = c * vx + s * vy + Omega0 * dy, -s * vx + c * vy - Omega0 * dx
+    return np.concatenate([[dx, dy, sd[sm.hub[2]] - theta0, ddx, ddy, sd[sm.hub_rate[2]] - Omega0],
+                           sd[sm.sen_ang] - theta0, sd[sm.sen_rate] - Omega0])
+
+
+def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, scenario: str, I_C: float,
+                    progress=None, keep_qpos: bool = False, callback=None):
+    """Closed-loop run: ``runtime.step(t, y)`` runs inside ``mjcb_control`` at every physics step.
+
+    ``callback`` replaces the Python callback (e.g. a compiled one from :mod:`mjslew.fastcb`);
+    it must write all actuators itself.
+    """
+    m = chain.model
+    d = mujoco.MjData(m)
+    sm = SensorMap(m, chain.sen_names)
+    ff = feedforward(man, I_C, grid.n_steps + 1, grid.dt)
+    ff[-1] = 0.0
+    acts = np.array([m.actuator(n).id for n in ("T1", "T2", "T3") + tuple(chain.act_names)])
+    dt = grid.dt
+    failure = []
+    runtime.reset()
+
+    def py_callback(m_, d_):
+        try:
+            t = d_.time
+            k = min(int(round(t / dt)), len(ff) - 1)
+            W, _ = man.scalars(t)
+            y = measurement(sm, d_.sensordata, float(man.angle(t)), W)
+            u = runtime.step(t, y)
+            u[2] += ff[k]
+            d_.ctrl[acts] = u
+        except Exception as e:  # noqa: BLE001 - reported after the step, never swallowed
+            failure.append(e)
+            raise
+
+    cb = callback if callback is not None else py_callback
+    ns = grid.n_samples
+    S = np.zeros((ns, len(d.sensordata)))
+    U = np.zeros((ns, m.nu))
+    Q = np.zeros((ns, m.nq)) if keep_qpos else None
+    TE = np.zeros(ns)
+    FE = np.zeros((ns, len(runtime.f_estimate())))
+    L = chain.hb.L
+    wall = time.perf_counter()
+    with control_callback(cb):
+        for k in range(ns):
+            if callback is None:
+                TE[k], FE[k] = runtime.tip_estimate(), runtime.f_estimate()
+            mujoco.mj_step1(m, d)                # sensors at t, then the control callback
+            if failure:
+                raise failure[0]
+            S[k] = d.sensordata
+            U[k] = d.ctrl
+            if keep_qpos:
+                Q[k] = d.qpos
+            if abs(S[k, sm.tip]) > 2 * L:
+                raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", d.time)
+            if k == ns - 1:
+                break
+            mujoco.mj_step2(m, d)
+            if grid.decim > 1:
+                mujoco.mj_step(m, d, grid.decim - 1)
+            if failure:
+                raise failure[0]
+            _check(m, d, L, " (closed loop)")
+            if progress is not None:
+                progress.update(d.time)
+    wall = time.perf_counter() - wall
+    if callback is not None and hasattr(callback, "estimates"):
+        TE, FE = callback.estimates(S)
+    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall,
+                       extra_meta={"closed_loop": True})
+    import dataclasses
+    traj = dataclasses.replace(traj, tip_est=TE, f_est=FE)
+    return (traj, Q) if keep_qpos else traj

@@ -1,0 +1,126 @@
+"""The compensator in the loop: one step of observer, control law and rigid-body control.
+
+Every physics step k, with the plant's measurements y_k of the state at t_k (MuJoCo: the
+sensors evaluated in ``mj_step1``, before the control callback), the runtime
+
+1. forms the perturbed measurements (sensor minus commanded motion): the beam angles and
+   rates relative to the hub's, y_m = [C_e* v_e; C_e* v_e'] (eqs. 3g, 8);
+2. advances the observer, eq. (31), from t_{k-1} to t_k (a *current* estimator: the estimate
+   used for u_k already contains y_k), by Heun's second-order method with the input u_{k-1}
+   held (what the plant saw) and the measurement taken at both ends of the step:
+       g(eta, t, y) = (A_EE + K_E C_E)(t) eta + B_E u_{k-1} - K_E(t) y
+       eta_k = eta + dt/2 [g(eta, t_{k-1}, y_{k-1}) + g(eta + dt g(...), t_k, y_k)];
+   a predictor form (estimate from y_{k-1} only) adds a full step of delay, which at 1 ms is
+   enough to destabilise the lightly damped spillover pole of the paper's Fig. 6 design;
+3. computes  u_C = K_C(t_k) z_C_hat,  u_D = K_D f_E_hat  (u_D only during the maneuver),
+   T_e = u_C + u_D (eq. 40); the rigid-body controls [T1, T2] = K_t(t) [v_t; v_t'],
+   T_r = K_r [v3; v3'] with v3 corrected by the estimated elastic part E3^T v_hat;
+   T3 = T_r - sum T_i (Sec. II).
+
+Measurement layout (both plants): y = [dx, dy, dtheta, dx', dy', dtheta', angles - theta0 (m/2),
+rates - Omega0 (m/2)], (dx, dy) the mass-centre point in the commanded frame.
+The same object closes the loop on the linear model and, through :mod:`mjslew.simulate.mujoco`,
+on MuJoCo; :mod:`mjslew.fastcb` is a compiled twin of :meth:`Runtime.step`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["Runtime"]
+
+
+class Runtime:
+    """Per-step compensator of a :class:`mjslew.compensator.Design`."""
+
+    def __init__(self, design, *, accommodation: bool = True, rigid: bool = True, dt: float,
+                 hold_compensation: bool = True):
+        self.design, self.dt = design, dt
+        self.hold_compensation = hold_compensation
+        self.accommodation, self.rigid = accommodation, rigid
+        m = design.model
+        sch = design.schedule
+        self.sched = sch
+        self.n_C, self.n_O, self.n_f, self.p, self.m = m.n_C, m.n_O, m.n_f, m.p, m.m
+        self.m2 = m.m // 2
+        self.n_E = m.n_E
+        qm = m.qm
+        self.e1, self.e2 = qm.e1, qm.e2
+        k = (self.n_C + self.n_O) // 2            # estimated modes, in mode order
+        self.n_est = k
+        nc2, no2 = self.n_C // 2, self.n_O // 2
+        # indices of v_hat (positions) and v_hat' (rates) of modes 1..k inside eta (partition order)
+        self.ipos = np.r_[0:nc2, self.n_C:self.n_C + no2]
+        self.irate = np.r_[nc2:self.n_C, self.n_C + no2:self.n_C + self.n_O]
+        self.E3 = qm.E3[:k].copy()
+        self.tip_w = qm.tip_w[:k].copy()
+        self.B_E, self.C_E = sch.B_E, sch.C_E
+        self.reset()
+
+    def reset(self):
+        self.eta = np.zeros(self.n_E)             # [z_C_hat; z_O_hat; f_E_hat], eq. (31)
+        self.last_u = np.zeros(3 + self.p)
+        self._prev = None                         # (t, y_m, u_e) of the previous step
+
+    # --- gains at time t (linear interpolation of the precomputed schedule) -------------
+    def _gains(self, t):
+        s = self.sched
+        if s.t_switch[0] <= t < s.t_switch[2]:
+            k = int(np.searchsorted(s.t, t, side="right")) - 1
+            k = min(max(k, 0), len(s.t) - 2)
+            w = min(max((t - s.t[k]) / (s.t[k + 1] - s.t[k]), 0.0), 1.0)
+            lerp = lambda a: (1.0 - w) * a[k] + w * a[k + 1]      # noqa: E731
+            K_D = s.K_D_stack[0 if t < s.t_switch[1] else 1]
+            return lerp(s.K_C_stack), lerp(s.K_E_stack), lerp(s.A_EE_stack), lerp(s.K_t_stack), K_D
+        return s.K_C_bar, s.K_E_bar, s.A_EE_bar, s.K_t_bar, None
+
+    def step(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Controls u = [T1, T2, T3 (perturbation), T_e (p)] for [t, t + dt), from y at t."""
+        m2 = self.m2
+        # 1. perturbed beam measurements relative to the hub, eq. (3g)
+        y_m = np.concatenate([y[6:6 + m2] - y[2], y[6 + m2:6 + 2 * m2] - y[5]])
+        # 2. observer, eq. (31), from the previous step to t (Heun, measurement at both ends)
+        if self._prev is not None:
+            t0, y0, u0 = self._prev
+            h = t - t0
+            _, KE0, AE0, _, _ = self._gains(t0)
+            _, KE1, AE1, _, _ = self._gains(t)
+            b = self.B_E @ u0
+            eta = self.eta
+            g0 = (AE0 + KE0 @ self.C_E) @ eta + b - KE0 @ y0
+            pred = eta + h * g0
+            g1 = (AE1 + KE1 @ self.C_E) @ pred + b - KE1 @ y_m
+            self.eta = eta + (0.5 * h) * (g0 + g1)
+        K_C, K_E, A_EE, K_t, K_D = self._gains(t)
+        eta = self.eta
+        if self.hold_compensation and self._prev is not None:
+            # the zero-order hold applies u_k over [t_k, t_k + dt): on average it acts dt/2
+            # late, so evaluate the control law on the estimate projected to the midpoint
+            g = (A_EE + K_E @ self.C_E) @ eta + self.B_E @ self._prev[2] - K_E @ y_m
+            eta = eta + (0.5 * self.dt) * g
+        # 3. control, eq. (40)
+        u_e = K_C @ eta[:self.n_C]
+        if self.accommodation and K_D is not None:
+            u_e = u_e + K_D @ eta[self.n_C + self.n_O:]
+        u = np.zeros(3 + self.p)
+        u[3:] = u_e
+        if self.rigid:
+            x_t = np.array([y[0], y[1], y[3], y[4]]) / self.e1
+            v3 = (y[2] - self.E3 @ eta[self.ipos]) / self.e2
+            v3d = (y[5] - self.E3 @ eta[self.irate]) / self.e2
+            u[0:2] = K_t @ x_t
+            T_r = float((self.sched.K_r @ np.array([v3, v3d]))[0])
+            u[2] = T_r - u_e.sum()                # T3 = T_r - sum T_i
+        else:
+            u[2] = -u_e.sum()
+        self._prev = (t, y_m, u_e)
+        self.last_u = u
+        return u
+
+    # --- estimates for reporting --------------------------------------------------------
+    def tip_estimate(self) -> float:
+        """Tip deflection implied by the estimated modes [m]."""
+        return float(self.tip_w @ self.eta[self.ipos])
+
+    def f_estimate(self) -> np.ndarray:
+        return self.eta[self.n_C + self.n_O:].copy()
