@@ -254,6 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated hub accelerations [rad/s^2]")
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=cmd_validity)
+
+    from . import design_cli
+    design_cli.add_parser(sub)
     return p
 
 

@@ -122,6 +122,7 @@ class Compensator:
     rigid_r: float = 1.0e-4                  # control weight of the rigid-body LQR
     grid_dt: float = 1.0e-3                  # [s] spacing of the precomputed gain schedule
     S1_scale: float = 1.0                    # S(t_h) = S1_scale * S_bar_0 (eq. 19; Fig. 4 uses 0.85)
+    observer_start: str = "paper"            # P at the 2nd half-interval: "paper" (P_bar_0) | "continue" (P(t_1-))
 
 
 @dataclass(frozen=True)
@@ -141,6 +142,9 @@ class Controller:
     kind: str = "paper"                      # "paper": reduced-order compensator of Secs. V-VII
     accommodation: bool = True               # disturbance accommodation u_D during the maneuver
     rigid: bool = True                       # rigid-body perturbation control T1, T2, T_r
+    compiled: bool = True                    # MuJoCo: numba control callback (False: readable Python one)
+    hold_compensation: bool = True           # evaluate u_k on the estimate at t_k + dt/2 (ZOH delay)
+    disturbance_reset: bool = True           # f_E_hat -> -f_E_hat at t_1, -> 0 at t_f (known switch times)
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,8 @@ def validate(s: Scenario) -> Scenario:
         _positive(f"compensator.{key}", getattr(c, key))
     if c.rigid_alpha < 0:
         raise ScenarioError(f"compensator.rigid_alpha = {c.rigid_alpha!r}: must be >= 0")
+    if c.observer_start not in ("paper", "continue"):
+        raise ScenarioError(f"compensator.observer_start = {c.observer_start!r}: must be 'paper' or 'continue'")
     if s.controller is not None:
         if s.controller.kind != "paper":
             raise ScenarioError(f"controller.kind = {s.controller.kind!r}: must be 'paper'")
