@@ -428,6 +428,7 @@
     <framepos objtype="site" objname="cm" name="cm_pos"/>
     <framelinvel objtype="site" objname="cm" name="cm_vel"/>
     <framepos objtype="site" objname="tip" reftype="site" refname="hub" name="tip_pos_hub"/>
+    <clock name="clock"/>
 
     <tendonpos tendon="tip_angle" name="tip_ang"/>
 

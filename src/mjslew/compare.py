@@ -32,6 +32,17 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
         i1 = tr.at(t1)
         out["tip_at_t1_m"] = float(tr.tip[i1])
         out["tip_at_t1_ft"] = float(m_to_ft(tr.tip[i1]))
+    # control effort: peaks per actuator and energy int sum T^2 dt (beam actuators; hub separately)
+    names = ["T1", "T2", "T3"] + [f"Te_{i}" for i in range(1, tr.controls.shape[1] - 2)]
+    dt = float(tr.t[1] - tr.t[0]) if len(tr.t) > 1 else 0.0
+    out["peak_torque"] = {n: float(np.max(np.abs(tr.controls[:, j]))) for j, n in enumerate(names)}
+    out["control_energy_beam_N2m2s"] = float(np.sum(tr.controls[:, 3:] ** 2) * dt)
+    out["control_energy_hub_N2m2s"] = float(np.sum(tr.controls[:, 2] ** 2) * dt)
+    if tr.tip_est is not None:
+        for label, th in (("t1", t1), ("tf", tf)):
+            if th is not None:
+                i = tr.at(th)
+                out[f"observer_tip_error_at_{label}_m"] = float(abs(tr.tip_est[i] - tr.tip[i]))
     if "steps_per_s" in tr.meta:
         out["steps_per_s"] = float(tr.meta["steps_per_s"])
         out["real_time_factor"] = tr.duration / out["wall_s"] if out["wall_s"] > 0 else float("nan")

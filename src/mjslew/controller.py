@@ -17,6 +17,11 @@ sensors evaluated in ``mj_step1``, before the control callback), the runtime
    T_r = K_r [v3; v3'] with v3 corrected by the estimated elastic part E3^T v_hat;
    T3 = T_r - sum T_i (Sec. II).
 
+The disturbance -Omega0' Psi_bar is unknown in size but its switch times are those of the
+known command (eq. 10a): with ``disturbance_reset`` the estimate f_E_hat changes sign at t_1
+and is zeroed at t_f, instead of being re-learnt through the observer (the paper leaves this
+open; without it the stale estimate drives a transient after t_f).
+
 Measurement layout (both plants): y = [dx, dy, dtheta, dx', dy', dtheta', angles - theta0 (m/2),
 rates - Omega0 (m/2)], (dx, dy) the mass-centre point in the commanded frame.
 The same object closes the loop on the linear model and, through :mod:`mjslew.simulate.mujoco`,
@@ -34,9 +39,10 @@ class Runtime:
     """Per-step compensator of a :class:`mjslew.compensator.Design`."""
 
     def __init__(self, design, *, accommodation: bool = True, rigid: bool = True, dt: float,
-                 hold_compensation: bool = True):
+                 hold_compensation: bool = True, disturbance_reset: bool = True):
         self.design, self.dt = design, dt
         self.hold_compensation = hold_compensation
+        self.disturbance_reset = disturbance_reset
         self.accommodation, self.rigid = accommodation, rigid
         m = design.model
         sch = design.schedule
@@ -91,6 +97,13 @@ class Runtime:
             pred = eta + h * g0
             g1 = (AE1 + KE1 @ self.C_E) @ pred + b - KE1 @ y_m
             self.eta = eta + (0.5 * h) * (g0 + g1)
+            if self.disturbance_reset:
+                t1, tf = self.sched.t_switch[1], self.sched.t_switch[2]
+                f = slice(self.n_C + self.n_O, self.n_E)
+                if t0 < t1 <= t:
+                    self.eta[f] = -self.eta[f]
+                if t0 < tf <= t:
+                    self.eta[f] = 0.0
         K_C, K_E, A_EE, K_t, K_D = self._gains(t)
         eta = self.eta
         if self.hold_compensation and self._prev is not None:

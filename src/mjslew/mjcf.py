@@ -14,7 +14,8 @@ Structure (names are the public interface; nothing downstream uses integer indic
   ``Te_i`` (pure torques at ``act_i``, gear 0 0 0 0 0 1).
 * Sensors ``hub_{x,y,theta}_{pos,vel}``, ``cm_pos``/``cm_vel`` (world frame),
   ``tip_pos_hub`` (tip position in the hub frame: its y is the elastic tip deflection),
-  and absolute section angle/rate ``sen_i_ang``/``sen_i_rate``, ``tip_ang``/``tip_rate``.
+  absolute section angle/rate ``sen_i_ang``/``sen_i_rate``, ``tip_ang``/``tip_rate``, and
+  ``clock`` (the simulation time, so a compiled control callback can read it).
   An absolute angle sensor is a fixed tendon summing ``hub_theta`` and the hinges inboard
   of the site: exact for the planar chain, and continuous through +-pi (no unwrapping).
 * Modal damping: a dense damping matrix C_bb on the hinge coordinates such that every
@@ -190,6 +191,7 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
     spec.add_sensor(name="cm_vel", type=S.mjSENS_FRAMELINVEL, objtype=SITE, objname="cm")
     spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
                     reftype=SITE, refname="hub")
+    spec.add_sensor(name="clock", type=S.mjSENS_CLOCK)          # d.time, for compiled callbacks
     for sn in sen_names + ["tip"]:
         tn = f"{sn}_angle"
         spec.add_sensor(name=f"{sn}_ang", type=S.mjSENS_TENDONPOS, objtype=T_, objname=tn)

@@ -24,6 +24,7 @@ class RunResult:
     summary: dict
     chain: object
     qpos: object = None         # MuJoCo joint positions per sample (when asked for)
+    design: object = None       # compensator Design of a closed-loop scenario
 
 
 def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
@@ -37,16 +38,33 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None
+    design = None
+    if s.controller is not None:
+        from .compensator import design as make_design
+        design = make_design(s)
+
+    def runtime():
+        from .controller import Runtime
+        k = s.controller
+        return Runtime(design, dt=grid.dt, accommodation=k.accommodation, rigid=k.rigid,
+                       hold_compensation=k.hold_compensation, disturbance_reset=k.disturbance_reset)
     if "linear" in plants:
         qm = quasimodal.from_scenario(s)
         plant = lin.LinearPlant(qm, man)
         pr = Progress("linear", grid.t[-1], quiet=quiet)
-        trajs["linear"] = lin.simulate(plant, grid, scenario=s.name, I_C=I_C, d=s.cm_offset, progress=pr)
+        trajs["linear"] = lin.simulate(plant, grid, scenario=s.name, I_C=I_C, d=s.cm_offset, progress=pr,
+                                       controller=runtime() if design is not None else None)
         pr.close()
     if "mujoco" in plants:
         pr = Progress("mujoco", grid.t[-1], quiet=quiet)
-        res = mjsim.simulate(chain, man, grid, scenario=s.name, I_C=I_C, progress=pr, keep_qpos=keep_qpos)
+        if design is None:
+            res = mjsim.simulate(chain, man, grid, scenario=s.name, I_C=I_C, progress=pr, keep_qpos=keep_qpos)
+        else:
+            res = mjsim.simulate_closed(chain, man, grid, runtime(), scenario=s.name, I_C=I_C, progress=pr,
+                                        keep_qpos=keep_qpos, compiled=s.controller.compiled)
         pr.close()
         trajs["mujoco"], qpos = res if keep_qpos else (res, None)
-    return RunResult(scenario=s, trajectories=trajs, summary=summary(trajs, tf=man.tf, t1=man.t1),
-                     chain=chain, qpos=qpos)
+    sm = summary(trajs, tf=man.tf, t1=man.t1)
+    if design is not None:
+        sm["design"] = {"alpha": design.alpha, "beta": design.beta, "design_wall_s": design.design_wall_s}
+    return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos, design=design)

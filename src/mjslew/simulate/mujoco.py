@@ -161,12 +161,37 @@ def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> 
                            sd[sm.sen_ang] - theta0, sd[sm.sen_rate] - Omega0])
 
 
-def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, scenario: str, I_C: float,
-                    progress=None, keep_qpos: bool = False, callback=None):
-    """Closed-loop run: ``runtime.step(t, y)`` runs inside ``mjcb_control`` at every physics step.
+def _check_chunk(m, d, H, sm, nsd, L, t_start, dt, decim):
+    """After a chunk of compiled steps: report a warning, NaN or divergence with its time.
 
-    ``callback`` replaces the Python callback (e.g. a compiled one from :mod:`mjslew.fastcb`);
-    it must write all actuators itself.
+    MuJoCo resets the state on a bad acceleration, so the time is taken from the recorded
+    history: the last sample before the first bad (non-finite, diverged or rewound) row.
+    """
+    bad = bool(d.warning.number.any()) or not np.isfinite(d.qvel.sum() + d.qpos.sum())
+    rows = H[:, :nsd]
+    tip = rows[:, sm.tip]
+    clock = rows[:, m.sensor("clock").adr[0]]
+    rec = ~np.isnan(clock)
+    diverged = rec & ~(np.abs(tip) <= 2 * L)
+    if not (bad or diverged.any()):
+        return
+    good_t = clock[rec & ~diverged]
+    t_fail = float(good_t.max()) + dt * decim if good_t.size else t_start
+    if diverged.any():
+        t_fail = float(clock[np.flatnonzero(diverged)[0]])
+        raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", t_fail)
+    counts = d.warning.number
+    what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
+        else "MuJoCo: non-finite state"
+    raise SimulationError(f"{what} (closed loop, compiled callback)", t_fail)
+
+
+def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, scenario: str, I_C: float,
+                    progress=None, keep_qpos: bool = False, compiled: bool = False):
+    """Closed-loop run: the compensator runs inside ``mjcb_control`` at every physics step.
+
+    ``compiled`` selects the numba twin of ``runtime.step`` (:mod:`mjslew.fastcb`) instead of
+    the Python callback; both give the same trajectory to round-off.
     """
     m = chain.model
     d = mujoco.MjData(m)
@@ -187,47 +212,70 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
             u = runtime.step(t, y)
             u[2] += ff[k]
             d_.ctrl[acts] = u
-        except Exception as e:  # noqa: BLE001 - reported after the step, never swallowed
+        except Exception as e:  # noqa: BLE001 - re-raised by the driver after the step
             failure.append(e)
             raise
 
-    cb = callback if callback is not None else py_callback
     ns = grid.n_samples
-    S = np.zeros((ns, len(d.sensordata)))
-    U = np.zeros((ns, m.nu))
-    Q = np.zeros((ns, m.nq)) if keep_qpos else None
-    TE = np.zeros(ns)
-    FE = np.zeros((ns, len(runtime.f_estimate())))
+    nsd, nu, nq = len(d.sensordata), m.nu, m.nq
     L = chain.hb.L
-    wall = time.perf_counter()
-    with control_callback(cb):
-        for k in range(ns):
-            if callback is None:
+    if compiled:
+        from ..fastcb import FastController
+        fc = FastController(runtime, model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff)
+        nE = len(fc.eta)
+        H = np.full((ns, nsd + nu + nE + nq), np.nan)
+        cb = fc.install_pointer(H, grid.decim)
+        chunk = grid.decim * max(1, int(round(0.25 / (grid.decim * dt))))   # ~0.25 s of physics per call
+        wall = time.perf_counter()
+        with control_callback(cb):
+            done = 0
+            while done < grid.n_steps:
+                n = min(chunk, grid.n_steps - done)
+                t_start = d.time
+                mujoco.mj_step(m, d, n)
+                done += n
+                _check_chunk(m, d, H, sm, nsd, L, t_start, dt, grid.decim)
+                if progress is not None:
+                    progress.update(d.time)
+            mujoco.mj_step1(m, d)               # the last sample: the callback records it
+        S, U = H[:, :nsd], H[:, nsd:nsd + nu]
+        eta = H[:, nsd + nu:nsd + nu + nE]
+        Q = H[:, nsd + nu + nE:] if keep_qpos else None
+        TE = eta[:, runtime.ipos] @ runtime.tip_w
+        FE = eta[:, runtime.n_C + runtime.n_O:]
+        _check_chunk(m, d, H, sm, nsd, L, 0.0, dt, grid.decim)
+    else:
+        S = np.zeros((ns, nsd))
+        U = np.zeros((ns, nu))
+        Q = np.zeros((ns, nq)) if keep_qpos else None
+        TE = np.zeros(ns)
+        FE = np.zeros((ns, len(runtime.f_estimate())))
+        wall = time.perf_counter()
+        with control_callback(py_callback):
+            for k in range(ns):
+                mujoco.mj_step1(m, d)            # sensors at t, then the control callback
+                if failure:
+                    raise failure[0]
+                S[k] = d.sensordata
+                U[k] = d.ctrl
                 TE[k], FE[k] = runtime.tip_estimate(), runtime.f_estimate()
-            mujoco.mj_step1(m, d)                # sensors at t, then the control callback
-            if failure:
-                raise failure[0]
-            S[k] = d.sensordata
-            U[k] = d.ctrl
-            if keep_qpos:
-                Q[k] = d.qpos
-            if abs(S[k, sm.tip]) > 2 * L:
-                raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", d.time)
-            if k == ns - 1:
-                break
-            mujoco.mj_step2(m, d)
-            if grid.decim > 1:
-                mujoco.mj_step(m, d, grid.decim - 1)
-            if failure:
-                raise failure[0]
-            _check(m, d, L, " (closed loop)")
-            if progress is not None:
-                progress.update(d.time)
+                if keep_qpos:
+                    Q[k] = d.qpos
+                if not abs(S[k, sm.tip]) <= 2 * L:
+                    raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", d.time)
+                if k == ns - 1:
+                    break
+                mujoco.mj_step2(m, d)
+                if grid.decim > 1:
+                    mujoco.mj_step(m, d, grid.decim - 1)
+                if failure:
+                    raise failure[0]
+                _check(m, d, L, " (closed loop)")
+                if progress is not None:
+                    progress.update(d.time)
     wall = time.perf_counter() - wall
-    if callback is not None and hasattr(callback, "estimates"):
-        TE, FE = callback.estimates(S)
-    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall,
-                       extra_meta={"closed_loop": True})
     import dataclasses
+    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall,
+                       extra_meta={"closed_loop": True, "compiled_callback": bool(compiled)})
     traj = dataclasses.replace(traj, tip_est=TE, f_est=FE)
     return (traj, Q) if keep_qpos else traj

@@ -1,0 +1,109 @@
+"""The compensator in the loop, on the linear model and on MuJoCo."""
+import mujoco
+import numpy as np
+import pytest
+
+from mjslew import compensator, mjcf, quasimodal, scenario
+from mjslew.controller import Runtime
+from mjslew.maneuver import BangBang
+from mjslew.run import run
+from mjslew.simulate import SimulationError
+from mjslew.simulate import linear as lin
+from mjslew.simulate import mujoco as mjsim
+from mjslew.simulate.common import time_grid
+from mjslew.units import FT
+
+FIG6 = "paper-fig6"
+
+
+@pytest.fixture(scope="module")
+def fig6():
+    s = scenario.load(FIG6)
+    return s, run(s)
+
+
+def test_fig6_flies_on_mujoco_and_agrees_with_linear(fig6):
+    """Fig. 6 claim: tip error < 0.008 ft as t -> t_h. Our reconstructed beam settles at the
+    quasi-static residual of the K_D accommodation, 0.019-0.020 ft on both plants (2.4x the
+    claim; README / claims.md say why). Asserted: the measured value with a 10 % margin, the
+    residual vibration after the slew, and plant agreement (issue target NRMSE <= 5 %)."""
+    s, res = fig6
+    sm = res.summary
+    man = BangBang.from_scenario(s)
+    for plant in ("linear", "mujoco"):
+        assert abs(sm[plant]["tip_at_tf_m"]) < 0.022 * FT
+        assert abs(sm[plant]["tip_at_t1_m"]) < 0.022 * FT
+        assert sm[plant]["residual_tip_rms_m"] < 0.01 * FT
+    assert sm["tip_nrmse"] <= 0.05
+    # the slew still happens: hub at 180 deg at t_f within 0.1 deg
+    mj = res.trajectories["mujoco"]
+    assert abs(np.degrees(mj.hub[mj.at(man.tf), 2]) - 180.0) < 0.1
+    # versus the uncontrolled slew (Fig. 2: ~11.5 ft peak), the peak falls by ~two orders
+    assert sm["mujoco"]["max_abs_tip_ft"] < 0.5
+
+
+def test_observer_tracks_the_tip_on_the_linear_plant(fig6):
+    s, res = fig6
+    tr = res.trajectories["linear"]
+    man = BangBang.from_scenario(s)
+    post = tr.t > man.tf + 1.0
+    # after the slew the estimate follows the actual tip to a fraction of a millimetre
+    assert np.max(np.abs(tr.tip_est[post] - tr.tip[post])) < 5e-4
+
+
+def _short(name="paper-fig6", **kw):
+    s = scenario.load(FIG6, ["maneuver.post_s=0.3"])
+    des = compensator.design(s)
+    man = BangBang.from_scenario(s)
+    ch = mjcf.build(s)
+    g = time_grid(man.tf + s.maneuver.post_s, ch.timestep)
+    return s, des, man, ch, g
+
+
+def test_compiled_callback_equals_python_callback():
+    s, des, man, ch, g = _short()
+    a = mjsim.simulate_closed(ch, man, g, Runtime(des, dt=g.dt), scenario=s.name, I_C=s.inertia_cm)
+    b = mjsim.simulate_closed(ch, man, g, Runtime(des, dt=g.dt), scenario=s.name, I_C=s.inertia_cm,
+                              compiled=True)
+    # same arithmetic in a different summation order: agreement to round-off
+    scale = np.abs(a.controls).max()
+    assert np.max(np.abs(a.controls - b.controls)) < 1e-9 * scale
+    assert np.max(np.abs(a.tip - b.tip)) < 1e-12
+    assert np.max(np.abs(a.tip_est - b.tip_est)) < 1e-12
+
+
+class _Boom(Runtime):
+    def step(self, t, y):
+        if t > 0.05:
+            raise RuntimeError("controller failure")
+        return super().step(t, y)
+
+
+def test_callback_removed_after_a_run_that_raised():
+    s, des, man, ch, g = _short()
+    with pytest.raises(RuntimeError, match="controller failure"):
+        mjsim.simulate_closed(ch, man, g, _Boom(des, dt=g.dt), scenario=s.name, I_C=s.inertia_cm)
+    assert mujoco.get_mjcb_control() is None
+    # the compiled path too: a diverging loop (gains x 1e4) raises with a time and cleans up
+    import dataclasses
+    bad = Runtime(des, dt=g.dt)
+    bad.sched = dataclasses.replace(bad.sched, K_C_stack=bad.sched.K_C_stack * 1e4)
+    with pytest.raises(SimulationError) as e:
+        mjsim.simulate_closed(ch, man, g, bad, scenario=s.name, I_C=s.inertia_cm, compiled=True)
+    assert "at t = " in str(e.value)
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_control_reduces_residual_vibration_by_orders_of_magnitude():
+    s = scenario.load(FIG6)
+    man = BangBang.from_scenario(s)
+    dt = mjcf.build(s).timestep
+    g = time_grid(man.tf + 3.0, dt)
+    qm = quasimodal.from_scenario(s)
+    open_ = lin.simulate(lin.LinearPlant(qm, man), g, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset)
+    closed = lin.simulate(lin.LinearPlant(qm, man), g, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset,
+                          controller=Runtime(compensator.design(s), dt=dt))
+    post = g.t > man.tf
+    rms = lambda x: np.sqrt(np.mean(x[post] ** 2))  # noqa: E731
+    # more than two orders of magnitude (measured 560x: the quasi-static offset released at t_f)
+    assert rms(closed.tip) < 5e-3 * rms(open_.tip)
