@@ -131,10 +131,10 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     k = 0
     for i in range(grid.n_steps + 1):
         t = i * dt
-        if est and i % grid.decim == 0:           # estimate of the state at t (before this step's update)
-            TE[k], FE[k] = controller.tip_estimate(), controller.f_estimate()
         if controller is not None:
             u = np.asarray(step_fn(t, plant.measure(x)), dtype=float)
+        if est and i % grid.decim == 0:           # estimate at t (after the update with y(t))
+            TE[k], FE[k] = controller.tip_estimate(), controller.f_estimate()
         if i % grid.decim == 0:
             X[k], U[k] = x, u
             k += 1
