@@ -4,7 +4,10 @@
 
 * MuJoCo open loop (mjslew's driver: feedforward, sensor reads, failure checks) steps/s
   over the raw ``mj_step(m, d, n)`` C loop of the same model;
-* linear LTV model real-time factor.
+* linear LTV model real-time factor;
+* closed loop (the compensator in ``mjcb_control``, scenario paper-fig6): compiled (numba)
+  callback and readable Python callback, steps/s over the raw C loop of the *same* model;
+* compensator design time (both half-intervals, both Riccati DEs, K_D).
 """
 import sys
 import time
@@ -50,5 +53,35 @@ def main(name="paper"):
     print(f"  linear LTV model (RK4 @ dt)  {grid.n_steps / lin_wall:10.0f} steps/s   {sim_s / lin_wall:6.1f}x real time")
 
 
+def closed_loop(name="paper-fig6"):
+    from mjslew import compensator
+    from mjslew.controller import Runtime
+    s = scenario.load(name)
+    man = BangBang.from_scenario(s)
+    chain = mjcf.build(s)
+    grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep)
+    des = compensator.design(s)
+    mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
+                          I_C=s.inertia_cm, compiled=True)                  # compile / warm up
+    raw, fast = [], []
+    for _ in range(3):                       # interleaved, so load changes hit both alike
+        raw.append(raw_steps_per_s(chain.model, grid.n_steps))
+        tr = mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
+                                   I_C=s.inertia_cm, compiled=True)
+        fast.append(tr.meta["steps_per_s"])
+    tr = mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name, I_C=s.inertia_cm)
+    py = tr.meta["steps_per_s"]
+    raw_b, fast_b = max(raw), max(fast)
+    print(f"closed loop, scenario {s.name} ({len(s.actuators.positions)} actuators, "
+          f"{len(s.sensors.positions)} sensor pairs, observer order {des.model.n_E}):")
+    print(f"  raw mj_step C loop           {raw_b:10.0f} steps/s   {raw_b * chain.timestep:6.1f}x real time")
+    print(f"  compiled callback            {fast_b:10.0f} steps/s   {fast_b * chain.timestep:6.1f}x real time")
+    print(f"  ratio compiled / raw         {fast_b / raw_b:10.3f}   (target >= 0.8)")
+    print(f"  Python callback              {py:10.0f} steps/s   {py * chain.timestep:6.1f}x real time"
+          f"   ratio {py / raw_b:.3f}")
+    print(f"  design (paper-fig6)          {compensator.bench_design('paper-fig6'):10.3f} s (best of 3)")
+
+
 if __name__ == "__main__":
     main(*sys.argv[1:])
+    closed_loop()

@@ -206,6 +206,12 @@ def cmd_validity(args):
         print(f"wrote {out}/validity.json and validity.png")
 
 
+def cmd_figures(args):
+    from .reproduce import reproduce
+    reproduce(_out_dir(args.out), quiet=args.quiet, alternatives=not args.no_alternatives,
+              alpha_search=not args.no_search)
+
+
 # ----------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjslew", description=__doc__)
@@ -254,6 +260,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated hub accelerations [rad/s^2]")
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=cmd_validity)
+
+    q = sub.add_parser("figures", help="reproduce the paper's Figs. 2-8 on both plants and write claims.md")
+    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--no-alternatives", action="store_true", help="skip the table of alternative choices")
+    q.add_argument("--no-search", action="store_true", help="skip the supremum-time-constant alpha searches")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=cmd_figures)
 
     from . import design_cli
     design_cli.add_parser(sub)

@@ -103,19 +103,21 @@ if _HAVE_NUMBA:
         return 0 if t < t1 else 1
 
     @njit(cache=True)
-    def _deriv(F, I, AEE, KE, eta, b, y, out):
-        """out = (A_EE + K_E C_E) eta + b - K_E y."""
+    def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
+        """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b."""
         nE, m = I[I_NE], I[I_M]
         oce = I[_IO + 12]
+        for r in range(m):
+            acc = -y[r]
+            for j in range(nE):
+                acc += F[oce + r * nE + j] * eta[j]
+            ce[r] = acc
         for i in range(nE):
             acc = b[i]
             for j in range(nE):
                 acc += AEE[i * nE + j] * eta[j]
             for r in range(m):
-                ce = 0.0
-                for j in range(nE):
-                    ce += F[oce + r * nE + j] * eta[j]
-                acc += KE[i * m + r] * (ce - y[r])
+                acc += KE[i * m + r] * ce[r]
             out[i] = acc
 
     @njit(cache=True)
@@ -190,6 +192,9 @@ if _HAVE_NUMBA:
         g1 = F[base: base + nE]; base += nE
         pred = F[base: base + nE]; base += nE
         ue = F[base: base + p]; base += p
+        ce = F[base: base + m]; base += m
+        KEp = F[base: base + nE * m]; base += nE * m          # gains at the previous step
+        AEEp = F[base: base + nE * nE]; base += nE * nE
         oeta, oyp, oup, ost = I[_IO + 14], I[_IO + 15], I[_IO + 16], I[_IO + 17]
         eta = F[oeta: oeta + nE]
         yprev = F[oyp: oyp + m]
@@ -205,12 +210,11 @@ if _HAVE_NUMBA:
                 for j in range(p):
                     acc += F[obe + i * p + j] * uprev[j]
                 b[i] = acc
-            _gains(F, I, tprev, KC, KE, AEE, Kt)
-            _deriv(F, I, AEE, KE, eta, b, yprev, g0)
+            _deriv(F, I, AEEp, KEp, eta, b, yprev, g0, ce)
             for i in range(nE):
                 pred[i] = eta[i] + hh * g0[i]
-            _gains(F, I, t, KC, KE, AEE, Kt)
-            _deriv(F, I, AEE, KE, pred, b, ym, g1)
+            half = _gains(F, I, t, KC, KE, AEE, Kt)
+            _deriv(F, I, AEE, KE, pred, b, ym, g1, ce)
             for i in range(nE):
                 eta[i] = eta[i] + 0.5 * hh * (g0[i] + g1[i])
             if I[I_FRESET]:
@@ -220,12 +224,13 @@ if _HAVE_NUMBA:
                 if tprev < tf <= t:
                     for i in range(nC + nO, nE):
                         eta[i] = 0.0
-        half = _gains(F, I, t, KC, KE, AEE, Kt)
+        else:
+            half = _gains(F, I, t, KC, KE, AEE, Kt)
         # hold compensation: project the estimate to the step midpoint (into pred)
         for i in range(nE):
             pred[i] = eta[i]
         if I[I_HOLD] and has_prev:
-            _deriv(F, I, AEE, KE, eta, b, ym, g0)
+            _deriv(F, I, AEE, KE, eta, b, ym, g0, ce)
             for i in range(nE):
                 pred[i] = eta[i] + 0.5 * dt * g0[i]
         # control, eq. (40)
@@ -271,6 +276,10 @@ if _HAVE_NUMBA:
             yprev[r] = ym[r]
         for i in range(p):
             uprev[i] = ue[i]
+        for i in range(nE * m):
+            KEp[i] = KE[i]
+        for i in range(nE * nE):
+            AEEp[i] = AEE[i]
         F[ost] = 1.0
         F[ost + 1] = t
 
@@ -308,7 +317,8 @@ class FastController:
             "ff": ff,
             "scal": np.array([rt.dt, rt.e1, rt.e2, rt.design.maneuver.c, rt.design.maneuver.t0,
                               rt.design.maneuver.t1, rt.design.maneuver.tf, rt.design.maneuver.sign]),
-            "work": np.zeros(rt.m + rt.p * rt.n_C + rt.n_E * rt.m + rt.n_E * rt.n_E + 8 + 4 * rt.n_E + rt.p),
+            "work": np.zeros(2 * rt.m + rt.p * rt.n_C + 2 * rt.n_E * rt.m + 2 * rt.n_E * rt.n_E + 8
+                             + 4 * rt.n_E + rt.p),
         }
         offs, chunks, pos = {}, [], 0
         for name in F_NAMES:
