@@ -1,39 +1,38 @@
-"""Reproduce the paper's figures that need no simulation yet: Figs. 4 and 5 (eq. 62 case).
+"""Reproduce the paper's Figs. 2-8 on both plants and write claims.md (thin wrapper).
 
-    python scripts/reproduce_paper.py --out OUT_DIR [--scenario riccati-demo]
+    python scripts/reproduce_paper.py --out OUT_DIR [--no-alternatives] [--no-search]
+    python scripts/reproduce_paper.py --out OUT_DIR --only-riccati      # Figs. 4 and 5 only
 
-Writes ``fig4_riccati_deviation.png`` and ``fig5_riccati_deviation.png`` (S_ij(t) / S_bar_0ij
-against t for the scenario's alphas) and prints the maximum deviation at each alpha.  The
-measurement lives in :mod:`mjslew.riccati` (``demo_deviation_table``), the plotting in
-:mod:`mjslew.figures`.  Fig. 4 (S(t_f) = 0.85 S_bar_0) is measured only where S(t) no
-longer depends on the end condition (see ``riccati.demo_independent_until``).
+Same as ``mjslew figures``; the work lives in :mod:`mjslew.reproduce` (Figs. 2, 3, 6-8,
+claims table, alternatives, alpha search) and :mod:`mjslew.figures` (Figs. 4, 5: the eq. 62
+Riccati demo, measured by ``riccati.demo_deviation_table``; Fig. 4 only where S(t) no longer
+depends on the end condition, see ``riccati.demo_independent_until``).
 """
 import argparse
 import sys
 
 from mjslew import figures, scenario
+from mjslew.reproduce import reproduce
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True, help="output directory for the PNGs")
-    p.add_argument("--scenario", default="riccati-demo", help="scenario with a [riccati_demo] table")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--only-riccati", action="store_true", help="only Figs. 4 and 5")
+    p.add_argument("--no-alternatives", action="store_true")
+    p.add_argument("--no-search", action="store_true")
     args = p.parse_args(argv)
-    s = scenario.load(args.scenario)
-    if s.riccati_demo is None:
-        print(f"reproduce_paper: error: scenario {args.scenario!r} has no [riccati_demo] table", file=sys.stderr)
-        return 2
-    res = figures.riccati_figures(s.riccati_demo, args.out)
-    print("Fig. 5, S(t_f) = S_bar_0: max deviation of S(t) from S_bar_0 "
-          "(paper: < 5 % at alpha = 4, < 0.5 % at alpha = 12)")
+    if not args.only_riccati:
+        reproduce(args.out, alternatives=not args.no_alternatives, alpha_search=not args.no_search)
+        return 0
+    res = figures.riccati_figures(scenario.load("riccati-demo").riccati_demo, args.out)
+    print("Fig. 5, S(t_f) = S_bar_0: max deviation (paper: < 5 % at alpha = 4, < 0.5 % at alpha = 12)")
     for a, dev, _ in res["fig5"]:
         print(f"  alpha = {a:5g}: {100 * dev:7.3f} %")
     print("Fig. 4, S(t_f) = 0.85 S_bar_0: max deviation where S(t) no longer depends on the end condition")
     for a, dev, t_max in res["fig4"]:
-        txt = "no such part of the interval" if dev is None else f"{100 * dev:7.3f} %  (t <= {t_max:.3g} s)"
-        print(f"  alpha = {a:5g}: {txt}")
-    for f in res["files"]:
-        print(f"wrote {f}")
+        print(f"  alpha = {a:5g}: " + ("no such part of the interval" if dev is None
+                                       else f"{100 * dev:7.3f} %  (t <= {t_max:.3g} s)"))
     return 0
 
 

@@ -107,3 +107,15 @@ def test_control_reduces_residual_vibration_by_orders_of_magnitude():
     rms = lambda x: np.sqrt(np.mean(x[post] ** 2))  # noqa: E731
     # more than two orders of magnitude (measured 560x: the quasi-static offset released at t_f)
     assert rms(closed.tip) < 5e-3 * rms(open_.tip)
+
+
+def test_figures_command_writes_every_figure_and_the_claims_table(tmp_path):
+    from mjslew.cli import main
+    out = tmp_path / "figs"
+    assert main(["figures", "--out", str(out), "--no-alternatives", "--no-search", "--quiet"]) == 0
+    for f in ("fig2_tip.png", "fig3_tip.png", "fig4_riccati_deviation.png", "fig5_riccati_deviation.png",
+              "fig6_tip.png", "fig7_tip.png", "fig8_tip_angle.png", "claims.md", "claims.json"):
+        assert (out / f).stat().st_size > 0, f
+    text = (out / "claims.md").read_text()
+    for claim in ("Fig. 3", "Fig. 6", "Fig. 7", "Fig. 8", "0.008 ft", "0.017 ft"):
+        assert claim in text
