@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 from .io import atomic_path  # noqa: E402
 from .units import m_to_ft  # noqa: E402
 
-__all__ = ["tip_plot", "hub_plot", "validity_plot", "save"]
+__all__ = ["tip_plot", "hub_plot", "tip_angle_plot", "validity_plot", "save"]
 
 COLORS = {"linear": "tab:blue", "mujoco": "tab:red"}
 STYLE = {"linear": "--", "mujoco": "-"}
@@ -43,23 +43,35 @@ def tip_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
     return fig
 
 
-def hub_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
-    """Hub angle and its deviation from the commanded slew."""
+def _angle_panels(trajs: dict, angle, *, t1, tf, label, ideal_label, title):
+    """Top: an angle against the commanded slew; bottom: its deviation from it."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     any_tr = next(iter(trajs.values()))
-    a1.plot(any_tr.t, np.degrees(any_tr.theta0), color="0.5", lw=3, alpha=0.4, label="commanded")
+    a1.plot(any_tr.t, np.degrees(any_tr.theta0), color="0.5", lw=3, alpha=0.4, label=ideal_label)
     for name, tr in trajs.items():
-        a1.plot(tr.t, np.degrees(tr.hub[:, 2]), STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
-        a2.plot(tr.t, np.degrees(tr.v_hub[:, 2]), STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
+        a1.plot(tr.t, np.degrees(angle(tr)), STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
+        a2.plot(tr.t, np.degrees(angle(tr) - tr.theta0), STYLE.get(name, "-"), color=COLORS.get(name), lw=1)
     for a in (a1, a2):
         _marks(a, t1, tf)
         a.grid(alpha=0.3)
-    a1.set_ylabel("hub angle [deg]")
-    a2.set_ylabel(r"hub angle $-\ \theta_0$ [deg]")
+    a1.set_ylabel(f"{label} [deg]")
+    a2.set_ylabel(rf"{label} $-\ \theta_0$ [deg]")
     a2.set_xlabel("t [s]")
     a1.legend(fontsize=8)
     a1.set_title(title, fontsize=10)
     return fig
+
+
+def hub_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
+    """Hub angle and its deviation from the commanded slew."""
+    return _angle_panels(trajs, lambda tr: tr.hub[:, 2], t1=t1, tf=tf, label="hub angle",
+                         ideal_label="commanded", title=title)
+
+
+def tip_angle_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
+    """Fig. 8: total angular displacement of the tip section against the ideal on-off maneuver."""
+    return _angle_panels(trajs, lambda tr: tr.tip_angle, t1=t1, tf=tf, label="tip angle",
+                         ideal_label="ideal on-off maneuver", title=title)
 
 
 def validity_plot(rows: list, *, L: float, targets=((0.02, 0.01), (0.1, 0.02))):

@@ -110,7 +110,7 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
             title = f"{fig.replace('fig', 'Fig. ')} ({name})" + "".join(
                 f" - {p} {e.split(':')[0]}" for p, e in res["errors"].items())
             if fig == "fig8":
-                plots.save(tip_angle_plot(res["trajs"], t1=man.t1, tf=man.tf, title=title), out / f"{fig}_tip_angle.png")
+                plots.save(plots.tip_angle_plot(res["trajs"], t1=man.t1, tf=man.tf, title=title), out / f"{fig}_tip_angle.png")
             else:
                 plots.save(plots.tip_plot(res["trajs"], t1=man.t1, tf=man.tf, title=title), out / f"{fig}_tip.png")
     log("figs 4, 5: eq. (62) Riccati demo")
@@ -137,27 +137,6 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     return {"results": results, "riccati": ric, "stc": stc, "alternatives": alts}
 
 
-def tip_angle_plot(trajs, *, t1, tf, title=""):
-    """Fig. 8: total angular displacement of the tip section against the ideal on-off maneuver."""
-    import matplotlib.pyplot as plt
-    from .plots import COLORS, STYLE, _marks
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    tr0 = next(iter(trajs.values()))
-    a1.plot(tr0.t, np.degrees(tr0.theta0), color="0.5", lw=4, alpha=0.35, label="ideal on-off maneuver")
-    for name, tr in trajs.items():
-        a1.plot(tr.t, np.degrees(tr.tip_angle), STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
-        a2.plot(tr.t, np.degrees(tr.tip_angle - tr.theta0), STYLE.get(name, "-"), color=COLORS.get(name), lw=1)
-    for a in (a1, a2):
-        _marks(a, t1, tf)
-        a.grid(alpha=0.3)
-    a1.set_ylabel("tip angle [deg]")
-    a2.set_ylabel(r"tip angle $-\ \theta_0$ [deg]")
-    a2.set_xlabel("t [s]")
-    a1.legend(fontsize=8)
-    a1.set_title(title, fontsize=10)
-    return fig
-
-
 def _claims_markdown(results, ric, stc, alts) -> str:
     L = []
     L.append("# The paper's numerical claims, measured by mjslew\n")
@@ -176,7 +155,7 @@ def _claims_markdown(results, ric, stc, alts) -> str:
                    "K_D (eq. 60) minimises the slope norm at the 7 L_y stations, not the tip, and with p = 4 "
                    "the 7-mode disturbance response cannot be nulled. It is insensitive to alpha, R, Q and "
                    "sensors (alternatives), so it is a property of the reconstructed beam."),
-        "Fig. 7": ("L/2 lies near slope nodes of modes 2 and 4 of the reconstructed beam: |K_C| reaches 2e4 "
+        "Fig. 7": ("L/2 lies near slope nodes of modes 2 and 4 of the reconstructed beam: max abs(K_C) reaches 2e4 "
                    "N m per unit state. On the linear model the loop is stable; on MuJoCo those gains excite "
                    "the chain's unmodeled modes and the loop diverges (time in the table)."),
     }
@@ -204,7 +183,7 @@ def _claims_markdown(results, ric, stc, alts) -> str:
             cells.append(st)
         else:
             tr = r8["trajs"][p]
-            cells.append(f"max |tip angle - theta0| = {np.degrees(np.max(np.abs(tr.tip_angle - tr.theta0))):.3g} deg "
+            cells.append(f"max abs(tip angle - theta0) = {np.degrees(np.max(np.abs(tr.tip_angle - tr.theta0))):.3g} deg "
                          f"({100 * np.max(np.abs(tr.tip_angle - tr.theta0)) / np.pi:.2g} % of the 180 deg scale)")
     L.append(f"| Fig. 8: tip angle for p = 3, alpha = 3: deviations from the ideal on-off maneuver invisible at "
              f"the graph's resolution | invisible | {cells[0]} | {cells[1]} | yes if below ~1 % of full scale | |")
