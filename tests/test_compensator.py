@@ -283,3 +283,14 @@ def test_design_cli_user_mistakes_are_scenario_errors(capsys):
         _cli(["design", "paper-fig6", "--set", "compensator.alpha=-1"])
     with pytest.raises(cp.DesignConditionError):
         _cli(["design", "paper-fig7", "--set", "compensator.n_observed=0", "--no-search"])
+
+
+def test_zero_order_prediction_matches_the_simulated_fig6_residual():
+    # eq. (51): the designed K_D leaves ~0.019 ft at the tip; the closed-loop runs settle there
+    # (tests/test_closedloop.py); accommodation cuts the unaccommodated 0.22 ft by ~10x.
+    from mjslew import compensator, scenario
+    from mjslew.units import FT
+    d = compensator.design(scenario.load("paper-fig6"))
+    with_kd, without = abs(compensator.zero_order_tip(d)), abs(compensator.zero_order_tip(d, accommodation=False))
+    assert 0.015 * FT < with_kd < 0.022 * FT
+    assert without > 8 * with_kd

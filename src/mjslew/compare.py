@@ -32,6 +32,9 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
         i1 = tr.at(t1)
         out["tip_at_t1_m"] = float(tr.tip[i1])
         out["tip_at_t1_ft"] = float(m_to_ft(tr.tip[i1]))
+        # the end of each half-interval tau = [t_i, t_h): t_h = t_1, then t_f
+        out["tip_at_th_m"] = [out["tip_at_t1_m"], out["tip_at_tf_m"]]
+        out["tip_at_th_ft"] = [out["tip_at_t1_ft"], out["tip_at_tf_ft"]]
     # control effort: peaks per actuator and energy int sum T^2 dt (beam actuators; hub separately)
     names = ["T1", "T2", "T3"] + [f"Te_{i}" for i in range(1, tr.controls.shape[1] - 2)]
     dt = float(tr.t[1] - tr.t[0]) if len(tr.t) > 1 else 0.0

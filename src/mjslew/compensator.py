@@ -772,6 +772,23 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
                   intervals=halves, schedule=sched, design_wall_s=time.perf_counter() - t_start)
 
 
+def zero_order_tip(d: "Design", *, accommodation: bool = True) -> float:
+    """Steady tip deflection [m] that eq. (51) predicts on the first half-interval.
+
+    The zero-order term of eq. (51) as t - t_i grows: [z_e; e] = -F_0^{-1} [(H_F + B K_D) f_E_bar; 0],
+    i.e. what the designed K_D leaves of the estimated disturbance's response at the tip.
+    ``accommodation=False`` sets K_D = 0 for comparison.
+    """
+    m = d.model
+    h = d.intervals[0]
+    F0 = h.accommodation.F0
+    u = m.B @ (h.K_D @ h.f_E_bar) if accommodation else 0.0
+    rhs = np.concatenate([m.H_F @ h.f_E_bar + u, np.zeros(F0.shape[0] - m.n_M)])
+    z = -np.linalg.solve(F0, rhs)[: m.n_M]
+    ze = z[np.argsort(m.part.perm)]                 # back to z_e = [v; v'] in mode order
+    return float(m.qm.tip_w @ ze[: m.qm.N])
+
+
 def bench_design(name: str = "paper-fig6", *, repeat: int = 3) -> float:
     """Best-of-``repeat`` wall time [s] of :func:`design` (model build excluded) for a scenario."""
     from . import scenario as scn

@@ -130,14 +130,19 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
         for label, name, over, note in ALTERNATIVES:
             log(f"alternative: {label}")
             alts.append((label, name, over, note, _fly(name, over)))
-    text = _claims_markdown(results, ric, stc, alts)
+    from .compensator import design, zero_order_tip
+    zero = {}
+    for fig in ("fig3", "fig6", "fig7"):
+        d = design(results[fig]["scenario"])
+        zero[fig] = (m_to_ft(abs(zero_order_tip(d))), m_to_ft(abs(zero_order_tip(d, accommodation=False))))
+    text = _claims_markdown(results, ric, stc, alts, zero)
     write_text(out / "claims.md", text)
     write_json(out / "claims.json", _claims_json(results, ric, stc, alts))
     log(f"wrote {out}/claims.md ({time.perf_counter() - t_start:.0f} s)")
     return {"results": results, "riccati": ric, "stc": stc, "alternatives": alts}
 
 
-def _claims_markdown(results, ric, stc, alts) -> str:
+def _claims_markdown(results, ric, stc, alts, zero) -> str:
     L = []
     L.append("# The paper's numerical claims, measured by mjslew\n")
     L.append("Tip error 'as t -> t_h' is the larger of |tip| at the ends of the two half-intervals "
@@ -160,7 +165,11 @@ def _claims_markdown(results, ric, stc, alts) -> str:
                    "the chain's unmodeled modes and the loop diverges (time in the table)."),
     }
     for fig, name, claim, text in CLAIMS:
-        res = results[{"Fig. 3": "fig3", "Fig. 6": "fig6", "Fig. 7": "fig7"}[fig]]
+        key = {"Fig. 3": "fig3", "Fig. 6": "fig6", "Fig. 7": "fig7"}[fig]
+        res = results[key]
+        z_acc, z_none = zero[key]
+        pred = (f" The design's own zero-order steady state (eq. 51 with the designed K_D) predicts "
+                f"{z_acc:.3g} ft at the tip for this beam (K_D = 0: {z_none:.3g} ft).")
         cells, met = [], []
         for p in ("linear", "mujoco"):
             st = _status(name, res, p)
@@ -173,7 +182,7 @@ def _claims_markdown(results, ric, stc, alts) -> str:
                 met.append(v <= 2 * claim)
         ok = " / ".join("yes" if m else "no" for m in met)
         L.append(f"| {fig}: {text} | < {claim:g} ft | {cells[0]} | {cells[1]} | {ok} (lin / MuJoCo) | "
-                 f"{'' if all(met) else why[fig]} |")
+                 f"{'' if all(met) else why[fig] + pred} |")
     # Fig. 8
     r8 = results["fig8"]
     cells = []
