@@ -51,25 +51,34 @@ def test_observer_tracks_the_tip_on_the_linear_plant(fig6):
     assert np.max(np.abs(tr.tip_est[post] - tr.tip[post])) < 5e-4
 
 
-def _short(name="paper-fig6", **kw):
-    s = scenario.load(FIG6, ["maneuver.post_s=0.3"])
+def _short(name=FIG6, duration=None):
+    s = scenario.load(name, ["maneuver.post_s=0.3"])
     des = compensator.design(s)
     man = BangBang.from_scenario(s)
     ch = mjcf.build(s)
-    g = time_grid(man.tf + s.maneuver.post_s, ch.timestep)
+    g = time_grid(duration or man.tf + s.maneuver.post_s, ch.timestep)
     return s, des, man, ch, g
 
 
-def test_compiled_callback_equals_python_callback():
-    s, des, man, ch, g = _short()
-    a = mjsim.simulate_closed(ch, man, g, Runtime(des, dt=g.dt), scenario=s.name, I_C=s.inertia_cm)
-    b = mjsim.simulate_closed(ch, man, g, Runtime(des, dt=g.dt), scenario=s.name, I_C=s.inertia_cm,
+FLAGS_OFF = dict(accommodation=False, rigid=False, hold_compensation=False, disturbance_reset=False)
+
+
+@pytest.mark.parametrize("name, duration, flags", [
+    (FIG6, None, {}),
+    (FIG6, None, FLAGS_OFF),
+    ("paper-fig7", 0.2, {}),          # n_O = 3, p = 1; flown before its MuJoCo loop diverges (0.23 s)
+])
+def test_compiled_callback_equals_python_callback(name, duration, flags):
+    s, des, man, ch, g = _short(name, duration)
+    a = mjsim.simulate_closed(ch, man, g, Runtime(des, dt=g.dt, **flags), scenario=s.name, I_C=s.inertia_cm)
+    b = mjsim.simulate_closed(ch, man, g, Runtime(des, dt=g.dt, **flags), scenario=s.name, I_C=s.inertia_cm,
                               compiled=True)
     # same arithmetic in a different summation order: agreement to round-off
     scale = np.abs(a.controls).max()
     assert np.max(np.abs(a.controls - b.controls)) < 1e-9 * scale
-    assert np.max(np.abs(a.tip - b.tip)) < 1e-12
-    assert np.max(np.abs(a.tip_est - b.tip_est)) < 1e-12
+    tip = np.abs(a.tip).max()
+    assert np.max(np.abs(a.tip - b.tip)) < 1e-9 * tip
+    assert np.max(np.abs(a.tip_est - b.tip_est)) < 1e-9 * tip
 
 
 class _Boom(Runtime):
@@ -86,12 +95,17 @@ def test_callback_removed_after_a_run_that_raised():
     assert mujoco.get_mjcb_control() is None
     # the compiled path too: a diverging loop (gains x 1e4) raises with a time and cleans up
     import dataclasses
-    bad = Runtime(des, dt=g.dt)
-    bad.sched = dataclasses.replace(bad.sched, K_C_stack=bad.sched.K_C_stack * 1e4)
-    with pytest.raises(SimulationError) as e:
-        mjsim.simulate_closed(ch, man, g, bad, scenario=s.name, I_C=s.inertia_cm, compiled=True)
-    assert "at t = " in str(e.value)
-    assert mujoco.get_mjcb_control() is None
+    times = []
+    for compiled in (False, True):
+        bad = Runtime(des, dt=g.dt)
+        bad.sched = dataclasses.replace(bad.sched, K_C_stack=bad.sched.K_C_stack * 1e4)
+        with pytest.raises(SimulationError) as e:
+            mjsim.simulate_closed(ch, man, g, bad, scenario=s.name, I_C=s.inertia_cm, compiled=compiled)
+        assert "at t = " in str(e.value)
+        assert mujoco.get_mjcb_control() is None
+        times.append(e.value.t)
+    # both paths name the same failing step (MuJoCo resets its clock: the time is reconstructed)
+    assert times[0] == pytest.approx(times[1], abs=0.5 * g.dt) and 0 < times[0] < 0.05
 
 
 def test_control_reduces_residual_vibration_by_orders_of_magnitude():

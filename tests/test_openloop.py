@@ -164,6 +164,19 @@ def test_divergence_reported_with_time_and_no_partial_output(tmp_path):
     with pytest.raises(SimulationError) as e:
         run(s, plants=("mujoco",))
     assert "at t = " in str(e.value) and e.value.t > 0
+    # the reported time is the start of the step in which MuJoCo first warned (found here by
+    # single-stepping); MuJoCo resets its clock on that warning, so the driver reconstructs it
+    ch = mjcf.build(s)
+    m, d = ch.model, mujoco.MjData(ch.model)
+    man = BangBang.from_scenario(s)
+    ff = mjsim.feedforward(man, s.inertia_cm, 100000, m.opt.timestep)
+    k = 0
+    while not d.warning.number.any():
+        t_step = d.time
+        d.ctrl[m.actuator("T3").id] = ff[k]
+        mujoco.mj_step(m, d)
+        k += 1
+    assert e.value.t == pytest.approx(t_step, abs=0.5 * m.opt.timestep)
     out = tmp_path / "o"
     r = subprocess.run([sys.executable, "-m", "mjslew.cli", "run", "paper", "--plant", "mujoco",
                         "--set", "mujoco.timestep=0.008", "--out", str(out), "--quiet"],

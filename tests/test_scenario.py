@@ -51,6 +51,8 @@ def test_user_toml_file_extends_builtin(tmp_path):
     ("beam.stiffness=3", "beam.stiffness"),
     ("nosuch.key=3", "nosuch"),
     ("beam.EI=true", "beam.EI"),
+    ("mujoco.integrator=rk4", "mujoco.integrator"),
+    ("compensator.alpha=nan", "compensator.alpha"),
 ])
 def test_bad_values_name_the_key(override, key):
     with pytest.raises(scenario.ScenarioError) as e:
@@ -78,3 +80,11 @@ def test_show_roundtrips(paper, capsys):
     import tomllib
     again = scenario.load(tomllib.loads(text))
     assert again == paper
+
+
+def test_cli_links_and_output_paths_are_validated(tmp_path, capsys):
+    assert main(["modes", "paper", "--links", "1"]) == 2
+    assert "mujoco.links" in capsys.readouterr().err
+    assert main(["modes", "paper", "--links", "5"]) == 2      # calibrated rule needs links > 7 modes
+    assert main(["model", "paper", "-o", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err

@@ -64,8 +64,9 @@ def modes_report(s: scn.Scenario, links: int | None = None) -> dict:
 
 
 def cmd_modes(args):
-    s = _load(args)
-    rep = modes_report(s, args.links)
+    extra = [] if args.links is None else [f"mujoco.links={args.links}"]
+    s = scn.load(args.scenario, (args.set or []) + extra)          # --links is validated like the key
+    rep = modes_report(s)
     if args.json:
         print(json.dumps(to_jsonable(rep)))
         return
@@ -86,6 +87,9 @@ def cmd_model(args):
     from . import mjcf
     from pathlib import Path
     s = _load(args)
+    for opt, path in (("-o", args.output), ("--scene", args.scene)):
+        if path is not None and Path(path).is_dir():
+            raise UserError(f"{opt} {path!r}: is a directory, expected an .xml file path")
     ch = mjcf.build(s)
     write_text(args.output, mjcf.to_xml(ch))
     if args.scene:

@@ -152,6 +152,10 @@ if _HAVE_NUMBA:
         dt, e1, e2, c, t0, t1, tf, sgn = (F[sc + 0], F[sc + 1], F[sc + 2], F[sc + 3], F[sc + 4],
                                           F[sc + 5], F[sc + 6], F[sc + 7])
         t = sd[I[I_CLOCK]]
+        ost0 = I[_IO + 17]
+        if F[ost0] > 0.5 and t < F[ost0 + 1] - 0.5 * dt and F[ost0 + 2] < 0.0:
+            # MuJoCo reset the state (bad acceleration in the step that started at t_prev)
+            F[ost0 + 2] = F[ost0 + 1]
         # commanded motion, eq. (10)
         D = tf - t0
         tau = min(max(t - t0, 0.0), D)
@@ -313,7 +317,8 @@ class FastController:
             "t": s.t, "KC": s.K_C_stack, "KE": s.K_E_stack, "AEE": s.A_EE_stack, "Kt": s.K_t_stack,
             "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar, "AEEb": s.A_EE_bar, "Ktb": s.K_t_bar,
             "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E, "E3": rt.E3,
-            "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p), "state": np.zeros(2),
+            "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
+            "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
             "ff": ff,
             "scal": np.array([rt.dt, rt.e1, rt.e2, rt.design.maneuver.c, rt.design.maneuver.t0,
                               rt.design.maneuver.t1, rt.design.maneuver.tf, rt.design.maneuver.sign]),
@@ -351,7 +356,7 @@ class FastController:
     def reset(self):
         o = self.offs
         self.F[o["eta"]:o["eta"] + self.rt.n_E] = 0.0
-        self.F[o["state"]:o["state"] + 2] = 0.0
+        self.F[o["state"]:o["state"] + 3] = [0.0, 0.0, -1.0]
 
     def install_pointer(self, history=None, decim: int = 1):
         """Point the compiled callback at this controller's arrays; returns the ctypes callback.
@@ -365,6 +370,12 @@ class FastController:
                      d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
                      H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size]
         return _callback.ctypes
+
+    @property
+    def failure_time(self):
+        """Start of the step in which MuJoCo first reset the state (None if it never did)."""
+        t = self.F[self.offs["state"] + 2]
+        return None if t < 0 else float(t)
 
     @property
     def eta(self):

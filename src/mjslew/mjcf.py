@@ -21,8 +21,9 @@ Structure (names are the public interface; nothing downstream uses integer indic
 * Modal damping: a dense damping matrix C_bb on the hinge coordinates such that every
   elastic mode of the chain gets 2 zeta omega_k (rigid modes get none).  It is realised
   exactly as a sum of rank-one fixed-tendon dampers (tendons ``damp_k``), so it is applied
-  by MuJoCo itself at every step, implicitly under ``implicitfast``, and is independent of
-  the hub's orientation because it acts on relative (hinge) coordinates only.
+  by MuJoCo itself at every step (explicitly under the default semi-implicit Euler, implicitly
+  under ``implicitfast``), and is independent of the hub's orientation because it acts on
+  relative (hinge) coordinates only.
 
 Stiffness rules: ``plain`` (k = EI / l at every hinge; converges at second order) and
 ``calibrated`` (the plain stiffnesses times a smooth polynomial in s, fitted by Newton's

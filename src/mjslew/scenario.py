@@ -81,7 +81,7 @@ class MujocoSettings:
     links: int = 16                  # moving rigid links of the beam chain
     timestep: float = 0.0            # dt [s]; 0 -> 0.6 x explicit stability limit of stiffest chain mode
     rule: str = "calibrated"         # "calibrated" (stiffnesses fitted to continuum) | "plain" (k = EI/l)
-    integrator: str = "euler"        # MuJoCo integrator: euler | implicitfast | rk4 | implicit
+    integrator: str = "euler"        # MuJoCo integrator: euler | implicitfast | implicit
 
 
 @dataclass(frozen=True)
@@ -276,7 +276,9 @@ def _from_dict(cls, data: dict, prefix: str = ""):
 # validation: the one place where values are checked
 # --------------------------------------------------------------------------------------
 
-_INTEGRATORS = ("implicitfast", "euler", "rk4", "implicit")
+# RK4 is left out on purpose: MuJoCo calls the control callback at every RK stage (trial
+# states, half steps), and mj_step1/mj_step2 fall back to Euler under it.
+_INTEGRATORS = ("euler", "implicitfast", "implicit")
 _RULES = ("calibrated", "plain")
 
 
@@ -341,10 +343,10 @@ def validate(s: Scenario) -> Scenario:
     _positions("actuators.positions", s.actuators.positions)
     _positions("sensors.positions", s.sensors.positions)
     c = s.compensator
-    if c.alpha < 0:
-        raise ScenarioError(f"compensator.alpha = {c.alpha!r}: must be >= 0")
-    if c.beta < 0:
-        raise ScenarioError(f"compensator.beta = {c.beta!r}: must be >= 0 (0 means 3 x alpha)")
+    if not (c.alpha >= 0 and math.isfinite(c.alpha)):
+        raise ScenarioError(f"compensator.alpha = {c.alpha!r}: must be a finite number >= 0")
+    if not (c.beta >= 0 and math.isfinite(c.beta)):
+        raise ScenarioError(f"compensator.beta = {c.beta!r}: must be a finite number >= 0 (0 means 3 x alpha)")
     if not (1 <= c.n_modeled <= s.model.n_modes):
         raise ScenarioError(f"compensator.n_modeled = {c.n_modeled!r}: must lie in 1..model.n_modes = {s.model.n_modes}")
     if not (1 <= c.n_controlled <= c.n_modeled):
@@ -362,8 +364,8 @@ def validate(s: Scenario) -> Scenario:
     _positions("compensator.Ly_positions", c.Ly_positions, allow_empty=False)
     for key in ("q_weight", "r_weight", "qe_weight", "rigid_q", "rigid_r", "grid_dt", "S1_scale"):
         _positive(f"compensator.{key}", getattr(c, key))
-    if c.rigid_alpha < 0:
-        raise ScenarioError(f"compensator.rigid_alpha = {c.rigid_alpha!r}: must be >= 0")
+    if not (c.rigid_alpha >= 0 and math.isfinite(c.rigid_alpha)):
+        raise ScenarioError(f"compensator.rigid_alpha = {c.rigid_alpha!r}: must be a finite number >= 0")
     if c.observer_start not in ("paper", "continue"):
         raise ScenarioError(f"compensator.observer_start = {c.observer_start!r}: must be 'paper' or 'continue'")
     if s.controller is not None:

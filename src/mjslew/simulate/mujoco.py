@@ -13,6 +13,8 @@ non-finite state or a divergence (|tip| > 2 L) stops the run with the time it ha
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -52,14 +54,25 @@ def feedforward(man: BangBang, I_C: float, n_steps: int, dt: float) -> np.ndarra
     return I_C * (man.rate(t + dt) - man.rate(t)) / dt
 
 
-def _check(m, d, L, where=""):
+def _failure_time(d, t_expected: float, dt: float) -> float:
+    """Start time of the failing step. On a bad acceleration MuJoCo resets the state and its
+    clock to 0 and carries on, so after a run of steps that should have ended at t_expected,
+    d.time counts the steps taken since the reset: the failing step started t_expected - d.time."""
+    if d.time < t_expected - 0.5 * dt:
+        return t_expected - d.time
+    return d.time
+
+
+def _check(m, d, L, where="", *, t_expected=None):
     """Raise on any MuJoCo warning or a non-finite state (cheap enough to call every sample)."""
+    t_exp = d.time if t_expected is None else t_expected
     if not np.isfinite(d.qvel.sum() + d.qpos.sum()):
-        raise SimulationError("MuJoCo: non-finite state", d.time)
+        raise SimulationError("MuJoCo: non-finite state", _failure_time(d, t_exp, m.opt.timestep))
     counts = d.warning.number
     if counts.any():
         i = int(np.flatnonzero(counts)[0])
-        raise SimulationError(f"MuJoCo warning {mujoco.mjtWarning(i).name}{where}", d.time)
+        raise SimulationError(f"MuJoCo warning {mujoco.mjtWarning(i).name}{where}",
+                              _failure_time(d, t_exp, m.opt.timestep))
 
 
 def simulate(chain: Chain, man: BangBang, grid: TimeGrid, *, scenario: str, I_C: float,
@@ -104,7 +117,7 @@ def simulate(chain: Chain, man: BangBang, grid: TimeGrid, *, scenario: str, I_C:
             d.ctrl[a_T3] = ff[step]
             mujoco.mj_step(m, d, run - step)
             step = run
-        _check(m, d, L)
+        _check(m, d, L, t_expected=step * grid.dt)
         if progress is not None:
             progress.update(d.time)
     wall = time.perf_counter() - wall
@@ -136,8 +149,6 @@ def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
 # closed loop: the compensator as a per-step control callback
 # ------------------------------------------------------------------------------------------
 
-from contextlib import contextmanager  # noqa: E402
-
 
 @contextmanager
 def control_callback(fn):
@@ -161,29 +172,27 @@ def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> 
                            sd[sm.sen_ang] - theta0, sd[sm.sen_rate] - Omega0])
 
 
-def _check_chunk(m, d, H, sm, nsd, L, t_start, dt, decim):
+def _check_chunk(m, d, H, sm, nsd, L, t_expected, dt, decim, t_reset=None):
     """After a chunk of compiled steps: report a warning, NaN or divergence with its time.
 
-    MuJoCo resets the state on a bad acceleration, so the time is taken from the recorded
-    history: the last sample before the first bad (non-finite, diverged or rewound) row.
+    A bad acceleration makes MuJoCo reset the state and its clock and carry on (overwriting
+    early history rows), so its time comes from the clock (:func:`_failure_time`); a
+    divergence without a reset is found in the recorded history.
     """
     bad = bool(d.warning.number.any()) or not np.isfinite(d.qvel.sum() + d.qpos.sum())
+    if bad:
+        counts = d.warning.number
+        what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
+            else "MuJoCo: non-finite state"
+        t_fail = t_reset if t_reset is not None else _failure_time(d, t_expected, dt)
+        raise SimulationError(f"{what} (closed loop, compiled callback)", t_fail)
     rows = H[:, :nsd]
-    tip = rows[:, sm.tip]
     clock = rows[:, m.sensor("clock").adr[0]]
     rec = ~np.isnan(clock)
-    diverged = rec & ~(np.abs(tip) <= 2 * L)
-    if not (bad or diverged.any()):
-        return
-    good_t = clock[rec & ~diverged]
-    t_fail = float(good_t.max()) + dt * decim if good_t.size else t_start
+    diverged = rec & ~(np.abs(rows[:, sm.tip]) <= 2 * L)
     if diverged.any():
-        t_fail = float(clock[np.flatnonzero(diverged)[0]])
-        raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", t_fail)
-    counts = d.warning.number
-    what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
-        else "MuJoCo: non-finite state"
-    raise SimulationError(f"{what} (closed loop, compiled callback)", t_fail)
+        raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)",
+                              float(clock[np.flatnonzero(diverged)[0]]))
 
 
 def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, scenario: str, I_C: float,
@@ -194,6 +203,10 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
     the Python callback; both give the same trajectory to round-off.
     """
     m = chain.model
+    if abs(m.opt.timestep - grid.dt) > 1e-15 or abs(runtime.dt - grid.dt) > 1e-15:
+        raise ValueError(f"time steps differ: model {m.opt.timestep}, grid {grid.dt}, runtime {runtime.dt}")
+    if runtime.design.maneuver != man:
+        raise ValueError("the runtime's design was made for a different maneuver")
     d = mujoco.MjData(m)
     sm = SensorMap(m, chain.sen_names)
     ff = feedforward(man, I_C, grid.n_steps + 1, grid.dt)
@@ -231,10 +244,9 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
             done = 0
             while done < grid.n_steps:
                 n = min(chunk, grid.n_steps - done)
-                t_start = d.time
                 mujoco.mj_step(m, d, n)
                 done += n
-                _check_chunk(m, d, H, sm, nsd, L, t_start, dt, grid.decim)
+                _check_chunk(m, d, H, sm, nsd, L, done * dt, dt, grid.decim, fc.failure_time)
                 if progress is not None:
                     progress.update(d.time)
             mujoco.mj_step1(m, d)               # the last sample: the callback records it
@@ -243,7 +255,7 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
         Q = H[:, nsd + nu + nE:] if keep_qpos else None
         TE = eta[:, runtime.ipos] @ runtime.tip_w
         FE = eta[:, runtime.n_C + runtime.n_O:]
-        _check_chunk(m, d, H, sm, nsd, L, 0.0, dt, grid.decim)
+        _check_chunk(m, d, H, sm, nsd, L, grid.n_steps * dt, dt, grid.decim, fc.failure_time)
     else:
         S = np.zeros((ns, nsd))
         U = np.zeros((ns, nu))
@@ -270,12 +282,11 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
                     mujoco.mj_step(m, d, grid.decim - 1)
                 if failure:
                     raise failure[0]
-                _check(m, d, L, " (closed loop)")
+                _check(m, d, L, " (closed loop)", t_expected=(k + 1) * grid.decim * dt)
                 if progress is not None:
                     progress.update(d.time)
     wall = time.perf_counter() - wall
-    import dataclasses
     traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall,
                        extra_meta={"closed_loop": True, "compiled_callback": bool(compiled)})
-    traj = dataclasses.replace(traj, tip_est=TE, f_est=FE)
+    traj = replace(traj, tip_est=TE, f_est=FE)
     return (traj, Q) if keep_qpos else traj
