@@ -41,6 +41,8 @@ ALTERNATIVES = [
     ("Fig. 6, 16-mode linear plant", "paper-fig6", ["model.n_modes=16", "model.n_elements=48", "mujoco.links=20"],
      "more residual modes in the linear plant"),
     ("Fig. 7, n_O = 0 (as Fig. 6)", "paper-fig7", ["compensator.n_observed=0"], "no observed-uncontrolled modes"),
+    ("Fig. 7, MuJoCo timestep 0.26 ms", "paper-fig7", ["mujoco.timestep=0.00026"],
+     "4x finer sampling: the divergence is not a sampling effect"),
     ("Fig. 7, 16 sensor pairs", "paper-fig7",
      ["sensors.positions=[0.0625,0.125,0.1875,0.25,0.3125,0.375,0.4375,0.5,0.5625,0.625,0.6875,0.75,0.8125,0.875,0.9375,1.0]"],
      "dense sensors, as our Fig. 6"),
@@ -162,7 +164,8 @@ def _claims_markdown(results, ric, stc, alts, zero) -> str:
                    "sensors (alternatives), so it is a property of the reconstructed beam."),
         "Fig. 7": ("L/2 lies near slope nodes of modes 2 and 4 of the reconstructed beam: max abs(K_C) reaches 2e4 "
                    "N m per unit state. On the linear model the loop is stable; on MuJoCo those gains excite "
-                   "the chain's unmodeled modes and the loop diverges (time in the table)."),
+                   "the chain's unmodeled modes and the loop diverges (time in the table) - at the same "
+                   "time with a 4x smaller timestep (alternatives), so it is spillover, not sampling."),
     }
     for fig, name, claim, text in CLAIMS:
         key = {"Fig. 3": "fig3", "Fig. 6": "fig6", "Fig. 7": "fig7"}[fig]
