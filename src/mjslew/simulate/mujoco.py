@@ -54,6 +54,30 @@ def feedforward(man: BangBang, I_C: float, n_steps: int, dt: float) -> np.ndarra
     return I_C * (man.rate(t + dt) - man.rate(t)) / dt
 
 
+_WARNINGS: list = []          # MuJoCo's warning texts of the current run (see mujoco_warnings)
+
+
+@contextmanager
+def mujoco_warnings():
+    """Capture MuJoCo's warning texts instead of printing them / writing MUJOCO_LOG.TXT.
+
+    The handler is process-global, so the previous one is restored in ``finally``. The
+    per-type counters in ``d.warning`` still count, and are what the drivers check.
+    """
+    prev = mujoco.get_mju_user_warning()
+    _WARNINGS.clear()
+    mujoco.set_mju_user_warning(_WARNINGS.append)
+    try:
+        yield _WARNINGS
+    finally:
+        mujoco.set_mju_user_warning(prev)
+
+
+def _what(name: str) -> str:
+    """Warning name plus MuJoCo's own text, when it was captured."""
+    return f"{name} ({_WARNINGS[0].strip()})" if _WARNINGS else name
+
+
 def _failure_time(d, t_expected: float, dt: float) -> float:
     """Start time of the failing step. On a bad acceleration MuJoCo resets the state and its
     clock to 0 and carries on, so after a run of steps that should have ended at t_expected,
@@ -71,7 +95,7 @@ def _check(m, d, L, where="", *, t_expected=None):
     counts = d.warning.number
     if counts.any():
         i = int(np.flatnonzero(counts)[0])
-        raise SimulationError(f"MuJoCo warning {mujoco.mjtWarning(i).name}{where}",
+        raise SimulationError(_what(f"MuJoCo warning {mujoco.mjtWarning(i).name}{where}"),
                               _failure_time(d, t_exp, m.opt.timestep))
 
 
@@ -89,14 +113,23 @@ def simulate(chain: Chain, man: BangBang, grid: TimeGrid, *, scenario: str, I_C:
     sm = SensorMap(m, chain.sen_names)
     a_T3 = m.actuator("T3").id
     ff = feedforward(man, I_C, grid.n_steps, grid.dt)
-    ns, m2, nu = grid.n_samples, len(chain.sen_names), m.nu
+    ns, nu = grid.n_samples, m.nu
     S = np.zeros((ns, len(d.sensordata)))
     U = np.zeros((ns, nu))
     Q = np.zeros((ns, m.nq))
     L = chain.hb.L
     wall = time.perf_counter()
+    with mujoco_warnings():
+        _open_loop_steps(m, d, grid, sm, ff, a_T3, S, U, Q, L, progress)
+    wall = time.perf_counter() - wall
+    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall)
+    return (traj, Q) if keep_qpos else traj
+
+
+def _open_loop_steps(m, d, grid, sm, ff, a_T3, S, U, Q, L, progress):
+    """Fill S, U, Q sample by sample; the steps between samples run in C."""
     step = 0
-    for k in range(ns):
+    for k in range(grid.n_samples):
         mujoco.mj_step1(m, d)                    # sensors (pos, vel) at t = step * dt
         S[k] = d.sensordata
         Q[k] = d.qpos
@@ -120,9 +153,6 @@ def simulate(chain: Chain, man: BangBang, grid: TimeGrid, *, scenario: str, I_C:
         _check(m, d, L, t_expected=step * grid.dt)
         if progress is not None:
             progress.update(d.time)
-    wall = time.perf_counter() - wall
-    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall)
-    return (traj, Q) if keep_qpos else traj
 
 
 def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
@@ -185,7 +215,7 @@ def _check_chunk(m, d, H, sm, nsd, L, t_expected, dt, decim, t_reset=None):
         what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
             else "MuJoCo: non-finite state"
         t_fail = t_reset if t_reset is not None else _failure_time(d, t_expected, dt)
-        raise SimulationError(f"{what} (closed loop, compiled callback)", t_fail)
+        raise SimulationError(_what(f"{what} (closed loop, compiled callback)"), t_fail)
     rows = H[:, :nsd]
     clock = rows[:, m.sensor("clock").adr[0]]
     rec = ~np.isnan(clock)
@@ -240,7 +270,7 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
         cb = fc.install_pointer(H, grid.decim)
         chunk = grid.decim * max(1, int(round(0.25 / (grid.decim * dt))))   # ~0.25 s of physics per call
         wall = time.perf_counter()
-        with control_callback(cb):
+        with control_callback(cb), mujoco_warnings():
             done = 0
             while done < grid.n_steps:
                 n = min(chunk, grid.n_steps - done)
@@ -263,7 +293,7 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
         TE = np.zeros(ns)
         FE = np.zeros((ns, len(runtime.f_estimate())))
         wall = time.perf_counter()
-        with control_callback(py_callback):
+        with control_callback(py_callback), mujoco_warnings():
             for k in range(ns):
                 mujoco.mj_step1(m, d)            # sensors at t, then the control callback
                 if failure:
