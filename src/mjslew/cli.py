@@ -93,9 +93,9 @@ def cmd_model(args):
     ch = mjcf.build(s)
     write_text(args.output, mjcf.to_xml(ch))
     if args.scene:
-        rel = Path(args.output).resolve().relative_to(Path(args.scene).resolve().parent) \
-            if Path(args.output).resolve().parent == Path(args.scene).resolve().parent else Path(args.output).resolve()
-        write_text(args.scene, mjcf.scene_xml(str(rel)))
+        import os
+        rel = os.path.relpath(Path(args.output).resolve(), Path(args.scene).resolve().parent)
+        write_text(args.scene, mjcf.scene_xml(rel))
     print(f"wrote {args.output}" + (f" and {args.scene}" if args.scene else ""))
 
 

@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .compensator import _lerp_index
+
 __all__ = ["Runtime"]
 
 
@@ -72,9 +74,7 @@ class Runtime:
     def _gains(self, t):
         s = self.sched
         if s.t_switch[0] <= t < s.t_switch[2]:
-            k = int(np.searchsorted(s.t, t, side="right")) - 1
-            k = min(max(k, 0), len(s.t) - 2)
-            w = min(max((t - s.t[k]) / (s.t[k + 1] - s.t[k]), 0.0), 1.0)
+            k, w = _lerp_index(s.t, t)          # the schedule's own segment/weight rule
             lerp = lambda a: (1.0 - w) * a[k] + w * a[k + 1]      # noqa: E731
             K_D = s.K_D_stack[0 if t < s.t_switch[1] else 1]
             return lerp(s.K_C_stack), lerp(s.K_E_stack), lerp(s.A_EE_stack), lerp(s.K_t_stack), K_D
