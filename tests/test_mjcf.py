@@ -87,10 +87,66 @@ def test_modal_damping_applied_by_mujoco(paper, chain):
         assert np.max(np.abs(d.qfrc_passive)) < 1e-12
 
 
-def test_committed_model_is_regenerated_exactly(tmp_path):
+# MuJoCo's XML writer prints 6 significant digits (%g).  Two builds whose numbers agree to
+# round-off can still print adjacent 6th digits (-0.36571 vs -0.365709 seen on another
+# CPU/BLAS), so a written number is known to half a unit in its 6th digit: |a - b| <= 1e-5
+# max(|a|, |b|) holds for two roundings of values equal to ~1e-9.  XML_ATOL covers numbers
+# that are zero in exact arithmetic and print as round-off (~1e-17); every number in the
+# model that is meant to be nonzero is > 1e-7, far above it.
+XML_RTOL = 1e-5
+XML_ATOL = 1e-12
+
+
+def _xml_differences(a: str, b: str, rtol=XML_RTOL, atol=XML_ATOL) -> list[str]:
+    """Structure (tags, attribute names, order, text) exactly; numeric tokens within rtol/atol."""
+    import xml.etree.ElementTree as ET
+
+    def num(tok):
+        try:
+            return float(tok)
+        except ValueError:
+            return None
+
+    out = []
+
+    def walk(x, y, where):
+        if x.tag != y.tag or sorted(x.attrib) != sorted(y.attrib) or len(x) != len(y):
+            out.append(f"{where}: structure {x.tag}{sorted(x.attrib)}[{len(x)}] vs "
+                       f"{y.tag}{sorted(y.attrib)}[{len(y)}]")
+            return
+        for k in x.attrib:
+            ta, tb = x.attrib[k].split(), y.attrib[k].split()
+            if len(ta) != len(tb):
+                out.append(f"{where}@{k}: {x.attrib[k]!r} vs {y.attrib[k]!r}")
+                continue
+            for u, v in zip(ta, tb):
+                fu, fv = num(u), num(v)
+                if fu is None or fv is None:
+                    if u != v:
+                        out.append(f"{where}@{k}: {u!r} vs {v!r}")
+                elif abs(fu - fv) > rtol * max(abs(fu), abs(fv)) + atol:
+                    out.append(f"{where}@{k}: {u} vs {v}")
+        for i, (cx, cy) in enumerate(zip(x, y)):
+            walk(cx, cy, f"{where}/{cx.tag}[{i}]" + (f"({cx.get('name')})" if cx.get("name") else ""))
+
+    walk(ET.fromstring(a), ET.fromstring(b), "mujoco")
+    return out
+
+
+def test_xml_comparison_catches_real_differences():
+    ref = (ROOT / "models" / "paper_spacecraft.xml").read_text()
+    assert _xml_differences(ref, ref) == []
+    assert _xml_differences(ref, ref.replace('coef="1"', 'coef="0.99998"', 1))        # 2e-5 relative
+    assert _xml_differences(ref, ref.replace('coef="1"', 'coef="-1"', 1))             # a sign
+    assert _xml_differences(ref, ref.replace('name="damp_1"', 'name="damp_x"', 1))    # a name
+    assert not _xml_differences(ref, ref.replace('coef="1"', 'coef="0.999996"', 1))   # a 6th digit
+
+
+def test_committed_model_matches_regeneration(tmp_path):
     out = tmp_path / "paper_spacecraft.xml"
     assert main(["model", "paper", "-o", str(out)]) == 0
-    assert out.read_text() == (ROOT / "models" / "paper_spacecraft.xml").read_text()
+    diff = _xml_differences(out.read_text(), (ROOT / "models" / "paper_spacecraft.xml").read_text())
+    assert not diff, "\n".join(diff[:10])
 
 
 def test_committed_scene_loads_and_matches(paper):

@@ -164,6 +164,11 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
 
     if damping is not None:
         lam, V = np.linalg.eigh(0.5 * (damping + damping.T))
+        # an eigenvector's sign is arbitrary (it differs between LAPACK builds); the rank-one
+        # damper is invariant to it, so fix it (largest component positive) for a
+        # reproducible XML
+        big = np.argmax(np.abs(V), axis=0)
+        V = V * np.where(V[big, np.arange(n)] < 0.0, -1.0, 1.0)
         for j in range(n):
             if lam[j] <= 1e-12 * max(lam.max(), 1e-300):
                 continue
