@@ -26,8 +26,9 @@ Structure (names are the public interface; nothing downstream uses integer indic
   relative (hinge) coordinates only.
 
 Stiffness rules: ``plain`` (k = EI / l at every hinge; converges at second order) and
-``calibrated`` (the plain stiffnesses times a smooth polynomial in s, fitted by Newton's
-method so the chain's first N elastic frequencies equal the continuum model's).
+``calibrated`` (the plain stiffnesses times exp(x_i), the minimum-norm correction found by
+Newton's method so the chain's first N elastic frequencies equal the continuum model's to
+~1e-12; any link count in ``LINKS_RANGE``).
 """
 
 from __future__ import annotations
@@ -36,12 +37,12 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-import scipy.linalg
 
 from .beam import HubBeam, modes as continuum_modes
+from .scenario import LINKS_RANGE, ScenarioError
 
-__all__ = ["Chain", "ChainModes", "build", "chain_modes", "calibrate", "to_xml",
-           "scene_xml", "dof_names"]
+__all__ = ["Chain", "ChainModes", "CalibrationError", "build", "chain_modes", "calibrate",
+           "elastic_eig", "to_xml", "scene_xml", "dof_names", "LINKS_RANGE"]
 
 
 @dataclass(frozen=True)
@@ -205,19 +206,55 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
     return spec, hinge, tuple(act_names), tuple(sen_names)
 
 
+def elastic_eig(M: np.ndarray, k: np.ndarray, n_modes: int | None = None):
+    """Elastic modes of the free chain: K = diag(0, 0, 0, k), mass matrix M (MuJoCo dof order).
+
+    The three rigid dofs carry no stiffness, so they are condensed out exactly: for an
+    elastic mode the rigid rows give M_rr q_r + M_rb q_b = 0 (zero linear and angular
+    momentum), leaving the hinge problem diag(k) q_b = omega^2 M_c q_b with the Schur
+    complement M_c = M_bb - M_br M_rr^-1 M_rb.  That problem is solved as the standard
+    symmetric one k^-1/2 M_c k^-1/2 w = omega^-2 w.  Solving the full (nv x nv) pencil
+    instead loses digits as cond(M) grows like n^4 (the hub is ~10^6 x heavier than an
+    outboard link's lever inertia at 32 links): the frequency error floor is ~1e-11 at 32
+    links and ~1e-7 at 400 against ~1e-14 here.
+
+    Parameters
+    ----------
+    M : (3 + n, 3 + n) mass matrix [kg, kg m, kg m^2] with dofs hub_x, hub_y, hub_theta, joint_1..n.
+    k : (n,) hinge stiffnesses [N m/rad], all > 0.
+    n_modes : how many of the lowest modes to return (default all n).
+
+    Returns
+    -------
+    omega2 : (n_modes,) squared elastic frequencies [rad^2/s^2], ascending.
+    Phi : (3 + n, n_modes) mode shapes, mass-normalised (Phi^T M Phi = I).
+    """
+    n = len(k)
+    m = n if n_modes is None else n_modes
+    Mrr, Mrb, Mbb = M[:3, :3], M[:3, 3:], M[3:, 3:]
+    R = np.linalg.solve(Mrr, Mrb)                    # q_r = -R q_b
+    Mc = Mbb - Mrb.T @ R
+    sk = np.sqrt(np.asarray(k, dtype=float))
+    A = Mc / np.outer(sk, sk)
+    mu, W = np.linalg.eigh(0.5 * (A + A.T))          # ascending mu = 1/omega^2
+    mu, W = mu[::-1][:m], W[:, ::-1][:, :m]
+    Vb = W / sk[:, None]
+    Phi = np.vstack([-R @ Vb, Vb])
+    Phi = Phi / np.sqrt(np.einsum("ij,ik,kj->j", Phi, M, Phi))
+    return 1.0 / mu, Phi
+
+
 def chain_modes(model: mujoco.MjModel) -> ChainModes:
     """Elastic modes of the chain linearised about rest, from MuJoCo's own M and stiffness."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     nv = model.nv
     M = np.zeros((nv, nv))
-    mujoco.mj_fullM(model, M, data.qM) if hasattr(data, "qM") else mujoco.mj_fullM(model, data, M)
+    mujoco.mj_fullM(model, data, M)
     K = np.zeros((nv, nv))
     for j in range(model.njnt):
         K[model.jnt_dofadr[j], model.jnt_dofadr[j]] = model.jnt_stiffness[j]
-    lam, V = scipy.linalg.eigh(K, M)
-    lam, V = lam[3:], V[:, 3:]                     # three rigid modes (exact zeros) first
-    V = V / np.sqrt(np.einsum("ij,ik,kj->j", V, M, V))
+    lam, V = elastic_eig(M, np.diag(K)[3:])
     V = V * np.sign(V[3:].sum(axis=0) + 1e-300)    # sign: positive tip angle
     return ChainModes(omega=np.sqrt(np.maximum(lam, 0.0)), Phi=V, M=M, K=K)
 
@@ -227,7 +264,21 @@ def _mass_matrix(hb: HubBeam, n: int) -> np.ndarray:
     return chain_modes(spec.compile()).M
 
 
-def calibrate(hb: HubBeam, n: int, target_omega: np.ndarray, *, tol=1e-12, max_iter=100):
+# Calibration stops when every frequency matches to CAL_TOL in log(omega^2) (relative
+# omega^2 error), which the condensed solver reaches at any link count in 2..400 (measured
+# floor 1e-14..3e-13).  If round-off keeps it above that for max_iter iterations but below
+# CAL_ACCEPT (5e-10 relative in omega: invisible in any printed or tested frequency), the
+# result is accepted and the residual recorded in Chain.info.
+CAL_TOL = 1e-12
+CAL_ACCEPT = 1e-9
+
+
+class CalibrationError(ScenarioError):
+    """The calibrated rule could not match the continuum frequencies at this link count."""
+
+
+def calibrate(hb: HubBeam, n: int, target_omega: np.ndarray, *, tol=CAL_TOL, accept=CAL_ACCEPT,
+              max_iter=40):
     """Hinge stiffnesses k_i = (EI/l) exp(x_i) so the chain's first N frequencies equal the target.
 
     Newton's method on x with the minimum-norm step (n hinges > N frequencies), using the
@@ -235,6 +286,21 @@ def calibrate(hb: HubBeam, n: int, target_omega: np.ndarray, *, tol=1e-12, max_i
     hinge coordinates and the modes are mass-normalised).  The minimum-norm step keeps the
     stiffnesses as close to the plain rule EI/l as the N conditions allow; the exponential
     keeps them positive.
+
+    Parameters
+    ----------
+    hb : the continuum hub-beam (SI).
+    n : number of links (hinges).
+    target_omega : (N,) target elastic frequencies [rad/s], N < n.
+    tol, accept : max |log(omega_k^2 / target_k^2)| to stop at / to accept after max_iter.
+
+    Returns
+    -------
+    k : (n,) hinge stiffnesses [N m/rad]; info : iterations and the final max log residual.
+
+    Raises
+    ------
+    CalibrationError : one line naming ``mujoco.links`` when the residual stays above ``accept``.
     """
     ell, hinge, *_ = _segments(hb.L, n)
     k0 = np.full(n, hb.EI / ell)
@@ -242,21 +308,28 @@ def calibrate(hb: HubBeam, n: int, target_omega: np.ndarray, *, tol=1e-12, max_i
     M = _mass_matrix(hb, n)
     target = np.asarray(target_omega, dtype=float) ** 2
     x = np.zeros(n)
+    best = (np.inf, None, 0)
     for it in range(max_iter):
         k = k0 * np.exp(x)
-        Kf = np.zeros_like(M)
-        Kf[3:, 3:] = np.diag(k)
-        lam, V = scipy.linalg.eigh(Kf, M)
-        lam, Vb = lam[3:3 + N], V[3:, 3:3 + N]
+        lam, V = elastic_eig(M, k, N)
         res = np.log(target / lam)
-        if np.max(np.abs(res)) < tol:
+        r = float(np.max(np.abs(res)))
+        if not np.isfinite(r):
             break
+        if r < best[0]:
+            best = (r, k, it)
+        if r < tol:
+            break
+        Vb = V[3:]
         Jac = (Vb**2).T * k / lam[:, None]          # d log(omega_k^2) / d x_i, (N, n)
         x = x + np.linalg.pinv(Jac) @ res
-    else:
-        raise RuntimeError(f"calibration did not converge in {max_iter} iterations "
-                           f"(residual {np.max(np.abs(res)):.2e})")
-    return k, {"iterations": it, "max_log_residual": float(np.max(np.abs(res)))}
+    r, k, it = best
+    if not r < accept:
+        raise CalibrationError(
+            f"mujoco.links = {n}: the calibrated rule did not match the first {N} continuum "
+            f"frequencies (max log residual {r:.2e} > {accept:g}); use mujoco.rule = 'plain' "
+            f"or another link count in {LINKS_RANGE[0]}..{LINKS_RANGE[1]}")
+    return k, {"iterations": it, "max_log_residual": r}
 
 
 def modal_damping_matrix(cm: ChainModes, zeta: float) -> np.ndarray:

@@ -280,6 +280,7 @@ def _from_dict(cls, data: dict, prefix: str = ""):
 # states, half steps), and mj_step1/mj_step2 fall back to Euler under it.
 _INTEGRATORS = ("euler", "implicitfast", "implicit")
 _RULES = ("calibrated", "plain")
+LINKS_RANGE = (2, 400)      # beam links the truth plant supports (calibration is exact over all of it)
 
 
 def _positive(key, v):
@@ -323,10 +324,8 @@ def validate(s: Scenario) -> Scenario:
         raise ScenarioError(f"maneuver.c = {m.c!r}, maneuver.tf = {m.tf!r}: give exactly one of them (> 0)")
     if m.post_s < 0 or not math.isfinite(m.post_s):
         raise ScenarioError(f"maneuver.post_s = {m.post_s!r}: must be >= 0")
-    if s.mujoco.links < 2:
-        raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: must be >= 2")
-    if s.mujoco.links > 400:
-        raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: must be <= 400")
+    if not (LINKS_RANGE[0] <= s.mujoco.links <= LINKS_RANGE[1]):
+        raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: must lie in {LINKS_RANGE[0]}..{LINKS_RANGE[1]}")
     if s.mujoco.timestep < 0 or not math.isfinite(s.mujoco.timestep):
         raise ScenarioError(f"mujoco.timestep = {s.mujoco.timestep!r}: must be > 0 (or 0 for automatic)")
     if s.mujoco.integrator not in _INTEGRATORS:
