@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import time
 
 import numpy as np
 
@@ -84,39 +86,44 @@ def cmd_modes(args):
 
 
 def cmd_model(args):
-    from . import mjcf
+    import os
     from pathlib import Path
+
+    from . import mjcf
+    from .io import output_file
     s = _load(args)
-    for opt, path in (("-o", args.output), ("--scene", args.scene)):
-        if path is not None and Path(path).is_dir():
-            raise UserError(f"{opt} {path!r}: is a directory, expected an .xml file path")
-    ch = mjcf.build(s)
-    write_text(args.output, mjcf.to_xml(ch))
-    if args.scene:
-        import os
-        rel = os.path.relpath(Path(args.output).resolve(), Path(args.scene).resolve().parent)
-        write_text(args.scene, mjcf.scene_xml(rel))
+    if args.scene is not None and Path(args.scene).resolve() == Path(args.output).resolve():
+        raise UserError(f"--scene {args.scene!r}: must differ from -o")
+    # both paths are checked and locked before either file is written
+    with output_file(args.output, "-o") as tmp_model:
+        if args.scene:
+            with output_file(args.scene, "--scene") as tmp_scene:
+                ch = mjcf.build(s)
+                rel = os.path.relpath(Path(args.output).resolve(), Path(args.scene).resolve().parent)
+                tmp_scene.write_text(mjcf.scene_xml(rel))
+                tmp_model.write_text(mjcf.to_xml(ch))
+        else:
+            tmp_model.write_text(mjcf.to_xml(mjcf.build(s)))
     print(f"wrote {args.output}" + (f" and {args.scene}" if args.scene else ""))
 
 
-def _out_dir(path: str):
-    from pathlib import Path
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise UserError(f"--out {path!r}: exists and is not a directory")
-    return p
+def _command_line(args) -> str:
+    return "mjslew " + " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("mjslew") \
+        else f"mjslew {args.command}"
 
 
 def cmd_run(args):
     from . import run as runmod
+    from .io import output_dir
     s = _load(args)
-    out = _out_dir(args.out)
     plants = runmod.PLANTS if args.plant == "both" else (args.plant,)
-    res = _run_or_fail(runmod.run, s, plants, quiet=args.quiet)
-    write_run_outputs(res, out)
+    t0 = time.perf_counter()
+    with output_dir(args.out, command=_command_line(args), quiet=args.quiet) as tmp:
+        res = _run_or_fail(runmod.run, s, plants, quiet=args.quiet, force=args.force)
+        write_run_outputs(res, tmp)
     if not args.quiet:
-        _print_summary(res.summary)
-        print(f"wrote {out}/summary.json, trajectories and plots")
+        _print_summary(res.summary, total_wall=time.perf_counter() - t0)
+        print(f"wrote {args.out}/summary.json, trajectories and plots")
 
 
 def _run_or_fail(fn, *a, **k):
@@ -136,6 +143,7 @@ def write_run_outputs(res, out):
     man = BangBang.from_scenario(res.scenario)
     for name, tr in res.trajectories.items():
         tr.save(out / f"trajectory_{name}.npz")
+        _fault_injection("write")
     title = f"{res.scenario.name}: {res.scenario.maneuver.angle_deg:g} deg slew, c = {man.c:.3g} rad/s^2"
     plots.save(plots.tip_plot(res.trajectories, t1=man.t1, tf=man.tf, title=title), out / "tip.png")
     plots.save(plots.hub_plot(res.trajectories, t1=man.t1, tf=man.tf, title=title), out / "hub.png")
@@ -143,82 +151,113 @@ def write_run_outputs(res, out):
                                       **res.summary})
 
 
-def _print_summary(sm):
+def _fault_injection(where: str) -> None:
+    """Test hook: ``MJSLEW_FAULT=kill@write`` (or ``term@write``) kills this process here."""
+    import os
+    spec = os.environ.get("MJSLEW_FAULT", "")
+    if spec in (f"kill@{where}", f"term@{where}"):
+        os.kill(os.getpid(), signal.SIGKILL if spec.startswith("kill") else signal.SIGTERM)
+
+
+def _print_summary(sm, total_wall=None):
+    from .units import m_to_ft
     for name in ("linear", "mujoco"):
         if name in sm:
             m = sm[name]
             extra = f", {m['steps_per_s']:.0f} steps/s ({m['real_time_factor']:.1f}x real time)" \
                 if "steps_per_s" in m else ""
             print(f"{name:>7}: max |tip| {m['max_abs_tip_ft']:.4g} ft, tip at t_f {m['tip_at_tf_ft']:.4g} ft, "
-                  f"residual RMS {m['residual_tip_rms_m']:.3g} m, wall {m['wall_s']:.2f} s{extra}")
+                  f"residual RMS {m_to_ft(m['residual_tip_rms_m']):.3g} ft, simulation wall {m['wall_s']:.2f} s"
+                  f"{extra}")
     if "tip_nrmse" in sm:
         print(f"tip NRMSE (MuJoCo vs linear): {100 * sm['tip_nrmse']:.3f} %")
+    if total_wall is not None:
+        d = sm.get("design", {}).get("design_wall_s")
+        print(f"total wall {total_wall:.2f} s (model build, " + (f"design {d:.2f} s, " if d else "")
+              + "compilation, simulation, output)")
 
 
 def cmd_render(args):
+    import math
+
     from .render import ensure_gl_backend
-    ensure_gl_backend()
-    from . import run as runmod
-    from .render import render_run, write_video
-    s = _load(args)
-    if args.fps <= 0 or args.fps > 240:
+    if not (math.isfinite(args.fps) and 0 < args.fps <= 240):
         raise UserError(f"--fps {args.fps}: must lie in (0, 240]")
     for key, v in (("--width", args.width), ("--height", args.height)):
         if v < 16 or v > 4096 or v % 2:
             raise UserError(f"{key} {v}: must be an even number of pixels in 16..4096")
-    if args.magnify <= 0:
-        raise UserError(f"--magnify {args.magnify}: must be > 0")
+    if not (math.isfinite(args.magnify) and 0 < args.magnify <= 1e4):
+        raise UserError(f"--magnify {args.magnify}: must be a finite number in (0, 1e4]")
     if not str(args.out).endswith(".mp4"):
         raise UserError(f"--out {args.out!r}: must end in .mp4")
-    res = _run_or_fail(runmod.run, s, ("mujoco",), quiet=args.quiet, keep_qpos=True)
-    frames = render_run(res.chain, res.trajectories["mujoco"], res.qpos, fps=args.fps,
-                        width=args.width, height=args.height, magnify=args.magnify)
-    n = write_video(frames, args.out, fps=args.fps)
+    ensure_gl_backend()
+    s = _load(args)
+    from . import run as runmod
+    from .io import output_file
+    from .render import check_gl, render_run, write_frames
+    check_gl(args.width, args.height)               # fail on the GL backend before simulating
+    with output_file(args.out) as tmp:
+        res = _run_or_fail(runmod.run, s, ("mujoco",), quiet=args.quiet, keep_qpos=True, force=args.force)
+        frames = render_run(res.chain, res.trajectories["mujoco"], res.qpos, fps=args.fps,
+                            width=args.width, height=args.height, magnify=args.magnify, quiet=args.quiet)
+        n = write_frames(frames, tmp, fps=args.fps)
     if not args.quiet:
-        print(f"wrote {args.out}: {n} frames, {args.width}x{args.height} at {args.fps} fps")
+        print(f"wrote {args.out}: {n} frames, {args.width}x{args.height} at {args.fps:g} fps")
 
 
 def cmd_validity(args):
+    import math
+
     from . import plots
     from . import run as runmod
-    from .io import write_json
+    from .io import output_dir, write_json
     s = _load(args)
-    out = _out_dir(args.out)
     try:
         cs = [float(x) for x in args.c.split(",")]
     except ValueError:
         raise UserError(f"--c {args.c!r}: must be comma-separated numbers") from None
-    if not cs or any(c <= 0 for c in cs):
-        raise UserError(f"--c {args.c!r}: every value must be > 0")
-    rows = []
-    for c in cs:
-        sc = scn.load(args.scenario, (args.set or []) + [f"maneuver.c={c}"])
-        res = _run_or_fail(runmod.run, sc, quiet=True)
-        sm = res.summary
-        rows.append({"c": c, "tf_s": sc.maneuver.duration, "tip_nrmse": sm["tip_nrmse"],
-                     "linear_max_abs_tip_m": sm["linear"]["max_abs_tip_m"],
-                     "mujoco_max_abs_tip_m": sm["mujoco"]["max_abs_tip_m"],
-                     "peak_over_L": sm["mujoco"]["max_abs_tip_m"] / sc.beam.length})
-        if not args.quiet:
-            r = rows[-1]
-            print(f"c = {c:<7g} t_f = {r['tf_s']:6.2f} s  tip NRMSE {100 * r['tip_nrmse']:7.3f} %  "
-                  f"peak/L MuJoCo {r['peak_over_L']:.4f}, linear {r['linear_max_abs_tip_m'] / sc.beam.length:.4f}")
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "validity.json", {"scenario": s.name, "rows": rows})
-    plots.save(plots.validity_plot(rows, L=s.beam.length), out / "validity.png")
+    if not cs or any(not (c > 0 and math.isfinite(c)) for c in cs):
+        raise UserError(f"--c {args.c!r}: every value must be a finite number > 0")
+    scs = [scn.load(args.scenario, (args.set or []) + [f"maneuver.c={c}"]) for c in cs]
+    with output_dir(args.out, command=_command_line(args), quiet=args.quiet) as tmp:
+        rows = []
+        for c, sc in zip(cs, scs):
+            res = _run_or_fail(runmod.run, sc, quiet=True, force=args.force)
+            sm = res.summary
+            rows.append({"c": c, "tf_s": sc.maneuver.duration, "tip_nrmse": sm["tip_nrmse"],
+                         "linear_max_abs_tip_m": sm["linear"]["max_abs_tip_m"],
+                         "mujoco_max_abs_tip_m": sm["mujoco"]["max_abs_tip_m"],
+                         "peak_over_L": sm["mujoco"]["max_abs_tip_m"] / sc.beam.length})
+            if not args.quiet:
+                r = rows[-1]
+                print(f"c = {c:<7g} t_f = {r['tf_s']:6.2f} s  tip NRMSE {100 * r['tip_nrmse']:7.3f} %  "
+                      f"peak/L MuJoCo {r['peak_over_L']:.4f}, linear {r['linear_max_abs_tip_m'] / sc.beam.length:.4f}",
+                      flush=True)
+        write_json(tmp / "validity.json", {"scenario": s.name, "rows": rows})
+        plots.save(plots.validity_plot(rows, L=s.beam.length), tmp / "validity.png")
     if not args.quiet:
-        print(f"wrote {out}/validity.json and validity.png")
+        print(f"wrote {args.out}/validity.json and validity.png")
 
 
 def cmd_figures(args):
+    from .io import output_dir
     from .reproduce import reproduce
-    reproduce(_out_dir(args.out), quiet=args.quiet, alternatives=not args.no_alternatives,
-              alpha_search=not args.no_search)
+    with output_dir(args.out, command=_command_line(args), quiet=args.quiet) as tmp:
+        reproduce(tmp, quiet=args.quiet, alternatives=not args.no_alternatives,
+                  alpha_search=not args.no_search, label=args.out)
+
+
+def _add_force(q):
+    q.add_argument("--force", action="store_true",
+                   help="run even when the estimated steps, gain-schedule points or wall time exceed "
+                        "the limits (memory stays capped at 80%% of this machine's)")
 
 
 # ----------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     p = argparse.ArgumentParser(prog="mjslew", description=__doc__)
+    p.add_argument("--version", action="version", version=f"mjslew {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     q = sub.add_parser("scenarios", help="list the built-in scenarios")
@@ -242,9 +281,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("run", help="simulate a scenario on the linear model and/or MuJoCo")
     _add_scenario_args(q)
-    q.add_argument("--plant", choices=("linear", "mujoco", "both"), default="both")
-    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--plant", choices=("linear", "mujoco", "both"), default="both",
+                   help="which plant(s) to fly (default: both)")
+    q.add_argument("--out", required=True,
+                   help="output directory: new, empty, or an earlier run's (replaced whole)")
     q.add_argument("--quiet", action="store_true", help="no progress or summary output")
+    _add_force(q)
     q.set_defaults(func=cmd_run)
 
     q = sub.add_parser("render", help="offscreen H.264 video of the MuJoCo run")
@@ -255,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--height", type=int, default=480)
     q.add_argument("--magnify", type=float, default=1.0, help="render-only magnification of the deflection")
     q.add_argument("--quiet", action="store_true")
+    _add_force(q)
     q.set_defaults(func=cmd_render)
 
     q = sub.add_parser("validity", help="linear-model validity map: tip NRMSE and peak/L against c")
@@ -263,6 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--c", default="0.005,0.01,0.02,0.05,0.1,0.2,0.5",
                    help="comma-separated hub accelerations [rad/s^2]")
     q.add_argument("--quiet", action="store_true")
+    _add_force(q)
     q.set_defaults(func=cmd_validity)
 
     q = sub.add_parser("figures", help="reproduce the paper's Figs. 2-8 on both plants and write claims.md")
@@ -277,17 +321,46 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so output folders are cleaned up like on Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
+    """Entry point of the ``mjslew`` command; returns the exit code (2: user error)."""
+    from .io import OutputError
+    from .render import GLError
     parser = build_parser()
     args = parser.parse_args(argv)
+    prev = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:                   # not the main thread (embedded use): leave it alone
+        prev = None
     try:
         args.func(args)
-    except (scn.ScenarioError, UserError) as e:
+        sys.stdout.flush()
+    except (scn.ScenarioError, UserError, OutputError, GLError) as e:
         print(f"mjslew: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mjslew: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("mjslew: terminated", file=sys.stderr)
+        return 143
+    except BrokenPipeError:
+        # the reader went away (`mjslew scenarios | head -1`): stop quietly, like a C tool on SIGPIPE
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    finally:
+        if prev is not None:
+            signal.signal(signal.SIGTERM, prev)
     return 0
 
 

@@ -56,7 +56,10 @@ def tip_nrmse(mujoco: Trajectory, linear: Trajectory) -> float:
     """RMS(mujoco - linear) / RMS(mujoco) of the tip displacement over the whole run."""
     if len(mujoco.t) != len(linear.t) or not np.allclose(mujoco.t, linear.t, atol=1e-9):
         raise ValueError("trajectories are on different time grids")
-    return _rms(mujoco.tip - linear.tip) / _rms(mujoco.tip)
+    ref = _rms(mujoco.tip)
+    if not ref > 0:
+        return float("nan")                    # no tip motion at all: the ratio is undefined
+    return _rms(mujoco.tip - linear.tip) / ref
 
 
 def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:

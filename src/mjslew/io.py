@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_text", "write_json", "to_jsonable"]
+__all__ = ["atomic_path", "write_text", "write_json", "to_jsonable", "output_dir", "output_file",
+           "OutputError", "MANIFEST"]
 
 
 @contextmanager
@@ -58,3 +59,167 @@ def to_jsonable(x):
 
 def write_json(path, obj) -> None:
     write_text(path, json.dumps(to_jsonable(obj), indent=2, sort_keys=False) + "\n")
+
+
+# --------------------------------------------------------------------------------------
+# output folders: one run per folder, all files or none, one writer at a time
+# --------------------------------------------------------------------------------------
+
+MANIFEST = "manifest.json"      # written last inside every run folder: what the run wrote
+
+
+class OutputError(ValueError):
+    """An output path that cannot be used (one line naming the option and the path)."""
+
+
+def _check_parent_writable(path: Path, opt: str) -> None:
+    """Refuse before any work when ``path`` cannot be created or written."""
+    for anc in [path, *path.parents]:
+        if anc.exists():
+            if not anc.is_dir():
+                raise OutputError(f"{opt} {str(path)!r}: {str(anc)!r} is a file, not a directory")
+            break
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.probe-", dir=path.parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise OutputError(f"{opt} {str(path)!r}: cannot write there ({e.strerror or e})") from None
+
+
+def _lock(path: Path, opt: str):
+    """An exclusive, non-blocking lock on ``.NAME.lock`` beside ``path`` (released on exit or death)."""
+    import fcntl
+    lock_path = path.parent / f".{path.name}.lock"
+    f = open(lock_path, "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.seek(0)
+        who = f.read().strip()
+        f.close()
+        raise OutputError(f"{opt} {str(path)!r}: another mjslew process is writing there"
+                          + (f" (pid {who})" if who else "") + "; wait for it or choose another path") from None
+    f.seek(0)
+    f.truncate()
+    f.write(str(os.getpid()))
+    f.flush()
+    return f, lock_path
+
+
+def _clean_orphans(path: Path) -> list[str]:
+    """Remove temporaries that a killed run left beside ``path`` (we hold the lock, so none is live)."""
+    import shutil
+    gone = []
+    for p in path.parent.glob(f".{path.name}.*"):
+        if p.name == f".{path.name}.lock":
+            continue
+        if p.name.startswith((f".{path.name}.tmp-", f".{path.name}.old-", f".{path.name}.probe-")) or \
+                (p.is_file() and p.name.startswith(f".{path.name}.")):
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            gone.append(p.name)
+    return gone
+
+
+def _previous_run(path: Path, opt: str) -> bool:
+    """True if ``path`` holds an earlier mjslew run (replaced); refuse a folder of other files."""
+    if not path.exists():
+        return False
+    if not path.is_dir():
+        raise OutputError(f"{opt} {str(path)!r}: exists and is not a directory")
+    entries = sorted(p.name for p in path.iterdir())
+    if not entries:
+        return False
+    if MANIFEST in entries:
+        try:
+            man = json.loads((path / MANIFEST).read_text())
+            listed = set(man.get("files", [])) | {MANIFEST}
+        except (OSError, ValueError, AttributeError):
+            listed = set()
+        foreign = [e for e in entries if e not in listed]
+        if not foreign:
+            return True
+    else:
+        foreign = entries
+    shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+    raise OutputError(f"{opt} {str(path)!r}: holds files that are not one mjslew run's ({shown}); "
+                      "choose a new or empty folder")
+
+
+@contextmanager
+def output_dir(path, opt: str = "--out", *, command: str = "", quiet: bool = True):
+    """A run folder that appears whole or not at all.
+
+    Checked before any work: the path is usable and writable, no other mjslew process writes
+    there (a lock beside it), and it is new, empty, or holds exactly one earlier mjslew run
+    (which is replaced: a folder holds one run).  Temporaries left by a killed run are
+    removed.  The body writes into a temporary sibling folder; on success a ``manifest.json``
+    listing the files is added and the folder is renamed into place; on any error or
+    interrupt it is deleted and ``path`` keeps what it had.
+    """
+    import shutil
+    path = Path(path)
+    if path.name in ("", ".", ".."):
+        path = path.resolve()
+    _check_parent_writable(path, opt)
+    lock_file, lock_path = _lock(path, opt)
+    try:
+        _clean_orphans(path)
+        replacing = _previous_run(path, opt)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
+        try:
+            yield tmp
+            files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+            (tmp / MANIFEST).write_text(json.dumps({"command": command, "files": files}, indent=2) + "\n")
+            os.chmod(tmp, 0o777 & ~_umask())
+            if replacing:
+                old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+                os.replace(path, old / "run")
+                os.replace(tmp, path)
+                shutil.rmtree(old, ignore_errors=True)
+                if not quiet:
+                    import sys
+                    sys.stderr.write(f"replaced the previous run in {path}\n")
+            else:
+                if path.exists():
+                    path.rmdir()                    # empty (checked above)
+                os.replace(tmp, path)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    finally:
+        lock_file.close()
+        try:
+            lock_path.unlink()
+        except OSError:
+            pass
+
+
+def _umask() -> int:
+    u = os.umask(0)
+    os.umask(u)
+    return u
+
+
+@contextmanager
+def output_file(path, opt: str = "--out"):
+    """A single output file written atomically, checked and locked before the work starts.
+
+    Yields the temporary path to write; on success it is renamed over ``path``.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{opt} {str(path)!r}: is a directory, expected a file path")
+    _check_parent_writable(path, opt)
+    lock_file, lock_path = _lock(path, opt)
+    try:
+        _clean_orphans(path)
+        with atomic_path(path) as tmp:
+            yield tmp
+    finally:
+        lock_file.close()
+        try:
+            lock_path.unlink()
+        except OSError:
+            pass

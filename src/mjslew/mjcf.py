@@ -375,9 +375,15 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
                  timestep=dt, act_names=an, sen_names=sn, info=info)
 
 
+# The automatic step is also capped at AUTO_DT_MAX (the default output interval) so a very
+# flexible beam, whose stiffest mode is slow, still gets its slew and its output resolved.
+AUTO_DT_MAX = 0.005
+
+
 def auto_timestep(omega_max: float) -> float:
-    """0.6 x the explicit (symplectic Euler) stability limit 2/omega_max, to 3 significant digits."""
-    dt = 0.6 * 2.0 / omega_max
+    """Automatic physics step [s]: 0.6 x the explicit (symplectic Euler) stability limit
+    2/omega_max [rad/s], at most AUTO_DT_MAX, rounded down to 3 significant digits."""
+    dt = min(0.6 * 2.0 / omega_max, AUTO_DT_MAX)
     e = np.floor(np.log10(dt))
     return float(np.floor(dt / 10**(e - 2)) * 10**(e - 2))
 

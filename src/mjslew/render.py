@@ -13,15 +13,55 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["ensure_gl_backend", "render_run", "write_video"]
+__all__ = ["GLError", "ensure_gl_backend", "check_gl", "render_run", "write_video", "write_frames"]
+
+
+_GL_BACKENDS = ("egl", "glfw", "osmesa")
+
+
+class GLError(RuntimeError):
+    """The OpenGL backend cannot render here (one line that says how to fix it)."""
 
 
 def ensure_gl_backend() -> str:
-    """Pick a GL backend for offscreen rendering if the user has not (must precede ``import mujoco``)."""
-    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "osmesa"
-        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
-    return os.environ.get("MUJOCO_GL", "")
+    """Pick a GL backend for offscreen rendering if the user has not (must precede ``import mujoco``).
+
+    Raises :class:`GLError` for a ``MUJOCO_GL`` MuJoCo does not know, and for ``glfw``
+    without a display.
+    """
+    gl = os.environ.get("MUJOCO_GL")
+    if gl is None:
+        if not os.environ.get("DISPLAY"):
+            os.environ["MUJOCO_GL"] = "osmesa"
+            os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+        return os.environ.get("MUJOCO_GL", "")
+    if gl.lower() not in _GL_BACKENDS:
+        raise GLError(f"MUJOCO_GL = {gl!r}: not a MuJoCo GL backend (one of {', '.join(_GL_BACKENDS)}); "
+                      "for video without a display use MUJOCO_GL=osmesa (apt-get install libosmesa6)")
+    if gl.lower() == "glfw" and not os.environ.get("DISPLAY"):
+        raise GLError("MUJOCO_GL = 'glfw' needs a display and DISPLAY is not set; "
+                      "use MUJOCO_GL=osmesa (apt-get install libosmesa6) or egl for offscreen video")
+    return gl
+
+
+def check_gl(width: int = 64, height: int = 64) -> None:
+    """Create (and close) a small offscreen context now, so a broken GL setup fails before a run."""
+    import warnings
+    backend = os.environ.get("MUJOCO_GL", "")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # glfw warns before it fails: keep it one line
+            import mujoco
+            m = mujoco.MjModel.from_xml_string(
+                f'<mujoco><visual><global offwidth="{max(width, 64)}" offheight="{max(height, 64)}"/>'
+                '</visual><worldbody><geom size="0.1"/></worldbody></mujoco>')
+            r = mujoco.Renderer(m, height=16, width=16)
+            r.close()
+    except Exception as e:  # noqa: BLE001 - any failure here is an environment problem
+        text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        hint = ("install the OSMesa library: apt-get install libosmesa6" if backend == "osmesa"
+                else "set MUJOCO_GL=osmesa and apt-get install libosmesa6 (CPU rendering, no display needed)")
+        raise GLError(f"MUJOCO_GL = {backend!r}: cannot create an OpenGL context ({text}); {hint}") from None
 
 
 def _render_model(chain, width, height):
@@ -52,10 +92,16 @@ def _overlay(frame, text):
     return np.asarray(img)
 
 
-def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0):
-    """Yield RGB frames (height, width, 3) of a recorded MuJoCo trajectory."""
+def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0, quiet=True):
+    """Yield RGB frames (height, width, 3) of a recorded MuJoCo trajectory.
+
+    ``fps`` [1/s] frames per simulated second; ``magnify`` [-] multiplies the hinge angles
+    for display only; progress (frames done, time left) on stderr unless ``quiet``.
+    """
     import mujoco
     import numpy as np
+
+    from .progress import Progress
     from .units import m_to_ft
     model = _render_model(chain, width, height)
     data = mujoco.MjData(model)
@@ -64,7 +110,9 @@ def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0)
     try:
         t_end = traj.t[-1]
         n_frames = int(np.floor(t_end * fps)) + 1
+        pr = Progress("render", n_frames, quiet=quiet, unit="frames")
         for k in range(n_frames):
+            pr.update(k)
             i = traj.at(k / fps)
             data.qpos[:] = qpos[i]
             data.qpos[hinge_q] *= magnify
@@ -76,22 +124,29 @@ def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0)
             text = (f"t = {traj.t[i]:6.2f} s   theta0 = {np.degrees(traj.theta0[i]):6.1f} deg   "
                     f"hub = {np.degrees(traj.hub[i, 2]):6.1f} deg   tip = {m_to_ft(traj.tip[i]):+6.2f} ft{mag}")
             yield _overlay(frame, text)
+        pr.update(n_frames)
+        pr.close()
     finally:
         renderer.close()
 
 
-def write_video(frames, path, *, fps=30) -> int:
-    """Write frames to an H.264 mp4 atomically; returns the frame count."""
+def write_frames(frames, path, *, fps=30) -> int:
+    """Encode frames as H.264 (yuv420p) into ``path`` as it is (no temporary); returns the count."""
     import imageio.v2 as imageio
-    from .io import atomic_path
     n = 0
-    with atomic_path(path, suffix=".mp4") as tmp:
-        w = imageio.get_writer(str(tmp), format="FFMPEG", fps=fps, codec="libx264",
-                               pixelformat="yuv420p", macro_block_size=1, quality=7)
-        try:
-            for f in frames:
-                w.append_data(f)
-                n += 1
-        finally:
-            w.close()
+    w = imageio.get_writer(str(path), format="FFMPEG", fps=fps, codec="libx264",
+                           pixelformat="yuv420p", macro_block_size=1, quality=7)
+    try:
+        for f in frames:
+            w.append_data(f)
+            n += 1
+    finally:
+        w.close()
     return n
+
+
+def write_video(frames, path, *, fps=30) -> int:
+    """Write frames to an H.264 mp4 atomically (temporary beside it, renamed); returns the count."""
+    from .io import atomic_path
+    with atomic_path(path, suffix=".mp4") as tmp:
+        return write_frames(frames, tmp, fps=fps)

@@ -92,7 +92,13 @@ def _status(name, res, p):
     return None
 
 
-def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_search: bool = True) -> dict:
+def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_search: bool = True,
+              label=None) -> dict:
+    """Fly Figs. 2-8, write their PNGs, ``claims.md`` and ``claims.json`` into ``out_dir``.
+
+    ``label`` is the folder name shown in the last progress line (the CLI writes into a
+    temporary folder that is renamed to ``label`` at the end).  Returns the raw results.
+    """
     from . import plots
     from .figures import riccati_figures
     out = Path(out_dir)
@@ -140,7 +146,7 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     text = _claims_markdown(results, ric, stc, alts, zero)
     write_text(out / "claims.md", text)
     write_json(out / "claims.json", _claims_json(results, ric, stc, alts))
-    log(f"wrote {out}/claims.md ({time.perf_counter() - t_start:.0f} s)")
+    log(f"wrote {label or out}/claims.md ({time.perf_counter() - t_start:.0f} s)")
     return {"results": results, "riccati": ric, "stc": stc, "alternatives": alts}
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import mjcf, quasimodal
+from . import budget, mjcf, quasimodal
 from .compare import summary
 from .maneuver import BangBang
-from .progress import Progress
+from .progress import Progress, phase
 from .simulate import linear as lin
 from .simulate import mujoco as mjsim
 from .simulate.common import time_grid
@@ -28,20 +28,36 @@ class RunResult:
 
 
 def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
-        output_dt: float = 0.005) -> RunResult:
-    """Simulate scenario ``s`` on the requested plants, on one shared time grid."""
+        output_dt: float = 0.005, force: bool = False) -> RunResult:
+    """Simulate scenario ``s`` on the requested plants, on one shared time grid.
+
+    Before any simulation or design the cost is estimated (:mod:`mjslew.budget`) and a run
+    over a limit is refused with :class:`mjslew.budget.ResourceError`; ``force`` lifts the
+    soft limits (steps, gain-schedule points, memory up to most of the machine).
+    """
     for p in plants:
         if p not in PLANTS:
             raise ValueError(f"plant = {p!r}: must be one of {', '.join(PLANTS)}")
     man = BangBang.from_scenario(s)
     chain = mjcf.build(s)
+    m = chain.model
+    est = budget.estimate_run(s, chain.timestep, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
+                              n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt)
+    budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
+    if "mujoco" in plants:
+        budget.check_wall(s, est, budget.measure_step_s(m), force=force, quiet=quiet)
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None
     design = None
     if s.controller is not None:
         from .compensator import design as make_design
-        design = make_design(s)
+        with phase("design", "compensator gains (Riccati DEs, observer, K_D)", quiet=quiet):
+            design = make_design(s)
+        if "mujoco" in plants and s.controller.compiled:
+            with phase("mujoco", "compiling the control callback (numba; cached on disk afterwards)",
+                       quiet=quiet):
+                from . import fastcb  # noqa: F401 - compiles (or loads) the kernels once per process
 
     def runtime():
         from .controller import Runtime

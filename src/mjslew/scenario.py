@@ -402,7 +402,12 @@ def _read_source(source: str) -> dict:
         if not p.is_file():
             raise ScenarioError(f"scenario = {source!r}: no such file")
         try:
-            data = tomllib.loads(p.read_text())
+            data = tomllib.loads(p.read_bytes().decode("utf-8"))
+        except UnicodeDecodeError as e:
+            raise ScenarioError(f"scenario = {source!r}: not UTF-8 text (byte 0x{e.object[e.start]:02x} "
+                                f"at offset {e.start}); TOML files must be UTF-8") from None
+        except OSError as e:
+            raise ScenarioError(f"scenario = {source!r}: cannot read ({e.strerror or e})") from None
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"scenario = {source!r}: invalid TOML ({e})") from None
         data.setdefault("name", p.stem)

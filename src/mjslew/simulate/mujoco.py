@@ -26,6 +26,13 @@ from .common import SimulationError, TimeGrid
 
 __all__ = ["SensorMap", "simulate", "feedforward"]
 
+# The compiled closed loop runs mj_step(m, d, chunk) between failure checks and progress
+# updates: ~0.25 s of physics, at most 20000 steps (under a second of wall even at 400 links).
+CHUNK_S = 0.25
+CHUNK_MAX_STEPS = 20_000
+# A tip farther than this many beam lengths from the undeformed line means divergence.
+DIVERGED_TIP_OVER_L = 2.0
+
 
 class SensorMap:
     """Named sensor slices into ``d.sensordata`` (resolved once, used every sample)."""
@@ -133,7 +140,7 @@ def _open_loop_steps(m, d, grid, sm, ff, a_T3, S, U, Q, L, progress):
         mujoco.mj_step1(m, d)                    # sensors (pos, vel) at t = step * dt
         S[k] = d.sensordata
         Q[k] = d.qpos
-        if abs(S[k, sm.tip]) > 2 * L:
+        if abs(S[k, sm.tip]) > DIVERGED_TIP_OVER_L * L:
             raise SimulationError("MuJoCo: diverged (|tip| > 2 L)", d.time)
         if step >= grid.n_steps:
             U[k] = d.ctrl
@@ -219,7 +226,7 @@ def _check_chunk(m, d, H, sm, nsd, L, t_expected, dt, decim, t_reset=None):
     rows = H[:, :nsd]
     clock = rows[:, m.sensor("clock").adr[0]]
     rec = ~np.isnan(clock)
-    diverged = rec & ~(np.abs(rows[:, sm.tip]) <= 2 * L)
+    diverged = rec & ~(np.abs(rows[:, sm.tip]) <= DIVERGED_TIP_OVER_L * L)
     if diverged.any():
         raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)",
                               float(clock[np.flatnonzero(diverged)[0]]))
@@ -268,7 +275,8 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
         nE = len(fc.eta)
         H = np.full((ns, nsd + nu + nE + nq), np.nan)
         cb = fc.install_pointer(H, grid.decim)
-        chunk = grid.decim * max(1, int(round(0.25 / (grid.decim * dt))))   # ~0.25 s of physics per call
+        chunk = grid.decim * max(1, min(int(round(CHUNK_S / (grid.decim * dt))),
+                                        CHUNK_MAX_STEPS // grid.decim))
         wall = time.perf_counter()
         with control_callback(cb), mujoco_warnings():
             done = 0
@@ -303,7 +311,7 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
                 TE[k], FE[k] = runtime.tip_estimate(), runtime.f_estimate()
                 if keep_qpos:
                     Q[k] = d.qpos
-                if not abs(S[k, sm.tip]) <= 2 * L:
+                if not abs(S[k, sm.tip]) <= DIVERGED_TIP_OVER_L * L:
                     raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", d.time)
                 if k == ns - 1:
                     break

@@ -1,0 +1,207 @@
+"""Resource estimates made before any heavy work: steps, samples, memory.
+
+A run is refused with one line (:class:`ResourceError`, exit code 2) when its estimate
+exceeds a limit, naming the scenario key that drives it and the ``--force`` override. The
+estimate is cheap: it needs only the scenario and the compiled chain (which fixes dt).
+
+Limits (per run):
+
+* ``MAX_STEPS`` physics steps per plant: 5e7 is ~25 min of the 16-link MuJoCo chain at
+  ~30 us a step; the paper slews take ~1e4.
+* ``MAX_BYTES`` of estimated memory (trajectory arrays, per-step feedforward, the gain
+  schedule): 4 GiB, a sixth of this project's 24 GiB machines.  ``--force`` lifts it up to
+  ``FORCE_MEMORY_FRACTION`` of the machine's physical memory, never beyond.
+* ``MAX_GRID_POINTS`` of the compensator's gain schedule (t_f / compensator.grid_dt):
+  1e6, 200x the paper's 5e3.
+* ``MIN_STEPS_PER_HALF``: each half of the bang-bang (t_1 - t_0, t_f - t_1) spans at least
+  10 physics steps, else the slew is not resolved (a t_f shorter than dt would run with
+  the hub never rotating).  Not overridable: such a run has no meaning.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from .scenario import ScenarioError
+
+__all__ = ["ResourceError", "Estimate", "estimate_run", "check_run", "check_resolution",
+           "measure_step_s", "check_wall", "check_design", "MAX_WALL_S",
+           "MAX_STEPS", "MAX_BYTES", "MAX_GRID_POINTS", "MIN_STEPS_PER_HALF"]
+
+MAX_STEPS = 50_000_000
+MAX_BYTES = 4 * 2**30
+MAX_GRID_POINTS = 1_000_000
+MIN_STEPS_PER_HALF = 10
+FORCE_MEMORY_FRACTION = 0.8
+MAX_WALL_S = 3600.0             # estimated MuJoCo wall time (measured step cost x steps)
+ANNOUNCE_WALL_S = 30.0          # runs estimated longer than this say so before they start
+_REF_DURATION_S = 10.0          # a typical run's simulated time, for naming the driving key
+_REF_DT_S = 1e-3                # a typical physics step
+
+
+class ResourceError(ScenarioError):
+    """A run whose estimated cost exceeds a limit (one line; ``--force`` may lift it)."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What a run will need, per plant unless said otherwise."""
+    dt: float                   # physics step [s]
+    duration: float             # simulated time t_f + post_s [s]
+    steps: int                  # physics steps per plant
+    samples: int                # recorded samples per plant
+    grid_points: int            # gain-schedule points of the compensator (0 open loop)
+    bytes: int                  # estimated peak memory of the whole run [B]
+
+
+def _physical_memory() -> float:
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        return float("inf")
+
+
+def _duration_key(s) -> tuple[str, float]:
+    m = s.maneuver
+    if m.post_s > m.duration:
+        return "maneuver.post_s", m.post_s
+    return ("maneuver.tf", m.tf) if m.tf > 0 else ("maneuver.c", m.c)
+
+
+def _dt_key(s, dt: float, stiffest_hz: float | None) -> tuple[str, str]:
+    if s.mujoco.timestep > 0:
+        return "mujoco.timestep", f"{s.mujoco.timestep:g}"
+    why = f" from the stiffest chain mode, {stiffest_hz:.3g} Hz" if stiffest_hz else ""
+    return "mujoco.timestep", (f"0 (automatic: {dt:.3g} s{why}; set by beam.EI, beam.rho, "
+                               f"mujoco.links, or give mujoco.timestep)")
+
+
+def check_resolution(s, dt: float) -> None:
+    """Refuse a maneuver whose halves span fewer than ``MIN_STEPS_PER_HALF`` steps of dt."""
+    tf = s.maneuver.duration
+    n_half = 0.5 * tf / dt
+    if n_half < MIN_STEPS_PER_HALF:
+        key, val = ("maneuver.tf", s.maneuver.tf) if s.maneuver.tf > 0 else ("maneuver.c", s.maneuver.c)
+        raise ScenarioError(
+            f"{key} = {val:g}: the slew lasts t_f = {tf:.3g} s, {n_half:.3g} physics steps of "
+            f"dt = {dt:.3g} s per half; each half needs >= {MIN_STEPS_PER_HALF} steps "
+            f"(lengthen the slew or lower mujoco.timestep)")
+
+
+def estimate_run(s, dt: float, plants, *, n_dofs: int, n_sensor_data: int, n_controls: int,
+                 keep_qpos: bool = False, output_dt: float = 0.005) -> Estimate:
+    """Steps, samples and memory of :func:`mjslew.run.run` before it starts.
+
+    Memory per plant: the per-step feedforward (a float and ~4 temporaries of it), and per
+    sample the sensor data, controls, joint positions and the Trajectory's fields, ~3 copies
+    each (recording buffer, trajectory, summary slices).  The gain schedule stores per point
+    the Riccati solutions and the stacked gains, ~4 copies (solver output, stacks, views
+    made contiguous).
+    """
+    duration = s.maneuver.duration + s.maneuver.post_s
+    steps = int(math.ceil(duration / dt))
+    decim = max(1, int(round(output_dt / dt)))
+    samples = steps // decim + 1
+    n_sen = len(s.sensors.positions)
+    per_sample = 8 * 3 * (n_sensor_data + n_controls + (n_dofs if keep_qpos else 0) + 16 + 2 * n_sen)
+    per_step = 8 * 5
+    nbytes = len(plants) * (steps * per_step + samples * per_sample)
+    grid = 0
+    if s.controller is not None:
+        c = s.compensator
+        grid = int(math.ceil(s.maneuver.duration / c.grid_dt)) + 2
+        n_c = 2 * c.n_controlled
+        n_e = n_c + 2 * c.n_observed + len(c.disturbance_modes)
+        p, m = len(s.actuators.positions), 2 * n_sen
+        per_point = 8 * 4 * (n_c * n_c + 2 * n_e * n_e + p * n_c + n_e * m + 16 + 8)
+        nbytes += grid * per_point
+    return Estimate(dt=dt, duration=duration, steps=steps, samples=samples, grid_points=grid,
+                    bytes=int(nbytes))
+
+
+def check_design(s, *, force: bool = False) -> int:
+    """Refuse a compensator design whose gain schedule exceeds ``MAX_GRID_POINTS``; returns the count."""
+    n = int(math.ceil(s.maneuver.duration / s.compensator.grid_dt)) + 2
+    if n > MAX_GRID_POINTS and not force:
+        raise ResourceError(
+            f"compensator.grid_dt = {s.compensator.grid_dt:g}: the gain schedule would have "
+            f"{n:.3g} points over t_f = {s.maneuver.duration:.3g} s (limit "
+            f"{MAX_GRID_POINTS:.0e}; raise grid_dt or pass --force)")
+    return n
+
+
+def check_run(s, est: Estimate, *, force: bool = False, stiffest_hz: float | None = None) -> None:
+    """Raise :class:`ResourceError` when ``est`` exceeds a limit (``force`` lifts the soft ones)."""
+    check_resolution(s, est.dt)
+    if s.controller is not None:
+        check_design(s, force=force)
+    if est.steps > MAX_STEPS and not force:
+        dkey, dval = _duration_key(s)
+        tkey, tval = _dt_key(s, est.dt, stiffest_hz)
+        by_time = math.log(est.duration / _REF_DURATION_S)
+        by_dt = math.log(_REF_DT_S / est.dt)
+        head = f"{dkey} = {dval:g}" if by_time >= by_dt else f"{tkey} = {tval}"
+        raise ResourceError(
+            f"{head}: the run needs {est.steps:.3g} physics steps per plant "
+            f"({est.duration:.4g} s simulated at dt = {est.dt:.3g} s; limit {MAX_STEPS:.0e}); "
+            f"shorten it, or pass --force to run anyway")
+    limit = MAX_BYTES if not force else FORCE_MEMORY_FRACTION * _physical_memory()
+    if est.bytes > limit:
+        dkey, dval = _duration_key(s)
+        head = f"{dkey} = {dval:g}"
+        if s.controller is not None and est.grid_points * 1.0 > est.steps:
+            head = f"compensator.grid_dt = {s.compensator.grid_dt:g}"
+        what = "of this machine's memory" if force else "limit"
+        raise ResourceError(
+            f"{head}: the run would need about {est.bytes / 2**30:.3g} GiB of memory "
+            f"({est.steps:.3g} steps, {est.samples:.3g} samples per plant; {limit / 2**30:.3g} GiB "
+            f"{what})" + ("" if force else "; pass --force to raise the limit"))
+
+
+def measure_step_s(model, n: int = 30) -> float:
+    """Wall time of one bare ``mj_step`` of ``model`` [s], median of ``n`` steps from rest.
+
+    The control callback is detached while measuring (it is process-global).  The closed
+    loop costs more per step than this (the compensator), so the estimate is a lower bound.
+    """
+    import time
+
+    import mujoco
+    d = mujoco.MjData(model)
+    prev = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        ts = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            mujoco.mj_step(model, d)
+            ts.append(time.perf_counter() - t0)
+    finally:
+        mujoco.set_mjcb_control(prev)
+    ts.sort()
+    return ts[len(ts) // 2]
+
+
+def check_wall(s, est: Estimate, step_s: float, *, force: bool = False, quiet: bool = True) -> float:
+    """Refuse a MuJoCo run estimated over ``MAX_WALL_S`` (``force`` lifts it); announce long ones.
+
+    The limit depends on this machine's speed by nature (it is a measured step cost); the
+    machine-independent limits are in :func:`check_run`.  Returns the estimate [s].
+    """
+    import sys
+
+    from .progress import format_s
+    wall = est.steps * step_s
+    if wall > MAX_WALL_S and not force:
+        dkey, dval = _duration_key(s)
+        raise ResourceError(
+            f"mujoco.links = {s.mujoco.links} ({s.mujoco.rule} rule, dt = {est.dt:.3g} s), {dkey} = {dval:g}: "
+            f"the MuJoCo run would take about {format_s(wall)} here ({est.steps:.3g} steps at "
+            f"{1e6 * step_s:.3g} us each; limit "
+            f"{format_s(MAX_WALL_S)}); shorten it, or pass --force to run anyway")
+    if wall > ANNOUNCE_WALL_S and not quiet:
+        sys.stderr.write(f"mujoco: {est.steps:.3g} steps of dt = {est.dt:.3g} s at {1e6 * step_s:.3g} us "
+                         f"each: about {format_s(wall)}\n")
+    return wall
