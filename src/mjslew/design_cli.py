@@ -7,6 +7,7 @@ Wire it into :mod:`mjslew.cli` with ``design_cli.add_parser(sub)``.  Scenarios w
 from __future__ import annotations
 
 import json
+import sys
 import time
 
 import numpy as np
@@ -27,6 +28,9 @@ def add_parser(subparsers):
     q.add_argument("--observer-start", choices=("paper", "continue"), default=None,
                    help="P(t_i) = P_bar_0 on both half-intervals (paper, the default), "
                         "or carry P(t_1-) into the second")
+    q.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    q.add_argument("--force", action="store_true",
+                   help="design even when the gain schedule exceeds the point limit")
     q.set_defaults(func=cmd_design)
     return q
 
@@ -51,11 +55,19 @@ def demo_report(s: scn.Scenario) -> dict:
     }
 
 
-def design_report(s: scn.Scenario, *, search: bool = True, observer_start: str | None = None) -> dict:
-    """Design the compensator of ``s`` and collect the numbers ``mjslew design`` prints."""
-    from . import compensator, quasimodal, stability
+def design_report(s: scn.Scenario, *, search: bool = True, observer_start: str | None = None,
+                  quiet: bool = True, force: bool = False) -> dict:
+    """Design the compensator of ``s`` and collect the numbers ``mjslew design`` prints.
+
+    ``search`` adds the alpha* search of eq. (83) (a dozen designs; progress on stderr
+    unless ``quiet``).  The gain schedule's size is checked first (:func:`mjslew.budget.check_design`).
+    """
+    from . import budget, compensator, quasimodal, stability
+    from .progress import phase
+    budget.check_design(s, force=force)
     qm = quasimodal.from_scenario(s, n_modes=s.compensator.n_modeled)
-    d = compensator.design(s, qm=qm, observer_start=observer_start)
+    with phase("design", "compensator gains (Riccati DEs, observer, K_D)", quiet=quiet):
+        d = compensator.design(s, qm=qm, observer_start=observer_start)
     stc = stability.supremum_time_constant(d)
     rep = d.summary()
     acc = d.intervals[0].accommodation
@@ -69,7 +81,14 @@ def design_report(s: scn.Scenario, *, search: bool = True, observer_start: str |
         "alpha_opt": None, "pi_opt": None, "alpha_search": [],
     })
     if search:
-        a = stability.optimal_alpha(s, observer_start=d.observer_start)
+        t0 = time.perf_counter()
+
+        def say(n, alpha, pi):
+            if not quiet:
+                p = "undefined" if pi is None else f"{pi:.4g} s"
+                print(f"alpha* search: design {n} (alpha = {alpha:.4g} 1/s, pi = {p}), "
+                      f"{time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+        a = stability.optimal_alpha(s, observer_start=d.observer_start, progress=say)
         rep.update({"alpha_opt": a.alpha_opt, "pi_opt": a.pi_opt,
                     "alpha_search": [{"alpha": al, "stc_s": p, "reason": why} for al, p, why in a.table]})
     return rep
@@ -128,7 +147,8 @@ def cmd_design(args) -> None:
         rep = demo_report(s)
         printer = _print_demo
     else:
-        rep = design_report(s, search=not args.no_search, observer_start=args.observer_start)
+        rep = design_report(s, search=not args.no_search, observer_start=args.observer_start,
+                            quiet=args.json or args.quiet, force=args.force)
         printer = _print_design
     if args.json:
         print(json.dumps(to_jsonable(rep)))

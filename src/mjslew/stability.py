@@ -210,7 +210,8 @@ def _pi_at(scenario, alpha, qm, n_samples, observer_start):
 
 
 def optimal_alpha(scenario, *, alphas: Optional[Sequence[float]] = None, refine: bool = True,
-                  n_samples: int = 60, xatol: float = 0.05, observer_start: Optional[str] = None) -> AlphaSearch:
+                  n_samples: int = 60, xatol: float = 0.05, observer_start: Optional[str] = None,
+                  progress=None) -> AlphaSearch:
     """Eq. (83) along beta = 3 alpha: a grid, then a bounded scalar search around the best point.
 
     Where pi is undefined (a condition fails, or eigenvalues collide) the point is skipped;
@@ -224,6 +225,7 @@ def optimal_alpha(scenario, *, alphas: Optional[Sequence[float]] = None, refine:
     n_samples : STC samples per half-interval
     xatol : alpha tolerance of the refinement [1/s]
     observer_start : passed to :func:`mjslew.compensator.design`
+    progress : optional callable ``progress(n_done, alpha, pi)`` after each design evaluated
     """
     from . import quasimodal
     alphas = np.arange(1.0, 12.01, 1.0) if alphas is None else np.asarray(alphas, dtype=float)
@@ -237,6 +239,8 @@ def optimal_alpha(scenario, *, alphas: Optional[Sequence[float]] = None, refine:
             pi, why, r = _pi_at(scenario, a, qm, n_samples, observer_start)
             rows[a] = (a, pi, why)
             stcs[a] = r
+            if progress is not None:
+                progress(len(rows), a, pi)
         return rows[a][1]
 
     for a in alphas:
