@@ -15,7 +15,7 @@ import time
 import mujoco
 
 from mjslew import mjcf, quasimodal, scenario
-from mjslew.maneuver import BangBang
+from mjslew.maneuvers import BangBang
 from mjslew.simulate import linear as lin
 from mjslew.simulate import mujoco as mjsim
 from mjslew.simulate.common import time_grid

@@ -5,7 +5,7 @@ import pytest
 
 from mjslew import compensator, mjcf, quasimodal, scenario
 from mjslew.controller import Runtime
-from mjslew.maneuver import BangBang
+from mjslew.maneuvers import BangBang
 from mjslew.run import run
 from mjslew.simulate import SimulationError
 from mjslew.simulate import linear as lin

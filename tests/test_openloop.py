@@ -12,7 +12,7 @@ import pytest
 from mjslew import mjcf, quasimodal, scenario
 from mjslew.cli import main
 from mjslew.compare import tip_nrmse
-from mjslew.maneuver import BangBang
+from mjslew.maneuvers import BangBang
 from mjslew.run import run
 from mjslew.simulate import SimulationError
 from mjslew.simulate import linear as lin

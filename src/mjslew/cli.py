@@ -138,7 +138,7 @@ def write_run_outputs(res, out):
     """Trajectories, summary.json and PNG plots of a run; every file written atomically."""
     from . import plots
     from .io import write_json
-    from .maneuver import BangBang
+    from .maneuvers import BangBang
     out.mkdir(parents=True, exist_ok=True)
     man = BangBang.from_scenario(res.scenario)
     for name, tr in res.trajectories.items():

@@ -31,7 +31,7 @@ from typing import Optional
 import numpy as np
 
 from . import quasimodal
-from .maneuver import BangBang
+from .maneuvers import BangBang
 from .riccati import (RiccatiSolution, control_are, filter_are, solve_control_rde,
                       solve_filter_rde, time_grid)
 from .scenario import ScenarioError

@@ -33,12 +33,20 @@ from __future__ import annotations
 import numpy as np
 
 from .compensator import _lerp_index
+from .layout import MeasurementLayout
 
 __all__ = ["Runtime"]
 
 
 class Runtime:
-    """Per-step compensator of a :class:`mjslew.compensator.Design`."""
+    """Per-step compensator of a :class:`mjslew.compensator.Design` (a :class:`mjslew.controllers.Controller`).
+
+    Parameters
+    ----------
+    design : the compensator design (gain schedule, reduced model).
+    dt : physics step [s].
+    accommodation, rigid, hold_compensation, disturbance_reset : the ``[controller]`` flags.
+    """
 
     def __init__(self, design, *, accommodation: bool = True, rigid: bool = True, dt: float,
                  hold_compensation: bool = True, disturbance_reset: bool = True):
@@ -63,11 +71,12 @@ class Runtime:
         self.E3 = qm.E3[:k].copy()
         self.tip_w = qm.tip_w[:k].copy()
         self.B_E, self.C_E = sch.B_E, sch.C_E
+        self.layout = MeasurementLayout(self.m2)
         self.reset()
 
     def reset(self):
+        """Observer state to zero; no previous step."""
         self.eta = np.zeros(self.n_E)             # [z_C_hat; z_O_hat; f_E_hat], eq. (31)
-        self.last_u = np.zeros(3 + self.p)
         self._prev = None                         # (t, y_m, u_e) of the previous step
 
     # --- gains at time t (linear interpolation of the precomputed schedule) -------------
@@ -82,9 +91,9 @@ class Runtime:
 
     def step(self, t: float, y: np.ndarray) -> np.ndarray:
         """Controls u = [T1, T2, T3 (perturbation), T_e (p)] for [t, t + dt), from y at t."""
-        m2 = self.m2
+        lay = self.layout
         # 1. perturbed beam measurements relative to the hub, eq. (3g)
-        y_m = np.concatenate([y[6:6 + m2] - y[2], y[6 + m2:6 + 2 * m2] - y[5]])
+        y_m = np.concatenate([y[lay.sen_ang] - y[lay.theta], y[lay.sen_rate] - y[lay.theta_rate]])
         # 2. observer, eq. (31), from the previous step to t (Heun, measurement at both ends)
         if self._prev is not None:
             t0, y0, u0 = self._prev
@@ -118,17 +127,32 @@ class Runtime:
         u = np.zeros(3 + self.p)
         u[3:] = u_e
         if self.rigid:
-            x_t = np.array([y[0], y[1], y[3], y[4]]) / self.e1
-            v3 = (y[2] - self.E3 @ eta[self.ipos]) / self.e2
-            v3d = (y[5] - self.E3 @ eta[self.irate]) / self.e2
+            x_t = y[lay.translation] / self.e1
+            v3 = (y[lay.theta] - self.E3 @ eta[self.ipos]) / self.e2
+            v3d = (y[lay.theta_rate] - self.E3 @ eta[self.irate]) / self.e2
             u[0:2] = K_t @ x_t
             T_r = float((self.sched.K_r @ np.array([v3, v3d]))[0])
             u[2] = T_r - u_e.sum()                # T3 = T_r - sum T_i
         else:
             u[2] = -u_e.sum()
         self._prev = (t, y_m, u_e)
-        self.last_u = u
         return u
+
+    # --- the rest of the Controller protocol (mjslew.controllers) ------------------------
+    def estimates(self) -> dict:
+        """``tip_est`` [m] implied by the estimated modes; ``f_est``, the disturbance estimate."""
+        return {"tip_est": self.tip_estimate(), "f_est": self.f_estimate()}
+
+    def summary(self) -> dict:
+        """alpha, beta [1/s] and the design's wall time [s] (``summary.json["design"]``)."""
+        d = self.design
+        return {"alpha": d.alpha, "beta": d.beta, "design_wall_s": d.design_wall_s}
+
+    def compiled_mujoco(self, *, model, data, sensor_map, act_ids, ff, theta0, omega0):
+        """The compiled control callback of this runtime for one MjData (:mod:`mjslew.fastcb`)."""
+        from .fastcb import FastController
+        return FastController(self, model=model, data=data, sensor_map=sensor_map,
+                              act_ids=act_ids, ff=ff, theta0=theta0, omega0=omega0)
 
     # --- estimates for reporting --------------------------------------------------------
     def tip_estimate(self) -> float:
@@ -136,4 +160,5 @@ class Runtime:
         return float(self.tip_w @ self.eta[self.ipos])
 
     def f_estimate(self) -> np.ndarray:
+        """The disturbance estimate f_E_hat (n_W/2,)."""
         return self.eta[self.n_C + self.n_O:].copy()

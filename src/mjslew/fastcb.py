@@ -5,11 +5,15 @@ step, several times the physics of the 16-link plant. Here the same arithmetic r
 numba ``cfunc(void(mjModel*, mjData*))`` handed to ``mujoco.set_mjcb_control`` as a ctypes
 function pointer.
 
-How it finds its data: every array it needs (sensor data, controls, gain schedule, observer
-state, feedforward) is registered by address in a module-level table whose own address is
-a compile-time constant, so the function is compiled once per process and re-pointed per
-run. Time comes from the model's ``clock`` sensor. Only one compiled controller can be
-active at a time (MuJoCo's callback is process-global anyway).
+How it finds its data: the callback is called with the ``mjData*`` it serves, and looks it
+up in a table of ``MAX_SLOTS`` rows keyed by that pointer; each row holds the addresses of
+the arrays of one controller (sensor data, controls, gain schedule, observer state,
+feedforward, the maneuver's theta0/Omega0 per step, the recording buffer).  So several
+MjData (several models, or the threads of ``mujoco.rollout``) can be served at once, and
+nothing address-dependent is compiled in: the kernels are cached on disk (``cache=True``).
+The table's own address is fixed for the process (a module-level array).  Time comes from
+the model's ``clock`` sensor; the commanded motion is read from per-step tables filled by
+the maneuver, so any :class:`mjslew.maneuvers.Maneuver` works here.
 
 The Python path stays the reference: ``tests/test_closedloop.py`` checks that both give the
 same trajectory to round-off.
@@ -19,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FastController", "available"]
+__all__ = ["FastController", "MAX_SLOTS"]
 
 try:  # numba is a runtime dependency, but keep the package importable without it
     from numba import carray, cfunc, njit, types
@@ -30,24 +34,47 @@ except ImportError:  # pragma: no cover
     _HAVE_NUMBA = False
 
 
-def available() -> bool:
-    return _HAVE_NUMBA
-
-
-# table slots: [F addr, F len, I addr, I len, sensordata addr, len, ctrl addr, len,
-#               history addr, rows, cols, decim, qpos addr, nq]
-_NTAB = 14
-_TABLE = np.zeros(_NTAB, dtype=np.int64)
+# One row per served MjData: [mjData* key, F addr, F len, I addr, I len, sensordata addr, len,
+# ctrl addr, len, history addr, rows, cols, decim, qpos addr, nq]; key 0 = free.
+MAX_SLOTS = 64
+(S_KEY, S_F, S_NF, S_I, S_NI, S_SD, S_NSD, S_CTRL, S_NCTRL, S_H, S_HROWS, S_HCOLS, S_DECIM,
+ S_QPOS, S_NQ) = range(15)
+_NTAB = 15
+_TABLE = np.zeros((MAX_SLOTS, _NTAB), dtype=np.int64)
 _TABLE_ADDR = int(_TABLE.ctypes.data)
-_COMPILED = {}
 
 # integer header of I (offsets of float arrays inside F follow at _IO)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
  I_CM0, I_CM1, I_CMV0, I_CMV1, I_HTH, I_HTHR, I_OSA, I_OSR, I_OIP, I_OIR, I_OACT, I_FRESET) = range(26)
 _IO = 26
 F_NAMES = ("t", "KC", "KE", "AEE", "Kt", "KD", "KCb", "KEb", "AEEb", "Ktb", "Kr", "BE", "CE", "E3",
-           "eta", "yprev", "uprev", "state", "ff", "scal", "work")
-FO = {n: _IO + i for i, n in enumerate(F_NAMES)}
+           "eta", "yprev", "uprev", "state", "ff", "scal", "work", "th0", "om0")
+# slot in I of each float array's offset inside F (numba reads module-level ints as constants)
+O_T = _IO + 0
+O_KC = _IO + 1
+O_KE = _IO + 2
+O_AEE = _IO + 3
+O_KT = _IO + 4
+O_KD = _IO + 5
+O_KCB = _IO + 6
+O_KEB = _IO + 7
+O_AEEB = _IO + 8
+O_KTB = _IO + 9
+O_KR = _IO + 10
+O_BE = _IO + 11
+O_CE = _IO + 12
+O_E3 = _IO + 13
+O_ETA = _IO + 14
+O_YPREV = _IO + 15
+O_UPREV = _IO + 16
+O_STATE = _IO + 17
+O_FF = _IO + 18
+O_SCAL = _IO + 19
+O_WORK = _IO + 20
+O_TH0 = _IO + 21
+O_OM0 = _IO + 22
+# scal = [dt, e1, e2, t0, t1, tf]
+SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
 
 if _HAVE_NUMBA:
@@ -57,6 +84,14 @@ if _HAVE_NUMBA:
 
         def codegen(context, builder, signature, args):
             return builder.inttoptr(args[0], cgutils.voidptr_t)
+        return sig, codegen
+
+    @intrinsic
+    def _addr(typingctx, ptr):
+        sig = types.int64(types.voidptr)
+
+        def codegen(context, builder, signature, args):
+            return builder.ptrtoint(args[0], cgutils.intp_t)
         return sig, codegen
 
     @njit(cache=True)
@@ -72,14 +107,14 @@ if _HAVE_NUMBA:
     @njit(cache=True)
     def _gains(F, I, t, KC, KE, AEE, Kt):
         """Fill KC, KE, AEE, Kt at t; return the half-interval index (or -1 outside the maneuver)."""
-        sc = I[_IO + 19]
-        t0, t1, tf = F[sc + 4], F[sc + 5], F[sc + 6]
+        sc = I[O_SCAL]
+        t0, t1, tf = F[sc + SC_T0], F[sc + SC_T1], F[sc + SC_TF]
         nt = I[I_NT]
         p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
         inside = t0 <= t < tf
         k, w = 0, 0.0
         if inside:
-            ot = I[_IO + 0]
+            ot = I[O_T]
             lo, hi = 0, nt                       # searchsorted(t_grid, t, side="right") - 1
             while lo < hi:
                 mid = (lo + hi) // 2
@@ -94,10 +129,10 @@ if _HAVE_NUMBA:
                 k = nt - 2
             w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
             w = min(max(w, 0.0), 1.0)
-        _lerp_into(KC, F, I[_IO + 1], k, w, p * nC, not inside, I[_IO + 6])
-        _lerp_into(KE, F, I[_IO + 2], k, w, nE * m, not inside, I[_IO + 7])
-        _lerp_into(AEE, F, I[_IO + 3], k, w, nE * nE, not inside, I[_IO + 8])
-        _lerp_into(Kt, F, I[_IO + 4], k, w, 8, not inside, I[_IO + 9])
+        _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
+        _lerp_into(KE, F, I[O_KE], k, w, nE * m, not inside, I[O_KEB])
+        _lerp_into(AEE, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
+        _lerp_into(Kt, F, I[O_KT], k, w, 8, not inside, I[O_KTB])
         if not inside:
             return -1
         return 0 if t < t1 else 1
@@ -106,7 +141,7 @@ if _HAVE_NUMBA:
     def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
         """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b."""
         nE, m = I[I_NE], I[I_M]
-        oce = I[_IO + 12]
+        oce = I[O_CE]
         for r in range(m):
             acc = -y[r]
             for j in range(nE):
@@ -123,7 +158,7 @@ if _HAVE_NUMBA:
     @njit(cache=True)
     def record(sd, ctrl, qpos, F, I, H, decim):
         """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos] in H."""
-        dt = F[I[_IO + 19]]
+        dt = F[I[O_SCAL] + SC_DT]
         k = int(np.floor(sd[I[I_CLOCK]] / dt + 0.5))
         if k % decim != 0:
             return
@@ -137,7 +172,7 @@ if _HAVE_NUMBA:
         for i in range(ctrl.shape[0]):
             H[row, c] = ctrl[i]
             c += 1
-        oeta = I[_IO + 14]
+        oeta = I[O_ETA]
         for i in range(I[I_NE]):
             H[row, c] = F[oeta + i]
             c += 1
@@ -148,29 +183,19 @@ if _HAVE_NUMBA:
     @njit(cache=True)
     def kernel(sd, ctrl, F, I):
         p, nC, nO, nf, nE, m, m2, kk = I[I_P], I[I_NC], I[I_NO], I[I_NF], I[I_NE], I[I_M], I[I_M2], I[I_K]
-        sc = I[_IO + 19]
-        dt, e1, e2, c, t0, t1, tf, sgn = (F[sc + 0], F[sc + 1], F[sc + 2], F[sc + 3], F[sc + 4],
-                                          F[sc + 5], F[sc + 6], F[sc + 7])
+        sc = I[O_SCAL]
+        dt, e1, e2, t1, tf = F[sc + SC_DT], F[sc + SC_E1], F[sc + SC_E2], F[sc + SC_T1], F[sc + SC_TF]
         t = sd[I[I_CLOCK]]
-        ost0 = I[_IO + 17]
+        ost0 = I[O_STATE]
         if F[ost0] > 0.5 and t < F[ost0 + 1] - 0.5 * dt and F[ost0 + 2] < 0.0:
             # MuJoCo reset the state (bad acceleration in the step that started at t_prev)
             F[ost0 + 2] = F[ost0 + 1]
-        # commanded motion, eq. (10)
-        D = tf - t0
-        tau = min(max(t - t0, 0.0), D)
-        h = 0.5 * D
-        if tau < h:
-            th0 = 0.5 * c * tau * tau
-        else:
-            th0 = 0.5 * c * h * h + c * h * (tau - h) - 0.5 * c * (tau - h) * (tau - h)
-        th0 *= sgn
-        if t < t0 or t >= tf:
-            W = 0.0
-        elif t < t1:
-            W = sgn * c * (t - t0)
-        else:
-            W = -sgn * c * (t - tf)
+        # commanded motion at this step, from the maneuver's per-step tables
+        kff = int(np.floor(t / dt + 0.5))
+        if kff > I[I_NFF] - 1:
+            kff = I[I_NFF] - 1
+        th0 = F[I[O_TH0] + kff]
+        W = F[I[O_OM0] + kff]
         # measurements, as mjslew.simulate.mujoco.measurement
         cs, sn = np.cos(th0), np.sin(th0)
         px, py = sd[I[I_CM0]], sd[I[I_CM1]]
@@ -179,7 +204,7 @@ if _HAVE_NUMBA:
         ddx, ddy = cs * vx + sn * vy + W * dy, -sn * vx + cs * vy - W * dx
         dth = sd[I[I_HTH]] - th0
         dthr = sd[I[I_HTHR]] - W
-        wk = I[_IO + 20]
+        wk = I[O_WORK]
         ym = F[wk: wk + m]
         osa, osr = I[I_OSA], I[I_OSR]
         for j in range(m2):
@@ -199,11 +224,11 @@ if _HAVE_NUMBA:
         ce = F[base: base + m]; base += m
         KEp = F[base: base + nE * m]; base += nE * m          # gains at the previous step
         AEEp = F[base: base + nE * nE]; base += nE * nE
-        oeta, oyp, oup, ost = I[_IO + 14], I[_IO + 15], I[_IO + 16], I[_IO + 17]
+        oeta, oyp, oup, ost = I[O_ETA], I[O_YPREV], I[O_UPREV], I[O_STATE]
         eta = F[oeta: oeta + nE]
         yprev = F[oyp: oyp + m]
         uprev = F[oup: oup + p]
-        obe = I[_IO + 11]
+        obe = I[O_BE]
         has_prev = F[ost] > 0.5
         # observer, eq. (31): Heun from the previous step with y at both ends
         if has_prev:
@@ -238,7 +263,7 @@ if _HAVE_NUMBA:
             for i in range(nE):
                 pred[i] = eta[i] + 0.5 * dt * g0[i]
         # control, eq. (40)
-        okd = I[_IO + 5]
+        okd = I[O_KD]
         sum_ue = 0.0
         for i in range(p):
             acc = 0.0
@@ -255,21 +280,18 @@ if _HAVE_NUMBA:
             x0, x1, x2, x3 = dx / e1, dy / e1, ddx / e1, ddy / e1
             T1 = Kt[0] * x0 + Kt[1] * x1 + Kt[2] * x2 + Kt[3] * x3
             T2 = Kt[4] * x0 + Kt[5] * x1 + Kt[6] * x2 + Kt[7] * x3
-            oe3, oip, oir = I[_IO + 13], I[I_OIP], I[I_OIR]
+            oe3, oip, oir = I[O_E3], I[I_OIP], I[I_OIR]
             s1, s2 = 0.0, 0.0
             for j in range(kk):
                 s1 += F[oe3 + j] * pred[I[oip + j]]
                 s2 += F[oe3 + j] * pred[I[oir + j]]
             v3, v3d = (dth - s1) / e2, (dthr - s2) / e2
-            okr = I[_IO + 10]
+            okr = I[O_KR]
             Tr = F[okr] * v3 + F[okr + 1] * v3d
             T3 = Tr - sum_ue
         else:
             T3 = -sum_ue
-        off = I[_IO + 18]
-        kff = int(np.floor(t / dt + 0.5))
-        if kff > I[I_NFF] - 1:
-            kff = I[I_NFF] - 1
+        off = I[O_FF]
         ctrl[I[oact + 0]] = T1
         ctrl[I[oact + 1]] = T2
         ctrl[I[oact + 2]] = T3 + F[off + kff]
@@ -289,30 +311,41 @@ if _HAVE_NUMBA:
 
     @cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
     def _callback(m_ptr, d_ptr):
-        tab = carray(_ptr(_TABLE_ADDR), (_NTAB,), np.int64)
-        F = carray(_ptr(tab[0]), (tab[1],), np.float64)
-        I = carray(_ptr(tab[2]), (tab[3],), np.int64)
-        sd = carray(_ptr(tab[4]), (tab[5],), np.float64)
-        ctrl = carray(_ptr(tab[6]), (tab[7],), np.float64)
+        tab = carray(_ptr(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
+        key = _addr(d_ptr)
+        row = -1
+        for r in range(MAX_SLOTS):
+            if tab[r, S_KEY] == key:
+                row = r
+                break
+        if row < 0:
+            return                               # not ours: leave the controls alone
+        F = carray(_ptr(tab[row, S_F]), (tab[row, S_NF],), np.float64)
+        I = carray(_ptr(tab[row, S_I]), (tab[row, S_NI],), np.int64)
+        sd = carray(_ptr(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
+        ctrl = carray(_ptr(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
         kernel(sd, ctrl, F, I)
-        if tab[9] > 0:
-            H = carray(_ptr(tab[8]), (tab[9], tab[10]), np.float64)
-            qpos = carray(_ptr(tab[12]), (tab[13],), np.float64)
-            record(sd, ctrl, qpos, F, I, H, tab[11])
+        if tab[row, S_HROWS] > 0:
+            H = carray(_ptr(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
+            qpos = carray(_ptr(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
+            record(sd, ctrl, qpos, F, I, H, tab[row, S_DECIM])
 
 
 class FastController:
-    """Packs a :class:`mjslew.controller.Runtime`'s data for the compiled callback.
+    """Packs a :class:`mjslew.controller.Runtime`'s data for the compiled callback of one MjData.
 
-    Same reporting API as the runtime (``reset``, ``tip_estimate``, ``f_estimate``).
+    ``theta0``/``omega0`` [rad, rad/s] are the maneuver's commanded angle and rate at every
+    physics step k dt (the length of ``ff``).  Same reporting API as the runtime.
     """
 
-    def __init__(self, runtime, *, model, data, sensor_map, act_ids, ff):
+    def __init__(self, runtime, *, model, data, sensor_map, act_ids, ff, theta0, omega0):
         if not _HAVE_NUMBA:  # pragma: no cover
             raise RuntimeError("numba is not installed: use the Python callback")
         rt = runtime
         s = rt.sched
         self.rt = rt
+        if not (len(theta0) == len(omega0) == len(ff)):
+            raise ValueError("theta0, omega0 and ff must have one entry per physics step")
         arrays = {
             "t": s.t, "KC": s.K_C_stack, "KE": s.K_E_stack, "AEE": s.A_EE_stack, "Kt": s.K_t_stack,
             "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar, "AEEb": s.A_EE_bar, "Ktb": s.K_t_bar,
@@ -320,10 +353,10 @@ class FastController:
             "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
             "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
             "ff": ff,
-            "scal": np.array([rt.dt, rt.e1, rt.e2, rt.design.maneuver.c, rt.design.maneuver.t0,
-                              rt.design.maneuver.t1, rt.design.maneuver.tf, rt.design.maneuver.sign]),
+            "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
             "work": np.zeros(2 * rt.m + rt.p * rt.n_C + 2 * rt.n_E * rt.m + 2 * rt.n_E * rt.n_E + 8
                              + 4 * rt.n_E + rt.p),
+            "th0": theta0, "om0": omega0,
         }
         offs, chunks, pos = {}, [], 0
         for name in F_NAMES:
@@ -351,7 +384,13 @@ class FastController:
             pos += len(arr)
         self.I = np.concatenate([head] + [np.asarray(a, dtype=np.int64) for a in tail])
         self.data = data
+        self._slot = None
         self.reset()
+
+    @property
+    def n_record(self) -> int:
+        """Columns of controller state recorded per sample (the observer state eta)."""
+        return self.rt.n_E
 
     def reset(self):
         o = self.offs
@@ -359,17 +398,33 @@ class FastController:
         self.F[o["state"]:o["state"] + 3] = [0.0, 0.0, -1.0]
 
     def install_pointer(self, history=None, decim: int = 1):
-        """Point the compiled callback at this controller's arrays; returns the ctypes callback.
+        """Serve this controller's MjData from the compiled callback; returns the ctypes callback.
 
         ``history`` (rows, nsensordata + nu + n_E + nq) receives a row every ``decim`` steps.
+        Call :meth:`release` when done (the driver does, in ``finally``).
         """
         d = self.data
         H = history if history is not None else np.zeros((0, 1))
         self._history = H                         # keep alive while installed
-        _TABLE[:] = [self.F.ctypes.data, self.F.size, self.I.ctypes.data, self.I.size,
-                     d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
-                     H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size]
+        key = d._address
+        rows = np.flatnonzero(_TABLE[:, S_KEY] == key)
+        if len(rows) == 0:
+            rows = np.flatnonzero(_TABLE[:, S_KEY] == 0)
+            if len(rows) == 0:
+                raise RuntimeError(f"more than {MAX_SLOTS} MjData served by compiled controllers at once")
+        r = int(rows[0])
+        _TABLE[r, 1:] = [self.F.ctypes.data, self.F.size, self.I.ctypes.data, self.I.size,
+                         d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
+                         H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size]
+        _TABLE[r, S_KEY] = key                    # last: the row is complete before it matches
+        self._slot = r
         return _callback.ctypes
+
+    def release(self) -> None:
+        """Stop serving this MjData (its table row is freed)."""
+        if self._slot is not None:
+            _TABLE[self._slot, :] = 0
+            self._slot = None
 
     @property
     def failure_time(self):
@@ -381,6 +436,11 @@ class FastController:
     def eta(self):
         o = self.offs["eta"]
         return self.F[o:o + self.rt.n_E]
+
+    def estimates_from_history(self, rec: np.ndarray) -> dict:
+        """``tip_est`` [m] and ``f_est`` per sample from the recorded eta columns (samples, n_E)."""
+        return {"tip_est": rec[:, self.rt.ipos] @ self.rt.tip_w,
+                "f_est": rec[:, self.rt.n_C + self.rt.n_O:]}
 
     def tip_estimate(self) -> float:
         return float(self.rt.tip_w @ self.eta[self.rt.ipos])

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import scenario as scn
 from .io import write_json, write_text
-from .maneuver import BangBang
+from .maneuvers import BangBang
 from .units import m_to_ft
 
 __all__ = ["reproduce", "CLAIMS"]

@@ -1,12 +1,13 @@
-"""A run is a pure function of its scenario: build both models, simulate, compare."""
+"""A run is a pure function of its scenario: plant x controller x maneuver -> trajectories, summary."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import budget, mjcf, quasimodal
+from . import budget, maneuvers, mjcf, quasimodal
 from .compare import summary
-from .maneuver import BangBang
+from .controllers import PlantContext, make as make_controller, resolve as resolve_controller
+from .layout import InputLayout, MeasurementLayout
 from .progress import Progress, phase
 from .simulate import linear as lin
 from .simulate import mujoco as mjsim
@@ -25,6 +26,7 @@ class RunResult:
     chain: object
     qpos: object = None         # MuJoCo joint positions per sample (when asked for)
     design: object = None       # compensator Design of a closed-loop scenario
+    controller: object = None   # the Controller that flew the plants (closed loop)
 
 
 def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
@@ -38,7 +40,10 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     for p in plants:
         if p not in PLANTS:
             raise ValueError(f"plant = {p!r}: must be one of {', '.join(PLANTS)}")
-    man = BangBang.from_scenario(s)
+    man = maneuvers.from_scenario(s)
+    ctl_kind = s.controller.kind if s.controller is not None else None
+    if ctl_kind is not None:
+        resolve_controller(ctl_kind)                    # a bad kind or file fails before any work
     chain = mjcf.build(s)
     m = chain.model
     est = budget.estimate_run(s, chain.timestep, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
@@ -49,38 +54,34 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None
-    design = None
+    ctl = None
     if s.controller is not None:
-        from .compensator import design as make_design
-        with phase("design", "compensator gains (Riccati DEs, observer, K_D)", quiet=quiet):
-            design = make_design(s)
-        if "mujoco" in plants and s.controller.compiled:
+        ctx = PlantContext(scenario=s, maneuver=man, dt=grid.dt,
+                           layout=MeasurementLayout(len(s.sensors.positions)),
+                           inputs=InputLayout(len(s.actuators.positions)), I_C=I_C)
+        with phase("design", f"controller {s.controller.kind!r} (design)", quiet=quiet):
+            ctl = make_controller(s, ctx)
+        if "mujoco" in plants and s.controller.compiled and callable(getattr(ctl, "compiled_mujoco", None)):
             with phase("mujoco", "compiling the control callback (numba; cached on disk afterwards)",
                        quiet=quiet):
                 from . import fastcb  # noqa: F401 - compiles (or loads) the kernels once per process
-
-    def runtime():
-        from .controller import Runtime
-        k = s.controller
-        return Runtime(design, dt=grid.dt, accommodation=k.accommodation, rigid=k.rigid,
-                       hold_compensation=k.hold_compensation, disturbance_reset=k.disturbance_reset)
     if "linear" in plants:
-        qm = quasimodal.from_scenario(s)
-        plant = lin.LinearPlant(qm, man)
+        plant = lin.LinearPlant(quasimodal.from_scenario(s), man)
         pr = Progress("linear", grid.t[-1], quiet=quiet)
         trajs["linear"] = lin.simulate(plant, grid, scenario=s.name, I_C=I_C, d=s.cm_offset, progress=pr,
-                                       controller=runtime() if design is not None else None)
+                                       controller=ctl)
         pr.close()
     if "mujoco" in plants:
         pr = Progress("mujoco", grid.t[-1], quiet=quiet)
-        if design is None:
+        if ctl is None:
             res = mjsim.simulate(chain, man, grid, scenario=s.name, I_C=I_C, progress=pr, keep_qpos=keep_qpos)
         else:
-            res = mjsim.simulate_closed(chain, man, grid, runtime(), scenario=s.name, I_C=I_C, progress=pr,
+            res = mjsim.simulate_closed(chain, man, grid, ctl, scenario=s.name, I_C=I_C, progress=pr,
                                         keep_qpos=keep_qpos, compiled=s.controller.compiled)
         pr.close()
         trajs["mujoco"], qpos = res if keep_qpos else (res, None)
-    sm = summary(trajs, tf=man.tf, t1=man.t1)
-    if design is not None:
-        sm["design"] = {"alpha": design.alpha, "beta": design.beta, "design_wall_s": design.design_wall_s}
-    return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos, design=design)
+    sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None))
+    if ctl is not None and callable(getattr(ctl, "summary", None)):
+        sm["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
+    return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
+                     design=getattr(ctl, "design", None), controller=ctl)

@@ -55,6 +55,7 @@ class Beam:
 
 @dataclass(frozen=True)
 class Maneuver:
+    kind: str = "bang-bang"          # registered maneuver (mjslew.maneuvers); "bang-bang" is eq. (10)
     angle_deg: float = 180.0         # theta_f [deg]  slew angle
     c: float = 0.0                   # c  [rad/s^2]   bang-bang hub acceleration (eq. 10); 0 -> from tf
     tf: float = 0.0                  # t_f [s]        maneuver time; 0 -> from c
@@ -139,12 +140,13 @@ class RiccatiDemo:
 @dataclass(frozen=True)
 class Controller:
     """Presence of this table closes the loop."""
-    kind: str = "paper"                      # "paper": reduced-order compensator of Secs. V-VII
+    kind: str = "paper"                      # registered controller, FILE.py:Name or module:Name (mjslew.controllers)
     accommodation: bool = True               # disturbance accommodation u_D during the maneuver
     rigid: bool = True                       # rigid-body perturbation control T1, T2, T_r
     compiled: bool = True                    # MuJoCo: numba control callback (False: readable Python one)
     hold_compensation: bool = True           # evaluate u_k on the estimate at t_k + dt/2 (ZOH delay)
     disturbance_reset: bool = True           # f_E_hat -> -f_E_hat at t_1, -> 0 at t_f (known switch times)
+    params: dict = field(default_factory=dict)   # free table for a user controller's own settings
 
 
 @dataclass(frozen=True)
@@ -239,6 +241,10 @@ def _coerce(key: str, value: Any, tp) -> Any:
         if not isinstance(value, str):
             raise ScenarioError(f"{key} = {value!r}: must be a string")
         return value
+    if tp is dict:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{key} = {value!r}: must be a table, e.g. {{ kp = 1.0 }}")
+        return dict(value)
     if get_origin(tp) is tuple:
         (elt,) = [a for a in get_args(tp) if a is not Ellipsis]
         if not isinstance(value, (list, tuple)):
@@ -314,6 +320,9 @@ def validate(s: Scenario) -> Scenario:
     if not (0 <= s.beam.zeta < 1):
         raise ScenarioError(f"beam.zeta = {s.beam.zeta!r}: must lie in [0, 1)")
     m = s.maneuver
+    from .maneuvers import kinds as maneuver_kinds
+    if m.kind not in maneuver_kinds():
+        raise ScenarioError(f"maneuver.kind = {m.kind!r}: must be one of {', '.join(maneuver_kinds())}")
     if not (0 < abs(m.angle_deg) <= 3600):
         raise ScenarioError(f"maneuver.angle_deg = {m.angle_deg!r}: must be nonzero, |angle| <= 3600")
     if m.c < 0 or not math.isfinite(m.c):
@@ -368,8 +377,9 @@ def validate(s: Scenario) -> Scenario:
     if c.observer_start not in ("paper", "continue"):
         raise ScenarioError(f"compensator.observer_start = {c.observer_start!r}: must be 'paper' or 'continue'")
     if s.controller is not None:
-        if s.controller.kind != "paper":
-            raise ScenarioError(f"controller.kind = {s.controller.kind!r}: must be 'paper'")
+        if not s.controller.kind.strip():
+            raise ScenarioError("controller.kind = '': must name a registered controller, FILE.py:Name "
+                                "or module:Name (resolved when the run starts)")
         if not s.actuators.positions:
             raise ScenarioError("actuators.positions = []: a controller needs at least one beam actuator")
         if not s.sensors.positions:

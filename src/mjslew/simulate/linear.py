@@ -12,7 +12,7 @@ I_C Omega0' of the rigid slew is inside -Omega0' Psi_e (see :mod:`mjslew.quasimo
 Inputs are held over each step (zero-order hold, as MuJoCo does) and the state advances by
 classical RK4 — at omega_max dt ~ 0.2 its phase error is ~1e-5 per period.
 
-Measurements (same layout as the MuJoCo plant, :func:`measurement_layout`):
+Measurements (same layout as the MuJoCo plant, :class:`mjslew.layout.MeasurementLayout`):
     [dx, dy, dtheta, dx', dy', dtheta', beam angles - theta0 (m/2), beam rates - Omega0 (m/2)]
 with (dx, dy) the mass-centre point in the commanded frame and dtheta the hub-angle error.
 """
@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ..maneuver import BangBang
+from ..layout import MeasurementLayout
 from ..quasimodal import Quasimodal
 from ..trajectory import Trajectory
 from .common import SimulationError, TimeGrid
@@ -36,7 +36,7 @@ P2 = np.array([[0.0, -1.0], [1.0, 0.0]])
 class LinearPlant:
     """Eqs. (3a)-(3c) for a quasimodal model and a bang-bang slew."""
 
-    def __init__(self, qm: Quasimodal, man: BangBang):
+    def __init__(self, qm: Quasimodal, man):
         self.qm, self.man = qm, man
         N = qm.N
         self.N = N
@@ -72,27 +72,24 @@ class LinearPlant:
         # outputs
         m2 = len(qm.sen_s)
         self.m2 = m2
-        Cy = np.zeros((6 + 2 * m2, n))
-        Cy[0, 0] = qm.e1
-        Cy[1, 1] = qm.e1; Cy[1, ie] = qm.E2
-        Cy[2, 4] = qm.e2; Cy[2, ie] = qm.E3
-        Cy[3, 2] = qm.e1
-        Cy[4, 3] = qm.e1; Cy[4, ide] = qm.E2
-        Cy[5, 5] = qm.e2; Cy[5, ide] = qm.E3
+        lay = MeasurementLayout(m2)
+        self.layout = lay
+        X, Y, TH = lay.X, lay.Y, lay.THETA
+        P, R = lay.hub_pos.start, lay.hub_rate.start
+        Cy = np.zeros((lay.size, n))
+        Cy[P + X, 0] = qm.e1                                      # mass-centre point, eq. (1a)
+        Cy[P + Y, 1] = qm.e1; Cy[P + Y, ie] = qm.E2
+        Cy[P + TH, 4] = qm.e2; Cy[P + TH, ie] = qm.E3             # hub angle, eq. (1b)
+        Cy[R + X, 2] = qm.e1
+        Cy[R + Y, 3] = qm.e1; Cy[R + Y, ide] = qm.E2
+        Cy[R + TH, 5] = qm.e2; Cy[R + TH, ide] = qm.E3
         for j in range(m2):
-            Cy[6 + j, 4] = qm.e2; Cy[6 + j, ie] = qm.C_e[j]
-            Cy[6 + m2 + j, 5] = qm.e2; Cy[6 + m2 + j, ide] = qm.C_e[j]
+            a, r = lay.sen_ang.start + j, lay.sen_rate.start + j
+            Cy[a, 4] = qm.e2; Cy[a, ie] = qm.C_e[j]
+            Cy[r, 5] = qm.e2; Cy[r, ide] = qm.C_e[j]
         self.Cy = Cy
         self.tip_row = np.zeros(n); self.tip_row[ie] = qm.tip_w
         self.tip_ang_row = np.zeros(n); self.tip_ang_row[4] = qm.e2; self.tip_ang_row[ie] = qm.E3 + qm.tip_slope
-
-    def A(self, t) -> np.ndarray:
-        W, Wd = self.man.scalars(float(t))
-        return self.A0 + W * self.A1 + Wd * self.A3 + W * W * self.A2
-
-    def f(self, t, x, u) -> np.ndarray:
-        W, Wd = self.man.scalars(float(t))
-        return (self.A0 + W * self.A1 + Wd * self.A3 + W * W * self.A2) @ x + self.Bu @ u + Wd * self.r
 
     def step(self, t, x, u, dt) -> np.ndarray:
         """One RK4 step with u held over [t, t + dt)."""
@@ -116,25 +113,33 @@ class LinearPlant:
 
 def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d: float,
              controller=None, progress=None) -> Trajectory:
-    """Step the linear plant; ``controller(t, y) -> u`` (perturbation inputs) is called every step."""
+    """Step the linear plant from rest over ``grid``.
+
+    ``controller`` (:class:`mjslew.controllers.Controller`, optional) is reset, then its
+    ``step(t, y)`` gives the perturbation inputs for every step from the measurements
+    (layout :class:`mjslew.layout.MeasurementLayout`); its ``estimates()`` (``tip_est`` [m],
+    ``f_est``) are recorded at the samples, after the update with y(t).  ``I_C`` [kg m^2]
+    gives the reported feedforward torque, ``d`` [m] the hub-centre to mass-centre distance.
+    """
+    from .mujoco import stack_estimates
     man, dt = plant.man, grid.dt
     x = np.zeros(plant.n)
     ns = grid.n_samples
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
     u = np.zeros(3 + plant.p)
-    est = hasattr(controller, "tip_estimate")
-    TE = np.zeros(ns) if est else None
-    FE = np.zeros((ns, len(controller.f_estimate()))) if est else None
-    step_fn = controller.step if hasattr(controller, "step") else controller
+    if controller is not None:
+        controller.reset()
+    est = controller is not None and callable(getattr(controller, "estimates", None))
+    rows = []
     wall = time.perf_counter()
     k = 0
     for i in range(grid.n_steps + 1):
         t = i * dt
         if controller is not None:
-            u = np.asarray(step_fn(t, plant.measure(x)), dtype=float)
+            u = np.asarray(controller.step(t, plant.measure(x)), dtype=float)
         if est and i % grid.decim == 0:           # estimate at t (after the update with y(t))
-            TE[k], FE[k] = controller.tip_estimate(), controller.f_estimate()
+            rows.append(controller.estimates())
         if i % grid.decim == 0:
             X[k], U[k] = x, u
             k += 1
@@ -146,6 +151,8 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
             break
         x = plant.step(t, x, u, dt)
     wall = time.perf_counter() - wall
+    ests = stack_estimates(rows)
+    TE, FE = ests.get("tip_est"), ests.get("f_est")
     tt = grid.t
     theta0, Om0 = man.angle(tt), man.rate(tt)
     Y = X @ plant.Cy.T
@@ -168,6 +175,6 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
                             "closed_loop": controller is not None})
 
 
-def _step_average_accel(man: BangBang, t, dt):
+def _step_average_accel(man, t, dt):
     """Mean of Omega0' over [t, t + dt): the exact impulse a zero-order hold must deliver."""
     return (man.rate(np.asarray(t) + dt) - man.rate(t)) / dt

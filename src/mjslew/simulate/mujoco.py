@@ -19,7 +19,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from ..maneuver import BangBang
+from ..layout import MeasurementLayout
 from ..mjcf import Chain
 from ..trajectory import Trajectory
 from .common import SimulationError, TimeGrid
@@ -55,7 +55,7 @@ class SensorMap:
         self.sen_rate = np.array([one(f"{s}_rate") for s in sen_names], dtype=int)
 
 
-def feedforward(man: BangBang, I_C: float, n_steps: int, dt: float) -> np.ndarray:
+def feedforward(man, I_C: float, n_steps: int, dt: float) -> np.ndarray:
     """Hub torque per step: I_C times the step average of Omega0' (exact angular impulse)."""
     t = np.arange(n_steps) * dt
     return I_C * (man.rate(t + dt) - man.rate(t)) / dt
@@ -106,7 +106,7 @@ def _check(m, d, L, where="", *, t_expected=None):
                               _failure_time(d, t_exp, m.opt.timestep))
 
 
-def simulate(chain: Chain, man: BangBang, grid: TimeGrid, *, scenario: str, I_C: float,
+def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
              progress=None, keep_qpos: bool = False):
     """Open-loop run of the truth plant under the maneuver feedforward.
 
@@ -198,15 +198,23 @@ def control_callback(fn):
 
 
 def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> np.ndarray:
-    """Perturbed measurements from sensor data (layout of :mod:`mjslew.controller`)."""
+    """Perturbed measurements from sensor data, laid out by :class:`mjslew.layout.MeasurementLayout`.
+
+    theta0 [rad] and Omega0 [rad/s] are the commanded angle and rate at the sample time.
+    """
+    lay = MeasurementLayout(len(sm.sen_ang))
     c, s = np.cos(theta0), np.sin(theta0)
     px, py = sd[sm.cm[0]], sd[sm.cm[1]]
     vx, vy = sd[sm.cm_vel[0]], sd[sm.cm_vel[1]]
     dx, dy = c * px + s * py, -s * px + c * py
     # rate in the commanded frame: R^T v - Omega0 J r
     ddx, ddy = c * vx + s * vy + Omega0 * dy, -s * vx + c * vy - Omega0 * dx
-    return np.concatenate([[dx, dy, sd[sm.hub[2]] - theta0, ddx, ddy, sd[sm.hub_rate[2]] - Omega0],
-                           sd[sm.sen_ang] - theta0, sd[sm.sen_rate] - Omega0])
+    y = np.empty(lay.size)
+    y[lay.hub_pos] = dx, dy, sd[sm.hub[2]] - theta0
+    y[lay.hub_rate] = ddx, ddy, sd[sm.hub_rate[2]] - Omega0
+    y[lay.sen_ang] = sd[sm.sen_ang] - theta0
+    y[lay.sen_rate] = sd[sm.sen_rate] - Omega0
+    return y
 
 
 def _check_chunk(m, d, H, sm, nsd, L, t_expected, dt, decim, t_reset=None):
@@ -232,34 +240,42 @@ def _check_chunk(m, d, H, sm, nsd, L, t_expected, dt, decim, t_reset=None):
                               float(clock[np.flatnonzero(diverged)[0]]))
 
 
-def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, scenario: str, I_C: float,
+def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: str, I_C: float,
                     progress=None, keep_qpos: bool = False, compiled: bool = False):
-    """Closed-loop run: the compensator runs inside ``mjcb_control`` at every physics step.
+    """Closed-loop run: ``controller`` (:class:`mjslew.controllers.Controller`) runs inside
+    ``mjcb_control`` at every physics step.
 
-    ``compiled`` selects the numba twin of ``runtime.step`` (:mod:`mjslew.fastcb`) instead of
-    the Python callback; both give the same trajectory to round-off.
+    With ``compiled`` and a controller that offers ``compiled_mujoco`` (the paper's
+    compensator: :mod:`mjslew.fastcb`), its native callback runs instead of the Python
+    ``step``; both give the same trajectory to round-off.  Otherwise ``compiled`` is ignored
+    and ``meta["compiled_callback"]`` says which ran.
     """
     m = chain.model
-    if abs(m.opt.timestep - grid.dt) > 1e-15 or abs(runtime.dt - grid.dt) > 1e-15:
-        raise ValueError(f"time steps differ: model {m.opt.timestep}, grid {grid.dt}, runtime {runtime.dt}")
-    if runtime.design.maneuver != man:
-        raise ValueError("the runtime's design was made for a different maneuver")
+    if abs(m.opt.timestep - grid.dt) > 1e-15:
+        raise ValueError(f"time steps differ: model {m.opt.timestep}, grid {grid.dt}")
     d = mujoco.MjData(m)
     sm = SensorMap(m, chain.sen_names)
     ff = feedforward(man, I_C, grid.n_steps + 1, grid.dt)
     ff[-1] = 0.0
+    t_steps = np.arange(grid.n_steps + 1) * grid.dt
+    theta0 = np.asarray(man.angle(t_steps), dtype=float)   # commanded motion at every step
+    omega0 = np.asarray(man.rate(t_steps), dtype=float)
     acts = np.array([m.actuator(n).id for n in ("T1", "T2", "T3") + tuple(chain.act_names)])
     dt = grid.dt
     failure = []
-    runtime.reset()
+    controller.reset()
+    compiled = bool(compiled) and callable(getattr(controller, "compiled_mujoco", None))
+    has_est = callable(getattr(controller, "estimates", None))
+
+    def step_index(t):
+        return min(int(np.floor(t / dt + 0.5)), len(ff) - 1)
 
     def py_callback(m_, d_):
         try:
             t = d_.time
-            k = min(int(round(t / dt)), len(ff) - 1)
-            W, _ = man.scalars(t)
-            y = measurement(sm, d_.sensordata, float(man.angle(t)), W)
-            u = runtime.step(t, y)
+            k = step_index(t)
+            y = measurement(sm, d_.sensordata, theta0[k], omega0[k])
+            u = np.array(controller.step(t, y), dtype=float)
             u[2] += ff[k]
             d_.ctrl[acts] = u
         except Exception as e:  # noqa: BLE001 - re-raised by the driver after the step
@@ -269,37 +285,38 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
     ns = grid.n_samples
     nsd, nu, nq = len(d.sensordata), m.nu, m.nq
     L = chain.hb.L
+    est = {}
     if compiled:
-        from ..fastcb import FastController
-        fc = FastController(runtime, model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff)
-        nE = len(fc.eta)
+        fc = controller.compiled_mujoco(model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
+                                        theta0=theta0, omega0=omega0)
+        nE = fc.n_record
         H = np.full((ns, nsd + nu + nE + nq), np.nan)
-        cb = fc.install_pointer(H, grid.decim)
         chunk = grid.decim * max(1, min(int(round(CHUNK_S / (grid.decim * dt))),
                                         CHUNK_MAX_STEPS // grid.decim))
         wall = time.perf_counter()
-        with control_callback(cb), mujoco_warnings():
-            done = 0
-            while done < grid.n_steps:
-                n = min(chunk, grid.n_steps - done)
-                mujoco.mj_step(m, d, n)
-                done += n
-                _check_chunk(m, d, H, sm, nsd, L, done * dt, dt, grid.decim, fc.failure_time)
-                if progress is not None:
-                    progress.update(d.time)
-            mujoco.mj_step1(m, d)               # the last sample: the callback records it
+        try:
+            cb = fc.install_pointer(H, grid.decim)
+            with control_callback(cb), mujoco_warnings():
+                done = 0
+                while done < grid.n_steps:
+                    n = min(chunk, grid.n_steps - done)
+                    mujoco.mj_step(m, d, n)
+                    done += n
+                    _check_chunk(m, d, H, sm, nsd, L, done * dt, dt, grid.decim, fc.failure_time)
+                    if progress is not None:
+                        progress.update(d.time)
+                mujoco.mj_step1(m, d)               # the last sample: the callback records it
+        finally:
+            fc.release()
         S, U = H[:, :nsd], H[:, nsd:nsd + nu]
-        eta = H[:, nsd + nu:nsd + nu + nE]
+        est = fc.estimates_from_history(H[:, nsd + nu:nsd + nu + nE])
         Q = H[:, nsd + nu + nE:] if keep_qpos else None
-        TE = eta[:, runtime.ipos] @ runtime.tip_w
-        FE = eta[:, runtime.n_C + runtime.n_O:]
         _check_chunk(m, d, H, sm, nsd, L, grid.n_steps * dt, dt, grid.decim, fc.failure_time)
     else:
         S = np.zeros((ns, nsd))
         U = np.zeros((ns, nu))
         Q = np.zeros((ns, nq)) if keep_qpos else None
-        TE = np.zeros(ns)
-        FE = np.zeros((ns, len(runtime.f_estimate())))
+        rows = []
         wall = time.perf_counter()
         with control_callback(py_callback), mujoco_warnings():
             for k in range(ns):
@@ -308,7 +325,8 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
                     raise failure[0]
                 S[k] = d.sensordata
                 U[k] = d.ctrl
-                TE[k], FE[k] = runtime.tip_estimate(), runtime.f_estimate()
+                if has_est:
+                    rows.append(controller.estimates())
                 if keep_qpos:
                     Q[k] = d.qpos
                 if not abs(S[k, sm.tip]) <= DIVERGED_TIP_OVER_L * L:
@@ -323,8 +341,19 @@ def simulate_closed(chain: Chain, man: BangBang, grid: TimeGrid, runtime, *, sce
                 _check(m, d, L, " (closed loop)", t_expected=(k + 1) * grid.decim * dt)
                 if progress is not None:
                     progress.update(d.time)
+        est = stack_estimates(rows)
     wall = time.perf_counter() - wall
     traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall,
                        extra_meta={"closed_loop": True, "compiled_callback": bool(compiled)})
-    traj = replace(traj, tip_est=TE, f_est=FE)
+    traj = replace(traj, tip_est=est.get("tip_est"), f_est=est.get("f_est"))
     return (traj, Q) if keep_qpos else traj
+
+
+def stack_estimates(rows: list) -> dict:
+    """Per-sample ``estimates()`` dicts -> arrays for the recorded keys (``tip_est``, ``f_est``)."""
+    out = {}
+    if rows:
+        for key in ("tip_est", "f_est"):
+            if key in rows[0]:
+                out[key] = np.array([np.asarray(r[key], dtype=float) for r in rows])
+    return out

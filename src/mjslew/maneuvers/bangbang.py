@@ -14,22 +14,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import register
+
 __all__ = ["BangBang"]
 
 
+@register("bang-bang")
 @dataclass(frozen=True)
 class BangBang:
+    """The minimum-time rest-to-rest slew of eq. (10) (``maneuver.kind = "bang-bang"``)."""
     theta_f: float          # slew angle [rad] (sign gives direction)
     c: float                # |Omega0'| [rad/s^2]
     t0: float = 0.0         # start [s]
 
     @classmethod
     def from_scenario(cls, s) -> "BangBang":
+        """From ``maneuver.angle_deg`` and ``maneuver.c`` (or ``maneuver.tf``)."""
         return cls(theta_f=s.maneuver.theta_f, c=s.maneuver.accel)
 
     @property
     def duration(self) -> float:
+        """t_f - t_0 = 2 sqrt(|theta_f| / c) [s]."""
         return 2.0 * np.sqrt(abs(self.theta_f) / self.c)
+
+    @property
+    def switch_times(self) -> tuple:
+        """(t_0, t_1, t_f) [s]: where Omega0' jumps."""
+        return (self.t0, self.t1, self.tf)
 
     @property
     def t1(self) -> float:
@@ -38,10 +49,12 @@ class BangBang:
 
     @property
     def tf(self) -> float:
+        """End of the slew [s]."""
         return self.t0 + self.duration
 
     @property
     def sign(self) -> float:
+        """+1 or -1: the direction of the slew."""
         return 1.0 if self.theta_f >= 0 else -1.0
 
     @property

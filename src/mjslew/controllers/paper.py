@@ -1,0 +1,26 @@
+"""``controller.kind = "paper"``: the reduced-order compensator of Secs. V-VII.
+
+The design (:func:`mjslew.compensator.design`: Riccati DEs with alpha and beta, observer with
+disturbance states, K_D, rigid-body LQR, gain schedule) is made once; the per-step law is
+:class:`mjslew.controller.Runtime` on every plant, or its compiled twin
+(:mod:`mjslew.fastcb`) inside MuJoCo when ``controller.compiled`` is true.
+"""
+
+from __future__ import annotations
+
+from ..scenario import ScenarioError
+from . import register
+
+
+@register("paper")
+def paper_compensator(scenario, ctx):
+    """Design the scenario's compensator; return its :class:`mjslew.controller.Runtime`."""
+    from ..compensator import design
+    from ..controller import Runtime
+    from ..maneuvers import BangBang
+    if not isinstance(ctx.maneuver, BangBang):
+        raise ScenarioError(f"controller.kind = 'paper' with maneuver.kind = {scenario.maneuver.kind!r}: "
+                            "the compensator is designed for the bang-bang slew of eq. (10)")
+    k = scenario.controller
+    return Runtime(design(scenario), dt=ctx.dt, accommodation=k.accommodation, rigid=k.rigid,
+                   hold_compensation=k.hold_compensation, disturbance_reset=k.disturbance_reset)
