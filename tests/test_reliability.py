@@ -248,3 +248,47 @@ def test_render_leaves_no_temporaries_after_a_kill(tmp_path):
     with output_file(tmp_path / "v.mp4") as tmp:
         tmp.write_bytes(b"video")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+
+
+# found by a bad-input hunt: each was a traceback, a hang or a late error
+HUNT = [
+    (["design", "riccati-demo", "--set", "compensator.alpha=1e6"], ["compensator.alpha"]),
+    (["design", "riccati-demo", "--set", "riccati_demo.t_end=nan"], ["riccati_demo.t_end"]),
+    (["design", "riccati-demo", "--set", "riccati_demo.t_end=0"], ["riccati_demo.t_end"]),
+    (["design", "riccati-demo", "--set", "riccati_demo.phi0=1e300"], ["riccati_demo.phi0"]),
+    (["design", "riccati-demo", "--set", "riccati_demo.zeta=nan"], ["riccati_demo.zeta"]),
+    (["design", "riccati-demo", "--set", "riccati_demo.alphas=[nan]"], ["riccati_demo.alphas"]),
+    (["modes", "paper", "--set", "model.n_elements=100000"], ["model.n_elements"]),
+    (["modes", "paper", "--set", "beam.rho=1e-12"], ["beam.rho"]),
+    (["modes", "paper", "--set", "beam.length=1e-6"], ["beam.length"]),
+    (["modes", "paper", "--set", "reference.frequencies_hz=[0,0]"], ["reference.frequencies_hz"]),
+    (["design", "paper-fig6", "--no-search", "--set", "compensator.rigid_r=1e-300"], ["compensator.rigid_r"]),
+    (["design", "paper-fig6", "--no-search", "--set", "compensator.q_weight=1e300"], ["compensator.q_weight"]),
+]
+
+
+@pytest.mark.parametrize("argv,needles", HUNT, ids=[" ".join(a[-1:]) for a, _ in HUNT])
+def test_bad_input_hunt_cases(capsys, argv, needles):
+    t0 = time.perf_counter()
+    _one_line_error(capsys, argv, *needles)
+    assert time.perf_counter() - t0 < 10
+
+
+def test_heavy_damping_gets_a_stable_automatic_step(paper):
+    # semi-implicit Euler with explicit damping is stable for w dt < 2 (sqrt(1 + z^2) - z):
+    # at zeta = 0.9 that is 0.89, below the undamped rule's 1.2 (it diverged at t = 0.045 s)
+    s = scenario.load("paper", ["beam.zeta=0.9"])
+    ch = mjcf.build(s)
+    w = 2 * np.pi * ch.frequencies_hz.max()
+    assert w * ch.timestep < 2 * (np.sqrt(1 + 0.81) - 0.9)
+    # and the light damping of the paper keeps the published step
+    assert mjcf.build(paper).timestep == pytest.approx(0.00104, rel=1e-12)
+
+
+def test_symlinked_out_writes_through(tmp_path):
+    target = tmp_path / "r1"
+    target.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    assert main(["run", "paper-fig2", "--plant", "linear", "--out", str(link), "--quiet"]) == 0
+    assert link.is_symlink() and (target / "summary.json").exists()

@@ -333,6 +333,7 @@ def main(argv=None) -> int:
     """Entry point of the ``mjslew`` command; returns the exit code (2: user error)."""
     from .io import OutputError
     from .render import GLError
+    import warnings
     parser = build_parser()
     args = parser.parse_args(argv)
     prev = signal.getsignal(signal.SIGTERM)
@@ -341,7 +342,11 @@ def main(argv=None) -> int:
     except ValueError:                   # not the main thread (embedded use): leave it alone
         prev = None
     try:
-        args.func(args)
+        with warnings.catch_warnings():
+            # numpy's overflow/invalid-value warnings are multi-line noise here: numerical
+            # failure is detected by the simulators' own checks, reported in one line with its time
+            warnings.simplefilter("ignore", RuntimeWarning)
+            args.func(args)
         sys.stdout.flush()
     except (scn.ScenarioError, UserError, OutputError, GLError) as e:
         print(f"mjslew: error: {e}", file=sys.stderr)

@@ -424,9 +424,13 @@ def _rigid_lqr(qm, c) -> RigidLQR:
     B_t = np.vstack([np.zeros((2, 2)), qm.e1 * np.eye(2)])
     B_r = np.array([[0.0], [qm.e2]])
     Q_t, R_t = c.rigid_q * np.eye(4), c.rigid_r * np.eye(2)
-    S_t = control_are(rigid_translation_A(0.0, 0.0), B_t, Q_t, R_t, alpha=c.rigid_alpha)
     A_r = np.array([[0.0, 1.0], [0.0, 0.0]])      # eq. (3b)
-    S_r = control_are(A_r, B_r, c.rigid_q * np.eye(2), c.rigid_r * np.eye(1), alpha=c.rigid_alpha)
+    try:
+        S_t = control_are(rigid_translation_A(0.0, 0.0), B_t, Q_t, R_t, alpha=c.rigid_alpha)
+        S_r = control_are(A_r, B_r, c.rigid_q * np.eye(2), c.rigid_r * np.eye(1), alpha=c.rigid_alpha)
+    except (np.linalg.LinAlgError, ValueError) as e:
+        raise ScenarioError(f"compensator.rigid_q = {c.rigid_q!r}, compensator.rigid_r = {c.rigid_r!r}: "
+                            f"the rigid-body Riccati equation has no finite solution ({e})") from None
     return RigidLQR(alpha=c.rigid_alpha, B_t=B_t, B_r=B_r, S_t_bar=S_t, K_t_bar=-B_t.T @ S_t / c.rigid_r,
                     S_r=S_r, K_r=-B_r.T @ S_r / c.rigid_r)
 

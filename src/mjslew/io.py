@@ -160,8 +160,8 @@ def output_dir(path, opt: str = "--out", *, command: str = "", quiet: bool = Tru
     """
     import shutil
     path = Path(path)
-    if path.name in ("", ".", ".."):
-        path = path.resolve()
+    if path.name in ("", ".", "..") or path.is_symlink():
+        path = path.resolve()                    # a symlinked folder: the run replaces its target
     _check_parent_writable(path, opt)
     lock_file, lock_path = _lock(path, opt)
     try:

@@ -33,6 +33,7 @@ Newton's method so the chain's first N elastic frequencies equal the continuum m
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -206,6 +207,15 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
     return spec, hinge, tuple(act_names), tuple(sen_names)
 
 
+def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compile, turning MuJoCo's compiler error into a one-line scenario error."""
+    try:
+        return spec.compile()
+    except ValueError as e:
+        text = str(e).strip().splitlines()[0] if str(e).strip() else "compile error"
+        raise ScenarioError(f"beam/hub parameters: MuJoCo cannot compile the chain ({text})") from None
+
+
 def elastic_eig(M: np.ndarray, k: np.ndarray, n_modes: int | None = None):
     """Elastic modes of the free chain: K = diag(0, 0, 0, k), mass matrix M (MuJoCo dof order).
 
@@ -261,7 +271,7 @@ def chain_modes(model: mujoco.MjModel) -> ChainModes:
 
 def _mass_matrix(hb: HubBeam, n: int) -> np.ndarray:
     spec, *_ = _make_spec(hb, n, np.ones(n))
-    return chain_modes(spec.compile()).M
+    return chain_modes(_compile(spec)).M
 
 
 # Calibration stops when every frequency matches to CAL_TOL in log(omega^2) (relative
@@ -359,15 +369,15 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
     act_s = [p * L for p in scenario.actuators.positions]
     sen_s = [p * L for p in scenario.sensors.positions]
     spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s)
-    cm = chain_modes(spec.compile())
+    cm = chain_modes(_compile(spec))
     C = modal_damping_matrix(cm, scenario.beam.zeta) if with_damping else None
     dt = timestep if timestep is not None else scenario.mujoco.timestep
     if not dt:
-        dt = auto_timestep(cm.omega.max())
+        dt = auto_timestep(cm.omega.max(), scenario.beam.zeta if with_damping else 0.0)
     spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s, dt=dt,
                                      integrator=scenario.mujoco.integrator, damping=C,
                                      name=f"mjslew_{scenario.name}")
-    model = spec.compile()
+    model = _compile(spec)
     return Chain(spec=spec, model=model, hb=hb, links=n, rule=rule, hinge_s=hinge,
                  stiffness=k, plain_stiffness=np.full(n, hb.EI / ell),
                  damping_matrix=C if C is not None else np.zeros((n, n)),
@@ -380,10 +390,16 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
 AUTO_DT_MAX = 0.005
 
 
-def auto_timestep(omega_max: float) -> float:
-    """Automatic physics step [s]: 0.6 x the explicit (symplectic Euler) stability limit
-    2/omega_max [rad/s], at most AUTO_DT_MAX, rounded down to 3 significant digits."""
-    dt = min(0.6 * 2.0 / omega_max, AUTO_DT_MAX)
+def auto_timestep(omega_max: float, zeta: float = 0.0) -> float:
+    """Automatic physics step [s]: 0.6 x the undamped explicit (semi-implicit Euler) stability
+    limit 2/omega_max [rad/s], at most AUTO_DT_MAX, rounded down to 3 significant digits.
+
+    With modal damping zeta (applied explicitly by the tendon dampers) the limit shrinks to
+    2 (sqrt(1 + zeta^2) - zeta) / omega_max (Jury test of x'' + 2 zeta w x' + w^2 x = 0 under
+    the scheme); the step is also kept below 0.9 x that, which binds only for zeta > ~0.4.
+    """
+    damped = 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / omega_max
+    dt = min(0.6 * 2.0 / omega_max, 0.9 * damped, AUTO_DT_MAX)
     e = np.floor(np.log10(dt))
     return float(np.floor(dt / 10**(e - 2)) * 10**(e - 2))
 

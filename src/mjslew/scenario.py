@@ -286,6 +286,9 @@ def _from_dict(cls, data: dict, prefix: str = ""):
 # states, half steps), and mj_step1/mj_step2 fall back to Euler under it.
 _INTEGRATORS = ("euler", "implicitfast", "implicit")
 _RULES = ("calibrated", "plain")
+WEIGHT_RANGE = (1e-12, 1e12)   # LQR/filter weights: beyond this the Riccati solutions lose all digits
+RATE_MAX = 1e3                 # [1/s] largest convergence factor alpha, beta, rigid_alpha
+N_ELEMENTS_MAX = 400           # FEM elements (400 takes ~15 s; 40 is converged to 0.005 %)
 LINKS_RANGE = (2, 400)      # beam links the truth plant supports (calibration is exact over all of it)
 
 
@@ -376,6 +379,31 @@ def validate(s: Scenario) -> Scenario:
         raise ScenarioError(f"compensator.rigid_alpha = {c.rigid_alpha!r}: must be a finite number >= 0")
     if c.observer_start not in ("paper", "continue"):
         raise ScenarioError(f"compensator.observer_start = {c.observer_start!r}: must be 'paper' or 'continue'")
+    for key in ("q_weight", "r_weight", "qe_weight", "rigid_q", "rigid_r", "S1_scale"):
+        v = getattr(c, key)
+        if not (WEIGHT_RANGE[0] <= v <= WEIGHT_RANGE[1]):
+            raise ScenarioError(f"compensator.{key} = {v!r}: must lie in [{WEIGHT_RANGE[0]:g}, {WEIGHT_RANGE[1]:g}]")
+    for key in ("alpha", "beta", "rigid_alpha"):
+        if getattr(c, key) > RATE_MAX:
+            raise ScenarioError(f"compensator.{key} = {getattr(c, key)!r}: must be <= {RATE_MAX:g} 1/s "
+                                "(faster convergence than the physics step can realise makes the DEs stiff)")
+    if s.model.n_elements > N_ELEMENTS_MAX:
+        raise ScenarioError(f"model.n_elements = {s.model.n_elements!r}: must be <= {N_ELEMENTS_MAX} "
+                            "(the FEM converges at 4th order: 40 elements give 0.005 %)")
+    if s.beam.length / s.mujoco.links < 1e-4 or s.beam_mass / s.mujoco.links < 1e-9:
+        raise ScenarioError(f"beam.length = {s.beam.length!r}, beam.rho = {s.beam.rho!r}: a link of "
+                            f"{s.mujoco.links} would be shorter than 0.1 mm or lighter than 1e-9 kg "
+                            "(MuJoCo cannot compile it)")
+    r = s.reference
+    if any(not (f > 0 and math.isfinite(f)) for f in r.frequencies_hz):
+        raise ScenarioError(f"reference.frequencies_hz = {list(r.frequencies_hz)!r}: every value must be a "
+                            "finite number > 0 [Hz]")
+    for key in ("total_mass", "inertia_cm"):
+        v = getattr(r, key)
+        if not (v >= 0 and math.isfinite(v)):
+            raise ScenarioError(f"reference.{key} = {v!r}: must be a finite number >= 0 (0: not given)")
+    if s.riccati_demo is not None:
+        _validate_demo(s.riccati_demo)
     if s.controller is not None:
         if not s.controller.kind.strip():
             raise ScenarioError("controller.kind = '': must name a registered controller, FILE.py:Name "
@@ -385,6 +413,23 @@ def validate(s: Scenario) -> Scenario:
         if not s.sensors.positions:
             raise ScenarioError("sensors.positions = []: a controller needs at least one beam sensor pair")
     return s
+
+
+def _validate_demo(d: "RiccatiDemo") -> None:
+    _positive("riccati_demo.omega1", d.omega1)
+    if not math.isfinite(d.K22):
+        raise ScenarioError(f"riccati_demo.K22 = {d.K22!r}: must be a finite number")
+    if not (0 <= d.zeta < 1):
+        raise ScenarioError(f"riccati_demo.zeta = {d.zeta!r}: must lie in [0, 1)")
+    if not (0 <= d.phi0 <= 1e6):
+        raise ScenarioError(f"riccati_demo.phi0 = {d.phi0!r}: must lie in [0, 1e6] rad^2/s^4")
+    if not (0 < d.t_end <= 1e3):
+        raise ScenarioError(f"riccati_demo.t_end = {d.t_end!r}: must lie in (0, 1000] s")
+    if not d.alphas:
+        raise ScenarioError("riccati_demo.alphas = []: needs at least one value")
+    for a in d.alphas:
+        if not (0 <= a <= RATE_MAX):
+            raise ScenarioError(f"riccati_demo.alphas = {list(d.alphas)!r}: each must lie in [0, {RATE_MAX:g}] 1/s")
 
 
 # --------------------------------------------------------------------------------------
@@ -409,6 +454,8 @@ def _read_source(source: str) -> dict:
         data = _read_builtin(source)
         data.setdefault("name", source)
     elif p.suffix == ".toml" or p.exists():
+        if p.is_dir():
+            raise ScenarioError(f"scenario = {source!r}: is a directory, expected a TOML file")
         if not p.is_file():
             raise ScenarioError(f"scenario = {source!r}: no such file")
         try:
