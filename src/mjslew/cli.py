@@ -113,17 +113,27 @@ def _command_line(args) -> str:
 
 
 def cmd_run(args):
+    from . import require
     from . import run as runmod
     from .io import output_dir
+    reqs = [require.parse(r) for r in (args.require or [])]      # malformed: exit 2 before any work
     s = _load(args)
     plants = runmod.PLANTS if args.plant == "both" else (args.plant,)
     t0 = time.perf_counter()
     with output_dir(args.out, command=_command_line(args), quiet=args.quiet) as tmp:
         res = _run_or_fail(runmod.run, s, plants, quiet=args.quiet, force=args.force)
+        for r in reqs:
+            r.lookup(res.summary)                 # an unknown key: exit 2, nothing written
         write_run_outputs(res, tmp)
     if not args.quiet:
         _print_summary(res.summary, total_wall=time.perf_counter() - t0)
         print(f"wrote {args.out}/summary.json, trajectories and plots")
+    failed = require.evaluate(reqs, res.summary)
+    for line in failed:
+        print(line, file=sys.stderr)
+    if reqs and not args.quiet and not failed:
+        print(f"all {len(reqs)} requirement(s) hold")
+    return 1 if failed else 0
 
 
 def _run_or_fail(fn, *a, **k):
@@ -286,6 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", required=True,
                    help="output directory: new, empty, or an earlier run's (replaced whole)")
     q.add_argument("--quiet", action="store_true", help="no progress or summary output")
+    q.add_argument("--require", action="append", metavar="EXPR",
+                   help='a check on the summary, e.g. "mujoco.tip_at_tf_ft < 0.03" (repeatable; '
+                        "exit 1 if one fails)")
     _add_force(q)
     q.set_defaults(func=cmd_run)
 
@@ -346,7 +359,7 @@ def main(argv=None) -> int:
             # numpy's overflow/invalid-value warnings are multi-line noise here: numerical
             # failure is detected by the simulators' own checks, reported in one line with its time
             warnings.simplefilter("ignore", RuntimeWarning)
-            args.func(args)
+            rc = args.func(args)
         sys.stdout.flush()
     except (scn.ScenarioError, UserError, OutputError, GLError) as e:
         print(f"mjslew: error: {e}", file=sys.stderr)
@@ -366,7 +379,7 @@ def main(argv=None) -> int:
     finally:
         if prev is not None:
             signal.signal(signal.SIGTERM, prev)
-    return 0
+    return rc or 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -721,6 +721,10 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
         when a condition of the paper fails.
     """
     t_start = time.perf_counter()
+    if not scenario.actuators.positions:
+        raise ScenarioError("actuators.positions = []: the compensator needs at least one beam actuator")
+    if not scenario.sensors.positions:
+        raise ScenarioError("sensors.positions = []: the compensator needs at least one beam sensor pair")
     c = scenario.compensator
     alpha = c.alpha if alpha is None else float(alpha)
     beta = (c.beta if beta is None else float(beta)) or 3.0 * alpha

@@ -408,10 +408,6 @@ def validate(s: Scenario) -> Scenario:
         if not s.controller.kind.strip():
             raise ScenarioError("controller.kind = '': must name a registered controller, FILE.py:Name "
                                 "or module:Name (resolved when the run starts)")
-        if not s.actuators.positions:
-            raise ScenarioError("actuators.positions = []: a controller needs at least one beam actuator")
-        if not s.sensors.positions:
-            raise ScenarioError("sensors.positions = []: a controller needs at least one beam sensor pair")
     return s
 
 

@@ -1,0 +1,148 @@
+"""Extension points: a new controller is one registered factory or one user file.
+
+The trivial hub-angle PD below is registered by this test only; it flies both plants through
+the same `mjslew run` path as the paper's compensator, with no edit to plants or runner.
+"""
+import numpy as np
+import pytest
+
+from mjslew import controllers, scenario
+from mjslew.cli import main
+from mjslew.run import run
+
+
+@controllers.register("test-hub-pd")
+class _HubPD:
+    def __init__(self, s, ctx):
+        self.kp, self.kd = s.controller.params.get("kp", 50.0), s.controller.params.get("kd", 500.0)
+        self.y, self.u = ctx.layout, ctx.inputs
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def step(self, t, y):
+        self.calls += 1
+        u = np.zeros(self.u.size)
+        u[self.u.T3] = -self.kp * y[self.y.theta] - self.kd * y[self.y.theta_rate]
+        return u
+
+
+def _with(kind, *extra):
+    return scenario.load("paper-fig2", [f'controller.kind="{kind}"', "maneuver.post_s=1.0", *extra])
+
+
+def test_none_controller_equals_the_open_loop_slew():
+    # zero perturbation inputs through the closed-loop machinery (per-step callback, the
+    # maneuver's per-step tables) must reproduce the open-loop feedforward run: same physics
+    # step by step, so to round-off of the different summation of the feedforward impulse
+    open_ = run(scenario.load("paper-fig2", ["maneuver.post_s=1.0"]))
+    closed = run(_with("none"))
+    for p in ("linear", "mujoco"):
+        a, b = open_.trajectories[p], closed.trajectories[p]
+        assert np.max(np.abs(a.tip - b.tip)) < 1e-9 * np.abs(a.tip).max(), p
+        assert np.max(np.abs(a.controls - b.controls)) < 1e-9 * np.abs(a.controls).max(), p
+
+
+def test_registered_pd_flies_both_plants_with_its_law_applied_exactly():
+    s = _with("test-hub-pd")
+    res = run(s)
+    ol = run(scenario.load("paper-fig2", ["maneuver.post_s=1.0"]))
+    for p in ("linear", "mujoco"):
+        tr = res.trajectories[p]
+        # the recorded hub torque minus the (identical) open-loop feedforward is the PD's output,
+        # which must equal -kp e - kd e' of the recorded hub-angle error and rate: this pins the
+        # measurement layout (angle vs rate, hub vs beam slots) and the input slot T3 on each plant
+        u_pd = tr.controls[:, 2] - ol.trajectories[p].controls[:, 2]
+        e = tr.v_hub[:, 2]
+        ed = tr.hub_rate[:, 2] - _rate(s, tr.t)
+        want = -50.0 * e - 500.0 * ed
+        assert np.max(np.abs(u_pd - want)) < 1e-8 * np.abs(want).max(), p
+        assert np.abs(want).max() > 1.0                 # it did act (N m)
+        assert np.allclose(tr.controls[:, :2], 0.0) and np.allclose(tr.controls[:, 3:], 0.0)
+    # one instance flew both plants, reset before each: calls = the steps of the last plant
+    assert res.controller.calls == res.trajectories["mujoco"].meta["steps"] + 1
+    # the plants agree under this controller too (measured 6 %; fig2 open loop is 6.6 %)
+    assert res.summary["tip_nrmse"] < 0.1
+
+
+def _rate(s, t):
+    from mjslew import maneuvers
+    return maneuvers.from_scenario(s).rate(t)
+
+
+USER_FILE = '''
+import numpy as np
+
+class RateDamper:
+    """Hub PD from controller.params."""
+    def __init__(self, scenario, ctx):
+        self.k = scenario.controller.params
+        self.y, self.u = ctx.layout, ctx.inputs
+
+    def reset(self):
+        pass
+
+    def step(self, t, y):
+        u = np.zeros(self.u.size)
+        u[self.u.T3] = -self.k["kp"] * y[self.y.theta] - self.k["kd"] * y[self.y.theta_rate]
+        return u
+'''
+
+
+def test_user_file_controller_and_require(tmp_path, capsys):
+    f = tmp_path / "my_designs.py"
+    f.write_text(USER_FILE)
+    toml = tmp_path / "mine.toml"
+    toml.write_text(f'extends = "paper-fig2"\n[maneuver]\npost_s = 1.0\n[controller]\n'
+                    f'kind = "{f}:RateDamper"\nparams = {{ kp = 50.0, kd = 500.0 }}\n')
+    out = tmp_path / "o"
+    # holds: exit 0
+    assert main(["run", str(toml), "--out", str(out), "--quiet",
+                 "--require", "mujoco.max_abs_tip_ft < 100", "--require", "tip_nrmse <= 0.15"]) == 0
+    # fails: exit 1 and the failed requirement printed with its value
+    assert main(["run", str(toml), "--out", str(out), "--quiet",
+                 "--require", "abs(mujoco.tip_at_tf_ft) < 1e-6"]) == 1
+    err = capsys.readouterr().err
+    assert "requirement failed: abs(mujoco.tip_at_tf_ft) < 1e-6 (value" in err
+    assert (out / "summary.json").exists()          # the outputs are still written
+
+
+@pytest.mark.parametrize("expr,needle", [
+    ("tip <", "expected KEY OP NUMBER"),
+    ("mujoco.max_abs_tip_ft == 1", "expected KEY OP NUMBER"),
+    ("mujoco.max_abs_tip_ft < nan", "finite"),
+    ("abs(mujoco.max_abs_tip_ft < 1", "expected KEY OP NUMBER"),
+])
+def test_bad_requirement_is_exit_2_before_work(tmp_path, capsys, expr, needle):
+    assert main(["run", "paper-fig2", "--out", str(tmp_path / "o"), "--require", expr]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_requirement_key_is_exit_2_and_writes_nothing(tmp_path, capsys):
+    assert main(["run", "paper-fig2", "--plant", "linear", "--set", "maneuver.post_s=0.5",
+                 "--out", str(tmp_path / "o"), "--require", "linear.nope < 1"]) == 2
+    assert "no summary key 'linear.nope'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("kind,needle", [
+    ("no-such-controller", "not a registered controller"),
+    ("/nonexistent/x.py:Foo", "no such file"),
+    ("json:NoSuchThing", "has no 'NoSuchThing'"),
+    ("no_such_module_xyz:Foo", "cannot import"),
+])
+def test_bad_controller_kind_is_one_line(tmp_path, capsys, kind, needle):
+    assert main(["run", "paper-fig2", "--set", f'controller.kind="{kind}"', "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_example_controller_in_the_repository(tmp_path, monkeypatch):
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)
+    assert main(["run", "examples/hub_pd.toml", "--set", "maneuver.post_s=1.0", "--out", str(tmp_path / "o"),
+                 "--quiet", "--require", "mujoco.max_abs_tip_ft < 12"]) == 0
