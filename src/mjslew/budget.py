@@ -24,7 +24,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from .scenario import ScenarioError
+from .errors import ResourceError, ScenarioError
 
 __all__ = ["ResourceError", "Estimate", "estimate_run", "check_run", "check_resolution",
            "measure_step_s", "check_wall", "check_design", "MAX_WALL_S",
@@ -41,8 +41,6 @@ _REF_DURATION_S = 10.0          # a typical run's simulated time, for naming the
 _REF_DT_S = 1e-3                # a typical physics step
 
 
-class ResourceError(ScenarioError):
-    """A run whose estimated cost exceeds a limit (one line; ``--force`` may lift it)."""
 
 
 @dataclass(frozen=True)

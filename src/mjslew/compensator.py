@@ -34,7 +34,7 @@ from . import quasimodal
 from .maneuvers import BangBang
 from .riccati import (RiccatiSolution, control_are, filter_are, solve_control_rde,
                       solve_filter_rde, time_grid)
-from .scenario import ScenarioError
+from .errors import DesignConditionError, ScenarioError
 
 __all__ = [
     "DesignConditionError", "ReducedModel", "reduced_model", "F_matrix", "closed_loop_matrix",
@@ -42,20 +42,6 @@ __all__ = [
     "GainSchedule",
     "Design", "design", "bench_design",
 ]
-
-
-class DesignConditionError(ScenarioError):
-    """A design condition of the paper fails for the scenario's choices.
-
-    ``condition`` names it: ``"52"`` (F_0 stable), ``"58"`` (F_bar_E stable), ``"57"``
-    (Gamma nonsingular), ``"61"`` (B^T Gamma^-T W Gamma^-1 B > 0), ``"controllability"``
-    or ``"observability"`` (no stabilizing algebraic Riccati solution).  A subclass of
-    :class:`~mjslew.scenario.ScenarioError`, so the CLI reports it in one line (exit 2).
-    """
-
-    def __init__(self, condition: str, message: str):
-        super().__init__(message)
-        self.condition = condition
 
 
 # --------------------------------------------------------------------------------------

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import OutputError
+
 __all__ = ["atomic_path", "write_text", "write_json", "to_jsonable", "output_dir", "output_file",
            "OutputError", "MANIFEST"]
 
@@ -68,8 +70,6 @@ def write_json(path, obj) -> None:
 MANIFEST = "manifest.json"      # written last inside every run folder: what the run wrote
 
 
-class OutputError(ValueError):
-    """An output path that cannot be used (one line naming the option and the path)."""
 
 
 def _check_parent_writable(path: Path, opt: str) -> None:

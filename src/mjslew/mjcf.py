@@ -40,7 +40,8 @@ import mujoco
 import numpy as np
 
 from .beam import HubBeam, modes as continuum_modes
-from .scenario import LINKS_RANGE, ScenarioError
+from .errors import CalibrationError, ScenarioError
+from .scenario import LINKS_RANGE
 
 __all__ = ["Chain", "ChainModes", "CalibrationError", "build", "chain_modes", "calibrate",
            "elastic_eig", "to_xml", "scene_xml", "dof_names", "LINKS_RANGE"]
@@ -283,8 +284,6 @@ CAL_TOL = 1e-12
 CAL_ACCEPT = 1e-9
 
 
-class CalibrationError(ScenarioError):
-    """The calibrated rule could not match the continuum frequencies at this link count."""
 
 
 def calibrate(hb: HubBeam, n: int, target_omega: np.ndarray, *, tol=CAL_TOL, accept=CAL_ACCEPT,

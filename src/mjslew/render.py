@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import os
 
+from .errors import GLError
+
 __all__ = ["GLError", "ensure_gl_backend", "check_gl", "render_run", "write_video", "write_frames"]
 
 
 _GL_BACKENDS = ("egl", "glfw", "osmesa")
 
 
-class GLError(RuntimeError):
-    """The OpenGL backend cannot render here (one line that says how to fix it)."""
 
 
 def ensure_gl_backend() -> str:

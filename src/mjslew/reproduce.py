@@ -65,10 +65,10 @@ def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
             out["trajs"][p] = r.trajectories[p]
             out["summary"][p] = r.summary[p]
         except DesignConditionError as e:
-            out["errors"]["design"] = str(e)
+            out["errors"]["design"] = e
             break
         except SimulationError as e:
-            out["errors"][p] = str(e)
+            out["errors"][p] = e
     if len(out["trajs"]) == 2:
         from .compare import tip_nrmse
         out["summary"]["tip_nrmse"] = tip_nrmse(out["trajs"]["mujoco"], out["trajs"]["linear"])
@@ -86,9 +86,9 @@ def _fmt_ft(x):
 
 def _status(name, res, p):
     if "design" in res["errors"]:
-        return "design fails: " + res["errors"]["design"].split(":")[0]
+        return "design fails: " + res["errors"]["design"].headline
     if p in res["errors"]:
-        return "unstable: " + res["errors"][p].replace("simulation failed: ", "")
+        return "unstable: " + str(res["errors"][p])
     return None
 
 
@@ -116,7 +116,7 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
         man = BangBang.from_scenario(s)
         if res["trajs"]:
             title = f"{fig.replace('fig', 'Fig. ')} ({name})" + "".join(
-                f" - {p} {e.split(':')[0]}" for p, e in res["errors"].items())
+                f" - {p} {e.headline if p == 'design' else e.what}" for p, e in res["errors"].items())
             if fig == "fig8":
                 plots.save(plots.tip_angle_plot(res["trajs"], t1=man.t1, tf=man.tf, title=title), out / f"{fig}_tip_angle.png")
             else:
@@ -267,10 +267,12 @@ def _claims_markdown(results, ric, stc, alts, zero) -> str:
 def _claims_json(results, ric, stc, alts) -> dict:
     out = {"figures": {}, "riccati": {"fig4": ric["fig4"], "fig5": ric["fig5"]}, "alpha_search": {}, "alternatives": []}
     for fig, res in results.items():
-        out["figures"][fig] = {"scenario": res["scenario"].name, "summary": res["summary"], "errors": res["errors"]}
+        out["figures"][fig] = {"scenario": res["scenario"].name, "summary": res["summary"],
+                               "errors": {k: str(v) for k, v in res["errors"].items()}}
     for (fig, start), r in stc.items():
         out["alpha_search"][f"{fig}/{start}"] = {"alpha_opt": r.alpha_opt, "pi_opt": r.pi_opt}
     for label, name, over, note, res in alts:
         out["alternatives"].append({"label": label, "scenario": name, "overrides": over,
-                                    "summary": res["summary"], "errors": res["errors"]})
+                                    "summary": res["summary"],
+                                    "errors": {k: str(v) for k, v in res["errors"].items()}})
     return out

@@ -15,7 +15,7 @@ import operator
 import re
 from dataclasses import dataclass
 
-from .scenario import ScenarioError
+from .errors import RequirementError
 
 __all__ = ["Requirement", "parse", "evaluate", "RequirementError"]
 
@@ -23,8 +23,6 @@ _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt
 _EXPR = re.compile(r"^\s*(abs\(\s*)?([A-Za-z_][\w.]*)(\[\s*-?\d+\s*\])?(\s*\))?\s*(<=|>=|<|>)\s*(\S+)\s*$")
 
 
-class RequirementError(ScenarioError):
-    """A requirement that cannot be evaluated (bad expression, unknown key): exit code 2."""
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,8 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
+from .errors import DesignConditionError
+
 __all__ = [
     "RiccatiSolution", "time_grid", "control_are", "filter_are",
     "solve_control_rde", "solve_filter_rde", "relative_deviation",
@@ -194,7 +196,7 @@ def _scale(*mats) -> float:
 def _integrate(rhs, y0, t_span, t_eval, rtol, atol):
     sol = solve_ivp(rhs, t_span, y0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
     if not sol.success:  # pragma: no cover - solve_ivp failure is a numerical bug, not a user error
-        raise RuntimeError(f"Riccati integration failed: {sol.message}")
+        raise DesignConditionError("riccati", f"Riccati integration failed: {sol.message}")
     return sol
 
 

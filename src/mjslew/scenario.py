@@ -34,8 +34,7 @@ __all__ = [
 ]
 
 
-class ScenarioError(ValueError):
-    """A user mistake in a scenario: one line naming key, value and what is allowed."""
+from .errors import ScenarioError  # noqa: E402  (re-exported: the scenario's own error)
 
 
 @dataclass(frozen=True)

@@ -6,15 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import SimulationError
+
 __all__ = ["SimulationError", "TimeGrid", "time_grid"]
-
-
-class SimulationError(RuntimeError):
-    """Numerical failure (NaN, MuJoCo warning, divergence), with the time it happened."""
-
-    def __init__(self, message: str, t: float):
-        super().__init__(f"{message} at t = {t:.4f} s")
-        self.t = t
 
 
 @dataclass(frozen=True)
