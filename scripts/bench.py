@@ -14,11 +14,13 @@ import time
 
 import mujoco
 
-from mjslew import mjcf, quasimodal, scenario
+from mjslew.model import mjcf
+from mjslew.model import quasimodal
+from mjslew import scenario
 from mjslew.maneuvers import BangBang
-from mjslew.simulate import linear as lin
-from mjslew.simulate import mujoco as mjsim
-from mjslew.simulate.common import time_grid
+from mjslew.plants import linear as lin
+from mjslew.plants import mujoco as mjsim
+from mjslew.plants.common import time_grid
 
 
 def raw_steps_per_s(model, n):
@@ -54,8 +56,8 @@ def main(name="paper"):
 
 
 def closed_loop(name="paper-fig6"):
-    from mjslew import compensator
-    from mjslew.controller import Runtime
+    from mjslew.control import compensator
+    from mjslew.control.runtime import Runtime
     s = scenario.load(name)
     man = BangBang.from_scenario(s)
     chain = mjcf.build(s)

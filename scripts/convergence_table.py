@@ -8,7 +8,9 @@ import time
 import mujoco
 import numpy as np
 
-from mjslew import beam, mjcf, scenario
+from mjslew.model import beam
+from mjslew.model import mjcf
+from mjslew import scenario
 
 
 def raw_rtf(model, seconds=3.0):

@@ -13,7 +13,7 @@ then fixes the point.  Fits are least squares on log-frequencies (the table is r
 import numpy as np
 import scipy.optimize
 
-from mjslew.beam import HubBeam, modes
+from mjslew.model.beam import HubBeam, modes
 from mjslew.units import FT, LBF_FT2, SLUG, SLUG_FT2, SLUG_PER_FT
 
 L = 24.0 * FT

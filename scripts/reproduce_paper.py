@@ -3,16 +3,17 @@
     python scripts/reproduce_paper.py --out OUT_DIR [--no-alternatives] [--no-search]
     python scripts/reproduce_paper.py --out OUT_DIR --only-riccati      # Figs. 4 and 5 only
 
-Same as ``mjslew figures``; the work lives in :mod:`mjslew.reproduce` (Figs. 2, 3, 6-8,
-claims table, alternatives, alpha search) and :mod:`mjslew.figures` (Figs. 4, 5: the eq. 62
+Same as ``mjslew figures``; the work lives in :mod:`mjslew.analysis.reproduce` (Figs. 2, 3, 6-8,
+claims table, alternatives, alpha search) and :mod:`mjslew.analysis.figures` (Figs. 4, 5: the eq. 62
 Riccati demo, measured by ``riccati.demo_deviation_table``; Fig. 4 only where S(t) no longer
 depends on the end condition, see ``riccati.demo_independent_until``).
 """
 import argparse
 import sys
 
-from mjslew import figures, scenario
-from mjslew.reproduce import reproduce
+from mjslew.analysis import figures
+from mjslew import scenario
+from mjslew.analysis.reproduce import reproduce
 
 
 def main(argv=None) -> int:

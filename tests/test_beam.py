@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mjslew import beam
+from mjslew.model import beam
 
 
 @pytest.fixture(scope="module")

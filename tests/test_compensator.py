@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from mjslew import compensator as cp
-from mjslew import design_cli, scenario
+from mjslew.control import compensator as cp
+from mjslew.cli import design as design_cli
+from mjslew import scenario
 from mjslew.scenario import ScenarioError
 
 # Linear-algebra identities on matrices with entries up to ~1e3 and condition numbers up
@@ -288,7 +289,8 @@ def test_design_cli_user_mistakes_are_scenario_errors(capsys):
 def test_zero_order_prediction_matches_the_simulated_fig6_residual():
     # eq. (51): the designed K_D leaves ~0.019 ft at the tip; the closed-loop runs settle there
     # (tests/test_closedloop.py); accommodation cuts the unaccommodated 0.22 ft by ~10x.
-    from mjslew import compensator, scenario
+    from mjslew.control import compensator
+    from mjslew import scenario
     from mjslew.units import FT
     d = compensator.design(scenario.load("paper-fig6"))
     with_kd, without = abs(compensator.zero_order_tip(d)), abs(compensator.zero_order_tip(d, accommodation=False))

@@ -6,7 +6,8 @@ the same `mjslew run` path as the paper's compensator, with no edit to plants or
 import numpy as np
 import pytest
 
-from mjslew import controllers, scenario
+from mjslew import controllers
+from mjslew import scenario
 from mjslew.cli import main
 from mjslew.run import run
 

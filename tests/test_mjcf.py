@@ -6,7 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjslew import beam, mjcf, scenario
+from mjslew.model import beam
+from mjslew.model import mjcf
+from mjslew import scenario
 from mjslew.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

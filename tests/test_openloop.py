@@ -9,15 +9,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjslew import mjcf, quasimodal, scenario
+from mjslew.model import mjcf
+from mjslew.model import quasimodal
+from mjslew import scenario
 from mjslew.cli import main
-from mjslew.compare import tip_nrmse
+from mjslew.analysis.compare import tip_nrmse
 from mjslew.maneuvers import BangBang
 from mjslew.run import run
-from mjslew.simulate import SimulationError
-from mjslew.simulate import linear as lin
-from mjslew.simulate import mujoco as mjsim
-from mjslew.simulate.common import time_grid
+from mjslew.plants import SimulationError
+from mjslew.plants import linear as lin
+from mjslew.plants import mujoco as mjsim
+from mjslew.plants.common import time_grid
 from mjslew.trajectory import Trajectory
 
 

@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-from mjslew import beam, quasimodal, scenario
+from mjslew.model import beam
+from mjslew.model import quasimodal
+from mjslew import scenario
 
 
 @pytest.fixture(scope="module")

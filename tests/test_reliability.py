@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjslew import budget, mjcf, scenario
+from mjslew import budget
+from mjslew.model import mjcf
+from mjslew import scenario
 from mjslew.cli import main
 
 CLI = [sys.executable, "-m", "mjslew.cli"]
@@ -157,7 +159,7 @@ def test_calibration_converges_at_any_link_count(paper, links):
 
 
 def test_calibration_failure_is_one_line(paper):
-    from mjslew.beam import HubBeam
+    from mjslew.model.beam import HubBeam
     hb = HubBeam.from_scenario(paper)
     with pytest.raises(mjcf.CalibrationError, match="mujoco.links = 8"):
         # one evaluation, no Newton step: the plain rule misses by ~2e-2 in log(omega^2)

@@ -3,7 +3,9 @@ import control
 import numpy as np
 import pytest
 
-from mjslew import compensator, riccati, scenario
+from mjslew.control import compensator
+from mjslew.control import riccati
+from mjslew import scenario
 
 # solve_ivp runs at rtol = 1e-9; over a horizon of a few time constants the global error
 # stays within ~10x that, so closed forms are checked at 1e-7 (100x margin, still 4 orders

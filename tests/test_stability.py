@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mjslew import compensator as cp
-from mjslew import scenario, stability as st
+from mjslew.control import compensator as cp
+from mjslew import scenario
+from mjslew.control import stability as st
 
 
 def _rot(th):

@@ -24,7 +24,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from .errors import ResourceError, ScenarioError
+from mjslew.errors import ResourceError, ScenarioError
 
 __all__ = ["ResourceError", "Estimate", "estimate_run", "check_run", "check_resolution",
            "measure_step_s", "check_wall", "check_design", "MAX_WALL_S",
@@ -190,7 +190,7 @@ def check_wall(s, est: Estimate, step_s: float, *, force: bool = False, quiet: b
     """
     import sys
 
-    from .progress import format_s
+    from mjslew.progress import format_s
     wall = est.steps * step_s
     if wall > MAX_WALL_S and not force:
         dkey, dval = _duration_key(s)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import OutputError
+from mjslew.errors import OutputError
 
 __all__ = ["atomic_path", "write_text", "write_json", "to_jsonable", "output_dir", "output_file",
            "OutputError", "MANIFEST"]

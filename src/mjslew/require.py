@@ -15,7 +15,7 @@ import operator
 import re
 from dataclasses import dataclass
 
-from .errors import RequirementError
+from mjslew.errors import RequirementError
 
 __all__ = ["Requirement", "parse", "evaluate", "RequirementError"]
 

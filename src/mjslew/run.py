@@ -4,14 +4,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import budget, maneuvers, mjcf, quasimodal
-from .compare import summary
-from .controllers import PlantContext, make as make_controller, resolve as resolve_controller
-from .layout import InputLayout, MeasurementLayout
-from .progress import Progress, phase
-from .simulate import linear as lin
-from .simulate import mujoco as mjsim
-from .simulate.common import time_grid
+from mjslew import budget
+from mjslew import maneuvers
+from mjslew.model import mjcf
+from mjslew.model import quasimodal
+from mjslew.analysis.compare import summary
+from mjslew.controllers import PlantContext, make as make_controller, resolve as resolve_controller
+from mjslew.plants.layout import InputLayout, MeasurementLayout
+from mjslew.progress import Progress, phase
+from mjslew.plants import linear as lin
+from mjslew.plants import mujoco as mjsim
+from mjslew.plants.common import time_grid
 
 __all__ = ["RunResult", "run", "PLANTS"]
 
@@ -64,7 +67,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         if "mujoco" in plants and s.controller.compiled and callable(getattr(ctl, "compiled_mujoco", None)):
             with phase("mujoco", "compiling the control callback (numba; cached on disk afterwards)",
                        quiet=quiet):
-                from . import fastcb  # noqa: F401 - compiles (or loads) the kernels once per process
+                from mjslew.control import fastcb  # noqa: F401 - compiles (or loads) the kernels once per process
     if "linear" in plants:
         plant = lin.LinearPlant(quasimodal.from_scenario(s), man)
         pr = Progress("linear", grid.t[-1], quiet=quiet)

@@ -34,7 +34,7 @@ __all__ = [
 ]
 
 
-from .errors import ScenarioError  # noqa: E402  (re-exported: the scenario's own error)
+from mjslew.errors import ScenarioError  # noqa: E402  (re-exported: the scenario's own error)
 
 
 @dataclass(frozen=True)
@@ -322,7 +322,7 @@ def validate(s: Scenario) -> Scenario:
     if not (0 <= s.beam.zeta < 1):
         raise ScenarioError(f"beam.zeta = {s.beam.zeta!r}: must lie in [0, 1)")
     m = s.maneuver
-    from .maneuvers import kinds as maneuver_kinds
+    from mjslew.maneuvers import kinds as maneuver_kinds
     if m.kind not in maneuver_kinds():
         raise ScenarioError(f"maneuver.kind = {m.kind!r}: must be one of {', '.join(maneuver_kinds())}")
     if not (0 < abs(m.angle_deg) <= 3600):

@@ -28,7 +28,7 @@ from typing import Optional
 
 import numpy as np
 
-from .io import atomic_path
+from mjslew.io import atomic_path
 
 __all__ = ["Trajectory"]
 

@@ -38,8 +38,8 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..layout import InputLayout, MeasurementLayout
-from ..scenario import ScenarioError
+from mjslew.plants.layout import InputLayout, MeasurementLayout
+from mjslew.scenario import ScenarioError
 
 __all__ = ["Controller", "PlantContext", "register", "kinds", "resolve", "make", "ENTRY_POINT_GROUP"]
 
@@ -61,7 +61,7 @@ class Controller(Protocol):
         Parameters
         ----------
         t : time [s] (a multiple of the physics step).
-        y : measurements, laid out by ``ctx.layout`` (:class:`mjslew.layout.MeasurementLayout`).
+        y : measurements, laid out by ``ctx.layout`` (:class:`mjslew.plants.layout.MeasurementLayout`).
 
         Returns
         -------
@@ -82,9 +82,9 @@ class PlantContext:
 
     @cached_property
     def linear_plant(self):
-        """The quasimodal LTV model (:class:`mjslew.simulate.linear.LinearPlant`): A0..A3, Bu, Cy."""
-        from .. import quasimodal
-        from ..simulate.linear import LinearPlant
+        """The quasimodal LTV model (:class:`mjslew.plants.linear.LinearPlant`): A0..A3, Bu, Cy."""
+        from mjslew.model import quasimodal
+        from mjslew.plants.linear import LinearPlant
         return LinearPlant(quasimodal.from_scenario(self.scenario), self.maneuver)
 
 

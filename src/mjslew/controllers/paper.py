@@ -1,23 +1,23 @@
 """``controller.kind = "paper"``: the reduced-order compensator of Secs. V-VII.
 
-The design (:func:`mjslew.compensator.design`: Riccati DEs with alpha and beta, observer with
+The design (:func:`mjslew.control.compensator.design`: Riccati DEs with alpha and beta, observer with
 disturbance states, K_D, rigid-body LQR, gain schedule) is made once; the per-step law is
-:class:`mjslew.controller.Runtime` on every plant, or its compiled twin
-(:mod:`mjslew.fastcb`) inside MuJoCo when ``controller.compiled`` is true.
+:class:`mjslew.control.runtime.Runtime` on every plant, or its compiled twin
+(:mod:`mjslew.control.fastcb`) inside MuJoCo when ``controller.compiled`` is true.
 """
 
 from __future__ import annotations
 
-from ..scenario import ScenarioError
-from . import register
+from mjslew.scenario import ScenarioError
+from mjslew.controllers import register
 
 
 @register("paper")
 def paper_compensator(scenario, ctx):
-    """Design the scenario's compensator; return its :class:`mjslew.controller.Runtime`."""
-    from ..compensator import design
-    from ..controller import Runtime
-    from ..maneuvers import BangBang
+    """Design the scenario's compensator; return its :class:`mjslew.control.runtime.Runtime`."""
+    from mjslew.control.compensator import design
+    from mjslew.control.runtime import Runtime
+    from mjslew.maneuvers import BangBang
     if not isinstance(ctx.maneuver, BangBang):
         raise ScenarioError(f"controller.kind = 'paper' with maneuver.kind = {scenario.maneuver.kind!r}: "
                             "the compensator is designed for the bang-bang slew of eq. (10)")

@@ -4,7 +4,7 @@ A maneuver is any object with the :class:`Maneuver` protocol.  Each module of th
 registers its kinds with :func:`register`; the scenario key ``maneuver.kind`` picks one
 (default ``"bang-bang"``, the paper's eq. 10).  Adding a maneuver is one new file here::
 
-    from . import register
+    from mjslew.maneuvers import register
 
     @register("my-slew")
     class MySlew:
@@ -87,7 +87,7 @@ def kinds() -> list:
 
 def from_scenario(s) -> Maneuver:
     """The maneuver of a scenario (``maneuver.kind``)."""
-    from ..scenario import ScenarioError
+    from mjslew.scenario import ScenarioError
     _discover()
     kind = s.maneuver.kind
     if kind not in _REGISTRY:
@@ -95,4 +95,4 @@ def from_scenario(s) -> Maneuver:
     return _REGISTRY[kind].from_scenario(s)
 
 
-from .bangbang import BangBang  # noqa: E402  (registers "bang-bang")
+from mjslew.maneuvers.bangbang import BangBang  # noqa: E402  (registers "bang-bang")

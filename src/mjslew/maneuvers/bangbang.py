@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import register
+from mjslew.maneuvers import register
 
 __all__ = ["BangBang"]
 

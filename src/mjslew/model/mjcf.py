@@ -39,9 +39,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from .beam import HubBeam, modes as continuum_modes
-from .errors import CalibrationError, ScenarioError
-from .scenario import LINKS_RANGE
+from mjslew.model.beam import HubBeam, modes as continuum_modes
+from mjslew.errors import CalibrationError, ScenarioError
+from mjslew.scenario import LINKS_RANGE
 
 __all__ = ["Chain", "ChainModes", "CalibrationError", "build", "chain_modes", "calibrate",
            "elastic_eig", "to_xml", "scene_xml", "dof_names", "LINKS_RANGE"]

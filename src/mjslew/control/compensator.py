@@ -30,11 +30,11 @@ from typing import Optional
 
 import numpy as np
 
-from . import quasimodal
-from .maneuvers import BangBang
-from .riccati import (RiccatiSolution, control_are, filter_are, solve_control_rde,
+from mjslew.model import quasimodal
+from mjslew.maneuvers import BangBang
+from mjslew.control.riccati import (RiccatiSolution, control_are, filter_are, solve_control_rde,
                       solve_filter_rde, time_grid)
-from .errors import DesignConditionError, ScenarioError
+from mjslew.errors import DesignConditionError, ScenarioError
 
 __all__ = [
     "DesignConditionError", "ReducedModel", "reduced_model", "F_matrix", "closed_loop_matrix",
@@ -449,7 +449,7 @@ class HalfInterval:
     @property
     def max_riccati_deviation(self) -> float:
         """Worst entry of S(t) vs S_bar_0 over the interval (Figs. 4/5 measure; on the diagonal
-        |S_ii / S_bar_0ii - 1|, see :func:`mjslew.riccati.relative_deviation`)."""
+        |S_ii / S_bar_0ii - 1|, see :func:`mjslew.control.riccati.relative_deviation`)."""
         return float(np.max(self.S.deviation()))
 
     @property
@@ -785,7 +785,7 @@ def zero_order_tip(d: "Design", *, accommodation: bool = True) -> float:
 
 def bench_design(name: str = "paper-fig6", *, repeat: int = 3) -> float:
     """Best-of-``repeat`` wall time [s] of :func:`design` (model build excluded) for a scenario."""
-    from . import scenario as scn
+    from mjslew import scenario as scn
     s = scn.load(name)
     qm = quasimodal.from_scenario(s, n_modes=s.compensator.n_modeled)
     best = np.inf

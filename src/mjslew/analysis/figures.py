@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import atomic_path
-from .riccati import demo_deviation_table
+from mjslew.io import atomic_path
+from mjslew.control.riccati import demo_deviation_table
 
 __all__ = ["worst_entry", "riccati_deviation_figure", "riccati_figures", "save_png"]
 
@@ -26,8 +26,8 @@ def riccati_deviation_figure(rows: list[dict], *, title: str = ""):
 
     Plotted is 1 + (S_ij(t) - S_bar_ij) / sqrt(S_bar_ii S_bar_jj): on the diagonal exactly
     the paper's S_11(t) / S_bar_011, off it the scaled deviation the measure uses
-    (:func:`mjslew.riccati.relative_deviation`), so curve and quoted maximum agree.
-    ``rows`` as returned by :func:`mjslew.riccati.demo_deviation_table`.
+    (:func:`mjslew.control.riccati.relative_deviation`), so curve and quoted maximum agree.
+    ``rows`` as returned by :func:`mjslew.control.riccati.demo_deviation_table`.
     """
     import matplotlib
     matplotlib.use("Agg")

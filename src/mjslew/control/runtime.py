@@ -24,22 +24,22 @@ open; without it the stale estimate drives a transient after t_f).
 
 Measurement layout (both plants): y = [dx, dy, dtheta, dx', dy', dtheta', angles - theta0 (m/2),
 rates - Omega0 (m/2)], (dx, dy) the mass-centre point in the commanded frame.
-The same object closes the loop on the linear model and, through :mod:`mjslew.simulate.mujoco`,
-on MuJoCo; :mod:`mjslew.fastcb` is a compiled twin of :meth:`Runtime.step`.
+The same object closes the loop on the linear model and, through :mod:`mjslew.plants.mujoco`,
+on MuJoCo; :mod:`mjslew.control.fastcb` is a compiled twin of :meth:`Runtime.step`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .compensator import _lerp_index
-from .layout import MeasurementLayout
+from mjslew.control.compensator import _lerp_index
+from mjslew.plants.layout import MeasurementLayout
 
 __all__ = ["Runtime"]
 
 
 class Runtime:
-    """Per-step compensator of a :class:`mjslew.compensator.Design` (a :class:`mjslew.controllers.Controller`).
+    """Per-step compensator of a :class:`mjslew.control.compensator.Design` (a :class:`mjslew.controllers.Controller`).
 
     Parameters
     ----------
@@ -149,8 +149,8 @@ class Runtime:
         return {"alpha": d.alpha, "beta": d.beta, "design_wall_s": d.design_wall_s}
 
     def compiled_mujoco(self, *, model, data, sensor_map, act_ids, ff, theta0, omega0):
-        """The compiled control callback of this runtime for one MjData (:mod:`mjslew.fastcb`)."""
-        from .fastcb import FastController
+        """The compiled control callback of this runtime for one MjData (:mod:`mjslew.control.fastcb`)."""
+        from mjslew.control.fastcb import FastController
         return FastController(self, model=model, data=data, sensor_map=sensor_map,
                               act_ids=act_ids, ff=ff, theta0=theta0, omega0=omega0)
 

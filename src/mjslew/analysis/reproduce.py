@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenario as scn
-from .io import write_json, write_text
-from .maneuvers import BangBang
-from .units import m_to_ft
+from mjslew import scenario as scn
+from mjslew.io import write_json, write_text
+from mjslew.maneuvers import BangBang
+from mjslew.units import m_to_ft
 
 __all__ = ["reproduce", "CLAIMS"]
 
@@ -54,9 +54,9 @@ ALTERNATIVES = [
 
 def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
     """Run a scenario on each plant separately so one plant's failure does not hide the other."""
-    from .compensator import DesignConditionError
-    from .run import run
-    from .simulate import SimulationError
+    from mjslew.control.compensator import DesignConditionError
+    from mjslew.run import run
+    from mjslew.plants import SimulationError
     s = scn.load(name, list(overrides))
     out = {"scenario": s, "trajs": {}, "summary": {}, "errors": {}}
     for p in plants:
@@ -70,7 +70,7 @@ def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
         except SimulationError as e:
             out["errors"][p] = e
     if len(out["trajs"]) == 2:
-        from .compare import tip_nrmse
+        from mjslew.analysis.compare import tip_nrmse
         out["summary"]["tip_nrmse"] = tip_nrmse(out["trajs"]["mujoco"], out["trajs"]["linear"])
     return out
 
@@ -99,8 +99,8 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     ``label`` is the folder name shown in the last progress line (the CLI writes into a
     temporary folder that is renamed to ``label`` at the end).  Returns the raw results.
     """
-    from . import plots
-    from .figures import riccati_figures
+    from mjslew.analysis import plots
+    from mjslew.analysis.figures import riccati_figures
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
@@ -126,7 +126,7 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     ric = riccati_figures(demo, out)
     stc = {}
     if alpha_search:
-        from .stability import optimal_alpha
+        from mjslew.control.stability import optimal_alpha
         for fig, name, over in (("fig6", "paper-fig6", []), ("fig7", "paper-fig7", []),
                                 ("fig6-4pairs", "paper-fig6", ["sensors.positions=[0.25,0.5,0.75,1.0]"])):
             for start in ("paper", "continue"):
@@ -138,7 +138,7 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
         for label, name, over, note in ALTERNATIVES:
             log(f"alternative: {label}")
             alts.append((label, name, over, note, _fly(name, over)))
-    from .compensator import design, zero_order_tip
+    from mjslew.control.compensator import design, zero_order_tip
     zero = {}
     for fig in ("fig3", "fig6", "fig7"):
         d = design(results[fig]["scenario"])

@@ -8,8 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .io import atomic_path  # noqa: E402
-from .units import m_to_ft  # noqa: E402
+from mjslew.io import atomic_path  # noqa: E402
+from mjslew.units import m_to_ft  # noqa: E402
 
 __all__ = ["tip_plot", "hub_plot", "tip_angle_plot", "validity_plot", "save"]
 

@@ -166,7 +166,7 @@ def supremum_time_constant(design, *, n_samples: int = 200, h: Optional[float] =
 
     Parameters
     ----------
-    design : mjslew.compensator.Design
+    design : mjslew.control.compensator.Design
     n_samples : samples per half-interval
     h : central-difference step [s]; default the gain grid spacing
     """
@@ -200,7 +200,7 @@ class AlphaSearch:
 
 
 def _pi_at(scenario, alpha, qm, n_samples, observer_start):
-    from .compensator import DesignConditionError, design
+    from mjslew.control.compensator import DesignConditionError, design
     try:
         d = design(scenario, alpha=alpha, beta=3.0 * alpha, qm=qm, observer_start=observer_start)
     except DesignConditionError as e:
@@ -224,10 +224,10 @@ def optimal_alpha(scenario, *, alphas: Optional[Sequence[float]] = None, refine:
     refine : bounded scalar search between the grid neighbours of the best grid point
     n_samples : STC samples per half-interval
     xatol : alpha tolerance of the refinement [1/s]
-    observer_start : passed to :func:`mjslew.compensator.design`
+    observer_start : passed to :func:`mjslew.control.compensator.design`
     progress : optional callable ``progress(n_done, alpha, pi)`` after each design evaluated
     """
-    from . import quasimodal
+    from mjslew.model import quasimodal
     alphas = np.arange(1.0, 12.01, 1.0) if alphas is None else np.asarray(alphas, dtype=float)
     qm = quasimodal.from_scenario(scenario, n_modes=scenario.compensator.n_modeled)
     rows = {}

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 
-from .errors import GLError
+from mjslew.errors import GLError
 
 __all__ = ["GLError", "ensure_gl_backend", "check_gl", "render_run", "write_video", "write_frames"]
 
@@ -101,8 +101,8 @@ def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0,
     import mujoco
     import numpy as np
 
-    from .progress import Progress
-    from .units import m_to_ft
+    from mjslew.progress import Progress
+    from mjslew.units import m_to_ft
     model = _render_model(chain, width, height)
     data = mujoco.MjData(model)
     hinge_q = np.array([model.joint(f"joint_{i}").qposadr[0] for i in range(1, chain.links + 1)])
@@ -147,6 +147,6 @@ def write_frames(frames, path, *, fps=30) -> int:
 
 def write_video(frames, path, *, fps=30) -> int:
     """Write frames to an H.264 mp4 atomically (temporary beside it, renamed); returns the count."""
-    from .io import atomic_path
+    from mjslew.io import atomic_path
     with atomic_path(path, suffix=".mp4") as tmp:
         return write_frames(frames, tmp, fps=fps)

@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from . import scenario as scn
-from .io import to_jsonable, write_text
+from mjslew import scenario as scn
+from mjslew.io import to_jsonable, write_text
 
 __all__ = ["main"]
 
@@ -42,7 +42,8 @@ def cmd_show(args):
 
 
 def modes_report(s: scn.Scenario, links: int | None = None) -> dict:
-    from . import beam, mjcf
+    from mjslew.model import beam
+    from mjslew.model import mjcf
     hb = beam.HubBeam.from_scenario(s)
     ms = beam.modes(hb, s.model.n_modes, s.model.n_elements)
     ch = mjcf.build(s, links=links)
@@ -89,8 +90,8 @@ def cmd_model(args):
     import os
     from pathlib import Path
 
-    from . import mjcf
-    from .io import output_file
+    from mjslew.model import mjcf
+    from mjslew.io import output_file
     s = _load(args)
     if args.scene is not None and Path(args.scene).resolve() == Path(args.output).resolve():
         raise UserError(f"--scene {args.scene!r}: must differ from -o")
@@ -113,9 +114,9 @@ def _command_line(args) -> str:
 
 
 def cmd_run(args):
-    from . import require
-    from . import run as runmod
-    from .io import output_dir
+    from mjslew import require
+    from mjslew import run as runmod
+    from mjslew.io import output_dir
     reqs = [require.parse(r) for r in (args.require or [])]      # malformed: exit 2 before any work
     s = _load(args)
     plants = runmod.PLANTS if args.plant == "both" else (args.plant,)
@@ -137,7 +138,7 @@ def cmd_run(args):
 
 
 def _run_or_fail(fn, *a, **k):
-    from .simulate.common import SimulationError
+    from mjslew.plants.common import SimulationError
     try:
         return fn(*a, **k)
     except SimulationError as e:
@@ -146,9 +147,9 @@ def _run_or_fail(fn, *a, **k):
 
 def write_run_outputs(res, out):
     """Trajectories, summary.json and PNG plots of a run; every file written atomically."""
-    from . import plots
-    from .io import write_json
-    from .maneuvers import BangBang
+    from mjslew.analysis import plots
+    from mjslew.io import write_json
+    from mjslew.maneuvers import BangBang
     out.mkdir(parents=True, exist_ok=True)
     man = BangBang.from_scenario(res.scenario)
     for name, tr in res.trajectories.items():
@@ -170,7 +171,7 @@ def _fault_injection(where: str) -> None:
 
 
 def _print_summary(sm, total_wall=None):
-    from .units import m_to_ft
+    from mjslew.units import m_to_ft
     for name in ("linear", "mujoco"):
         if name in sm:
             m = sm[name]
@@ -190,7 +191,7 @@ def _print_summary(sm, total_wall=None):
 def cmd_render(args):
     import math
 
-    from .render import ensure_gl_backend
+    from mjslew.analysis.render import ensure_gl_backend
     if not (math.isfinite(args.fps) and 0 < args.fps <= 240):
         raise UserError(f"--fps {args.fps}: must lie in (0, 240]")
     for key, v in (("--width", args.width), ("--height", args.height)):
@@ -202,9 +203,9 @@ def cmd_render(args):
         raise UserError(f"--out {args.out!r}: must end in .mp4")
     ensure_gl_backend()
     s = _load(args)
-    from . import run as runmod
-    from .io import output_file
-    from .render import check_gl, render_run, write_frames
+    from mjslew import run as runmod
+    from mjslew.io import output_file
+    from mjslew.analysis.render import check_gl, render_run, write_frames
     check_gl(args.width, args.height)               # fail on the GL backend before simulating
     with output_file(args.out) as tmp:
         res = _run_or_fail(runmod.run, s, ("mujoco",), quiet=args.quiet, keep_qpos=True, force=args.force)
@@ -218,9 +219,9 @@ def cmd_render(args):
 def cmd_validity(args):
     import math
 
-    from . import plots
-    from . import run as runmod
-    from .io import output_dir, write_json
+    from mjslew.analysis import plots
+    from mjslew import run as runmod
+    from mjslew.io import output_dir, write_json
     s = _load(args)
     try:
         cs = [float(x) for x in args.c.split(",")]
@@ -250,8 +251,8 @@ def cmd_validity(args):
 
 
 def cmd_figures(args):
-    from .io import output_dir
-    from .reproduce import reproduce
+    from mjslew.io import output_dir
+    from mjslew.analysis.reproduce import reproduce
     with output_dir(args.out, command=_command_line(args), quiet=args.quiet) as tmp:
         reproduce(tmp, quiet=args.quiet, alternatives=not args.no_alternatives,
                   alpha_search=not args.no_search, label=args.out)
@@ -265,7 +266,7 @@ def _add_force(q):
 
 # ----------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from mjslew import __version__
     p = argparse.ArgumentParser(prog="mjslew", description=__doc__)
     p.add_argument("--version", action="version", version=f"mjslew {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -329,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=cmd_figures)
 
-    from . import design_cli
+    from mjslew.cli import design as design_cli
     design_cli.add_parser(sub)
     return p
 
@@ -344,8 +345,8 @@ def _on_sigterm(signum, frame):
 
 def main(argv=None) -> int:
     """Entry point of the ``mjslew`` command; returns the exit code (2: user error)."""
-    from .io import OutputError
-    from .render import GLError
+    from mjslew.io import OutputError
+    from mjslew.analysis.render import GLError
     import warnings
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -381,6 +382,3 @@ def main(argv=None) -> int:
             signal.signal(signal.SIGTERM, prev)
     return rc or 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SimulationError
+from mjslew.errors import SimulationError
 
 __all__ = ["SimulationError", "TimeGrid", "time_grid"]
 

@@ -2,7 +2,7 @@
 
 The commanded torque of the rigid slew, I_C Omega0'(t), is applied at the hub as the exact
 impulse per step (the step average of Omega0', so the bang-bang switch inside a step costs
-nothing). Modal damping is part of the model (tendon dampers, :mod:`mjslew.mjcf`).
+nothing). Modal damping is part of the model (tendon dampers, :mod:`mjslew.model.mjcf`).
 
 Open loop, Python touches the physics only at recorded samples: ``mj_step(m, d, n)`` runs
 the steps between them in C, and each sample is read between ``mj_step1`` and ``mj_step2``
@@ -19,10 +19,10 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from ..layout import MeasurementLayout
-from ..mjcf import Chain
-from ..trajectory import Trajectory
-from .common import SimulationError, TimeGrid
+from mjslew.plants.layout import MeasurementLayout
+from mjslew.model.mjcf import Chain
+from mjslew.trajectory import Trajectory
+from mjslew.plants.common import SimulationError, TimeGrid
 
 __all__ = ["SensorMap", "simulate", "feedforward"]
 
@@ -198,7 +198,7 @@ def control_callback(fn):
 
 
 def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> np.ndarray:
-    """Perturbed measurements from sensor data, laid out by :class:`mjslew.layout.MeasurementLayout`.
+    """Perturbed measurements from sensor data, laid out by :class:`mjslew.plants.layout.MeasurementLayout`.
 
     theta0 [rad] and Omega0 [rad/s] are the commanded angle and rate at the sample time.
     """
@@ -246,7 +246,7 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     ``mjcb_control`` at every physics step.
 
     With ``compiled`` and a controller that offers ``compiled_mujoco`` (the paper's
-    compensator: :mod:`mjslew.fastcb`), its native callback runs instead of the Python
+    compensator: :mod:`mjslew.control.fastcb`), its native callback runs instead of the Python
     ``step``; both give the same trajectory to round-off.  Otherwise ``compiled`` is ignored
     and ``meta["compiled_callback"]`` says which ran.
     """

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from .errors import DesignConditionError
+from mjslew.errors import DesignConditionError
 
 __all__ = [
     "RiccatiSolution", "time_grid", "control_are", "filter_are",

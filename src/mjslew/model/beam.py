@@ -12,7 +12,7 @@ First-order displacement field (rotating-frame coordinates q = [X, Y, theta, w-d
 
 The beam is inextensible, so its axial displacement is the hub's X to first order; the
 second-order foreshortening -1/2 int w'^2 is what carries centrifugal stiffening
-(see :mod:`mjslew.quasimodal`).
+(see :mod:`mjslew.model.quasimodal`).
 
 Everything here is linear algebra on the nonmaneuvering structure: M, K, the three rigid
 modes (x, y translation, rotation about the mass centre), the elastic modes with their

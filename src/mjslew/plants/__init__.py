@@ -1,3 +1,3 @@
 """Simulators producing :class:`mjslew.trajectory.Trajectory`: linear LTV model and MuJoCo."""
 
-from .common import SimulationError, time_grid  # noqa: F401
+from mjslew.plants.common import SimulationError, time_grid  # noqa: F401

@@ -12,15 +12,15 @@ import time
 
 import numpy as np
 
-from . import scenario as scn
-from .io import to_jsonable
+from mjslew import scenario as scn
+from mjslew.io import to_jsonable
 
 __all__ = ["add_parser", "cmd_design", "design_report", "demo_report"]
 
 
 def add_parser(subparsers):
     """Add ``design SCENARIO [--set KEY=VALUE ...] [--json]`` to an argparse subparsers object."""
-    from .cli import _add_scenario_args      # lazy: cli imports this module
+    from mjslew.cli import _add_scenario_args  # lazy: cli imports this module
     q = subparsers.add_parser("design", help="compensator design: Riccati deviations, K_D, pi, alpha*")
     _add_scenario_args(q)
     q.add_argument("--json", action="store_true", help="print one JSON object")
@@ -37,7 +37,7 @@ def add_parser(subparsers):
 
 def demo_report(s: scn.Scenario) -> dict:
     """The eq. (62) case: deviation of S(t) from S_bar_0 at each alpha (Figs. 4 and 5)."""
-    from .riccati import demo_deviation_table
+    from mjslew.control.riccati import demo_deviation_table
     t0 = time.perf_counter()
     c, demo = s.compensator, s.riccati_demo
     fig5 = demo_deviation_table(demo, S1_scale=1.0)
@@ -62,8 +62,11 @@ def design_report(s: scn.Scenario, *, search: bool = True, observer_start: str |
     ``search`` adds the alpha* search of eq. (83) (a dozen designs; progress on stderr
     unless ``quiet``).  The gain schedule's size is checked first (:func:`mjslew.budget.check_design`).
     """
-    from . import budget, compensator, quasimodal, stability
-    from .progress import phase
+    from mjslew import budget
+    from mjslew.control import compensator
+    from mjslew.model import quasimodal
+    from mjslew.control import stability
+    from mjslew.progress import phase
     budget.check_design(s, force=force)
     qm = quasimodal.from_scenario(s, n_modes=s.compensator.n_modeled)
     with phase("design", "compensator gains (Riccati DEs, observer, K_D)", quiet=quiet):

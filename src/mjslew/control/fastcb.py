@@ -1,4 +1,4 @@
-"""Compiled twin of :meth:`mjslew.controller.Runtime.step` as a native MuJoCo control callback.
+"""Compiled twin of :meth:`mjslew.control.runtime.Runtime.step` as a native MuJoCo control callback.
 
 A plain Python ``mjcb_control`` costs tens of microseconds of interpreter time per physics
 step, several times the physics of the 16-link plant. Here the same arithmetic runs as a
@@ -196,7 +196,7 @@ if _HAVE_NUMBA:
             kff = I[I_NFF] - 1
         th0 = F[I[O_TH0] + kff]
         W = F[I[O_OM0] + kff]
-        # measurements, as mjslew.simulate.mujoco.measurement
+        # measurements, as mjslew.plants.mujoco.measurement
         cs, sn = np.cos(th0), np.sin(th0)
         px, py = sd[I[I_CM0]], sd[I[I_CM1]]
         vx, vy = sd[I[I_CMV0]], sd[I[I_CMV1]]
@@ -332,7 +332,7 @@ if _HAVE_NUMBA:
 
 
 class FastController:
-    """Packs a :class:`mjslew.controller.Runtime`'s data for the compiled callback of one MjData.
+    """Packs a :class:`mjslew.control.runtime.Runtime`'s data for the compiled callback of one MjData.
 
     ``theta0``/``omega0`` [rad, rad/s] are the maneuver's commanded angle and rate at every
     physics step k dt (the length of ``ff``).  Same reporting API as the runtime.

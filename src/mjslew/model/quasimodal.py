@@ -5,7 +5,7 @@ Derivation (full version with numbered equations in ``docs/quasimodal.md``)
 The reference frame rotates with the commanded angle theta_0(t) about the system mass
 centre C (the origin).  A material point has rotating-frame position rho = rho_0 + u,
 u = eps1(q) + eps2(q) with eps1 linear and eps2 quadratic in the generalized coordinates
-q = [X, Y, theta, w] (see :mod:`mjslew.beam`).  The kinetic energy is
+q = [X, Y, theta, w] (see :mod:`mjslew.model.beam`).  The kinetic energy is
 
     T = 1/2 int |u' + Omega J rho|^2 dm
       = 1/2 int |u'|^2 dm + Omega int u'.J rho dm + 1/2 Omega^2 int |rho|^2 dm     (Q1)
@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .beam import IX, IY, ITH, HubBeam, ModeSet
+from mjslew.model.beam import IX, IY, ITH, HubBeam, ModeSet
 
 __all__ = ["Quasimodal", "Partition", "build", "centrifugal_matrices"]
 
@@ -270,7 +270,7 @@ def build(ms: ModeSet, *, zeta: float, act_s=(), sen_s=()) -> Quasimodal:
 def from_scenario(s, *, n_modes: int | None = None) -> Quasimodal:
     """Quasimodal model of a scenario's spacecraft and devices."""
     hb = HubBeam.from_scenario(s)
-    from .beam import modes
+    from mjslew.model.beam import modes
     ms = modes(hb, n_modes or s.model.n_modes, s.model.n_elements)
     L = s.beam.length
     return build(ms, zeta=s.beam.zeta, act_s=np.array(s.actuators.positions) * L,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .trajectory import Trajectory
-from .units import m_to_ft
+from mjslew.trajectory import Trajectory
+from mjslew.units import m_to_ft
 
 __all__ = ["metrics", "tip_nrmse", "summary"]
 

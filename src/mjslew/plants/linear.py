@@ -8,11 +8,11 @@ State x = [v_t (2), v_t' (2), v3, v3', v_e (N), v_e' (N)]:
             + E_e* T_e + T2 E2 + T_r E3 - Omega0' Psi_e                               (3c)
 
 with T_r = T3 + sum T_i (T3: the hub torque *perturbation*, Sec. II). The commanded torque
-I_C Omega0' of the rigid slew is inside -Omega0' Psi_e (see :mod:`mjslew.quasimodal`).
+I_C Omega0' of the rigid slew is inside -Omega0' Psi_e (see :mod:`mjslew.model.quasimodal`).
 Inputs are held over each step (zero-order hold, as MuJoCo does) and the state advances by
 classical RK4 — at omega_max dt ~ 0.2 its phase error is ~1e-5 per period.
 
-Measurements (same layout as the MuJoCo plant, :class:`mjslew.layout.MeasurementLayout`):
+Measurements (same layout as the MuJoCo plant, :class:`mjslew.plants.layout.MeasurementLayout`):
     [dx, dy, dtheta, dx', dy', dtheta', beam angles - theta0 (m/2), beam rates - Omega0 (m/2)]
 with (dx, dy) the mass-centre point in the commanded frame and dtheta the hub-angle error.
 """
@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
-from ..layout import MeasurementLayout
-from ..quasimodal import Quasimodal
-from ..trajectory import Trajectory
-from .common import SimulationError, TimeGrid
+from mjslew.plants.layout import MeasurementLayout
+from mjslew.model.quasimodal import Quasimodal
+from mjslew.trajectory import Trajectory
+from mjslew.plants.common import SimulationError, TimeGrid
 
 __all__ = ["LinearPlant", "simulate"]
 
@@ -117,11 +117,11 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
 
     ``controller`` (:class:`mjslew.controllers.Controller`, optional) is reset, then its
     ``step(t, y)`` gives the perturbation inputs for every step from the measurements
-    (layout :class:`mjslew.layout.MeasurementLayout`); its ``estimates()`` (``tip_est`` [m],
+    (layout :class:`mjslew.plants.layout.MeasurementLayout`); its ``estimates()`` (``tip_est`` [m],
     ``f_est``) are recorded at the samples, after the update with y(t).  ``I_C`` [kg m^2]
     gives the reported feedforward torque, ``d`` [m] the hub-centre to mass-centre distance.
     """
-    from .mujoco import stack_estimates
+    from mjslew.plants.mujoco import stack_estimates
     man, dt = plant.man, grid.dt
     x = np.zeros(plant.n)
     ns = grid.n_samples

@@ -1,0 +1,1 @@
+"""After the run: metrics, plots, video, the paper's figures and claims."""

@@ -1,0 +1,1 @@
+"""The paper's compensator: Riccati DEs, design, stability, the per-step runtime and its compiled twin."""

@@ -1,0 +1,1 @@
+"""Plant models from physical parameters: continuum hub-beam, quasimodal LTV matrices, MuJoCo chain."""
