@@ -234,7 +234,7 @@ def build(ms: ModeSet, *, zeta: float, act_s=(), sen_s=()) -> Quasimodal:
     fe, hb = ms.fe, ms.fe.hb
     act_s = np.asarray(act_s, dtype=float).reshape(-1)
     sen_s = np.asarray(sen_s, dtype=float).reshape(-1)
-    N, n = ms.N, fe.n
+    n = fe.n
     Phi = np.hstack([ms.Phi_rigid, ms.Phi])           # (n, 3+N)
     G, Kc, Psi_in = centrifugal_matrices(ms)
     e_th = np.zeros(n)

@@ -164,10 +164,9 @@ def _open_loop_steps(m, d, grid, sm, ff, a_T3, S, U, Q, L, progress):
 
 def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
     t = grid.t
-    theta0, Om0 = man.angle(t), man.rate(t)
+    theta0 = man.angle(t)
     c, s = np.cos(theta0), np.sin(theta0)
     cm = S[:, sm.cm]
-    cmv = S[:, sm.cm_vel]
     # mass-centre point and its velocity in the commanded (rotating) frame
     dx, dy = c * cm[:, 0] + s * cm[:, 1], -s * cm[:, 0] + c * cm[:, 1]
     hub = S[:, sm.hub]

@@ -1,0 +1,23 @@
+"""``mjslew figures``: the paper's Figs. 2-8 on both plants and claims.md."""
+
+from __future__ import annotations
+
+from mjslew.cli.common import command_line
+
+def cmd_figures(args):
+    from mjslew.io import output_dir
+    from mjslew.analysis.reproduce import reproduce
+    with output_dir(args.out, command=command_line(args), quiet=args.quiet) as tmp:
+        reproduce(tmp, quiet=args.quiet, alternatives=not args.no_alternatives,
+                  alpha_search=not args.no_search, label=args.out)
+
+
+def add_parser(sub):
+    """Add ``figures`` to an argparse subparsers object."""
+    q = sub.add_parser("figures", help="reproduce the paper's Figs. 2-8 on both plants and write claims.md")
+    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--no-alternatives", action="store_true", help="skip the table of alternative choices")
+    q.add_argument("--no-search", action="store_true", help="skip the supremum-time-constant alpha searches")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=cmd_figures)
+    return q

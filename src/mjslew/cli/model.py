@@ -1,0 +1,36 @@
+"""``mjslew model``: write the generated MJCF (and a scene including it)."""
+
+from __future__ import annotations
+
+from mjslew.cli.common import UserError, add_scenario_args, load
+
+def cmd_model(args):
+    import os
+    from pathlib import Path
+
+    from mjslew.model import mjcf
+    from mjslew.io import output_file
+    s = load(args)
+    if args.scene is not None and Path(args.scene).resolve() == Path(args.output).resolve():
+        raise UserError(f"--scene {args.scene!r}: must differ from -o")
+    # both paths are checked and locked before either file is written
+    with output_file(args.output, "-o") as tmp_model:
+        if args.scene:
+            with output_file(args.scene, "--scene") as tmp_scene:
+                ch = mjcf.build(s)
+                rel = os.path.relpath(Path(args.output).resolve(), Path(args.scene).resolve().parent)
+                tmp_scene.write_text(mjcf.scene_xml(rel))
+                tmp_model.write_text(mjcf.to_xml(ch))
+        else:
+            tmp_model.write_text(mjcf.to_xml(mjcf.build(s)))
+    print(f"wrote {args.output}" + (f" and {args.scene}" if args.scene else ""))
+
+
+def add_parser(sub):
+    """Add ``model`` to an argparse subparsers object."""
+    q = sub.add_parser("model", help="write the generated MJCF of a scenario")
+    add_scenario_args(q)
+    q.add_argument("-o", "--output", required=True, help="output .xml")
+    q.add_argument("--scene", default=None, help="also write a scene .xml (lights, camera) including it")
+    q.set_defaults(func=cmd_model)
+    return q

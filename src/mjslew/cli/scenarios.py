@@ -1,0 +1,27 @@
+"""``mjslew scenarios`` and ``mjslew show``."""
+
+from __future__ import annotations
+
+import sys
+
+from mjslew import scenario as scn
+from mjslew.cli.common import add_scenario_args, load
+
+def cmd_scenarios(args):
+    for name in scn.builtin_names():
+        s = scn.load(name)
+        print(f"{name:16s} {s.description}")
+
+
+def cmd_show(args):
+    sys.stdout.write(load(args).to_toml())
+
+
+def add_parser(sub):
+    """Add ``scenarios``, ``show`` to an argparse subparsers object."""
+    q = sub.add_parser("scenarios", help="list the built-in scenarios")
+    q.set_defaults(func=cmd_scenarios)
+    q = sub.add_parser("show", help="print a scenario as resolved TOML")
+    add_scenario_args(q)
+    q.set_defaults(func=cmd_show)
+    return q
