@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjslew.controllers import register
+from mjslew.controllers.base import register
 
 
 @register("none")

@@ -9,7 +9,7 @@ disturbance states, K_D, rigid-body LQR, gain schedule) is made once; the per-st
 from __future__ import annotations
 
 from mjslew.scenario import ScenarioError
-from mjslew.controllers import register
+from mjslew.controllers.base import register
 
 
 @register("paper")

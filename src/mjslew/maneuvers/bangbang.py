@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjslew.maneuvers import register
+from mjslew.maneuvers.base import register
 
 __all__ = ["BangBang"]
 
