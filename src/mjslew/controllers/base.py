@@ -1,35 +1,9 @@
-"""Controllers: what closes the loop on either plant, chosen by ``controller.kind``.
-
-A controller is any object with the :class:`Controller` protocol, made by a factory
-``factory(scenario, ctx) -> Controller`` where ``ctx`` is a :class:`PlantContext` (the
-physics step, the maneuver, the measurement and input layouts, and the linear model on
-demand).  One instance flies every plant of a run; :meth:`Controller.reset` is called
-before each.
-
-``controller.kind`` names the factory:
-
-* a built-in registered in this package (``"paper"``: the compensator of Secs. V-VII;
-  ``"none"``: zero perturbation inputs, the open-loop slew through the closed-loop path);
-* ``"path/to/file.py:Name"``: ``Name`` from a Python file of the user's (relative paths
-  from the working directory);
-* ``"package.module:Name"``: ``Name`` from an installed module;
-* a name published in the entry-point group ``mjslew.controllers``.
-
-Adding a built-in is one new file in this package that decorates its factory with
-:func:`register`.  ``controller.params`` (a TOML table) is passed through untouched for the
-controller's own settings.
-
-Optional parts of the protocol: ``estimates()`` (a dict; ``tip_est`` [m] and ``f_est`` are
-recorded in the trajectory), ``summary()`` (a dict stored under ``summary["controller"]``),
-and ``compiled_mujoco(...)`` (a native MuJoCo callback; without it the Python ``step`` runs
-in ``mjcb_control``).
-"""
+"""The Controller protocol, PlantContext and the registry of ``controller.kind`` (see :mod:`mjslew.controllers`)."""
 
 from __future__ import annotations
 
 import importlib
 import importlib.util
-import pkgutil
 import sys
 from dataclasses import dataclass
 from functools import cached_property
@@ -39,13 +13,13 @@ from typing import Any, Callable, Protocol, runtime_checkable
 import numpy as np
 
 from mjslew.plants.layout import InputLayout, MeasurementLayout
+from mjslew.registry import Registry
 from mjslew.scenario import ScenarioError
 
 __all__ = ["Controller", "PlantContext", "register", "kinds", "resolve", "make", "ENTRY_POINT_GROUP"]
 
 ENTRY_POINT_GROUP = "mjslew.controllers"
-_REGISTRY: dict = {}
-_DISCOVERED = False
+_REGISTRY = Registry("controller", "mjslew.controllers")
 
 
 @runtime_checkable
@@ -91,21 +65,8 @@ class PlantContext:
 def register(kind: str):
     """Decorator: make ``factory(scenario, ctx)`` the controller of ``controller.kind = kind``."""
     def deco(factory):
-        if kind in _REGISTRY and _REGISTRY[kind] is not factory:
-            raise ValueError(f"controller kind {kind!r} registered twice")
-        _REGISTRY[kind] = factory
-        return factory
+        return _REGISTRY.register(kind, factory)
     return deco
-
-
-def _discover() -> None:
-    global _DISCOVERED
-    if not _DISCOVERED:
-        import mjslew.controllers as package
-        for info in pkgutil.iter_modules(package.__path__):
-            if info.name != "base":
-                importlib.import_module(f"mjslew.controllers.{info.name}")
-        _DISCOVERED = True
 
 
 def _entry_points() -> dict:
@@ -119,8 +80,7 @@ def _entry_points() -> dict:
 
 def kinds() -> list:
     """Built-in controller kinds and those published under ``mjslew.controllers``."""
-    _discover()
-    return sorted(set(_REGISTRY) | set(_entry_points()))
+    return sorted(set(_REGISTRY.kinds()) | set(_entry_points()))
 
 
 def _load_attr(kind: str) -> Callable:
@@ -154,9 +114,9 @@ def _load_attr(kind: str) -> Callable:
 
 def resolve(kind: str) -> Callable:
     """The factory named by ``controller.kind`` (see the module docstring for the forms)."""
-    _discover()
-    if kind in _REGISTRY:
-        return _REGISTRY[kind]
+    factory = _REGISTRY.get(kind)
+    if factory is not None:
+        return factory
     if ":" in kind:
         return _load_attr(kind)
     eps = _entry_points()

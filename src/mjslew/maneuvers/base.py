@@ -1,32 +1,14 @@
-"""Maneuvers: the commanded rigid-body slew theta0(t), Omega0(t), Omega0'(t).
-
-A maneuver is any object with the :class:`Maneuver` protocol.  Each module of this package
-registers its kinds with :func:`register`; the scenario key ``maneuver.kind`` picks one
-(default ``"bang-bang"``, the paper's eq. 10).  Adding a maneuver is one new file here::
-
-    from mjslew.maneuvers import register
-
-    @register("my-slew")
-    class MySlew:
-        @classmethod
-        def from_scenario(cls, s): ...
-        # theta_f, t0, tf, duration, switch_times, angle(t), rate(t), accel(t), scalars(t)
-
-Both plants use only the protocol: the feedforward torque is I_C times the step average of
-Omega0' (from ``rate``), the measurements are taken relative to ``angle`` and ``rate``, and
-the linear plant splits nothing at ``switch_times`` yet (see the speed issue).
-"""
+"""The Maneuver protocol and the registry of ``maneuver.kind`` (documented in :mod:`mjslew.maneuvers`)."""
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
 from typing import Protocol, runtime_checkable
+
+from mjslew.registry import Registry
 
 __all__ = ["Maneuver", "register", "kinds", "from_scenario"]
 
-_REGISTRY: dict = {}
-_DISCOVERED = False
+_REGISTRY = Registry("maneuver", "mjslew.maneuvers")
 
 
 @runtime_checkable
@@ -63,36 +45,22 @@ class Maneuver(Protocol):
 def register(kind: str):
     """Class decorator: make ``cls`` the maneuver of ``maneuver.kind = kind``."""
     def deco(cls):
-        if kind in _REGISTRY and _REGISTRY[kind] is not cls:
-            raise ValueError(f"maneuver kind {kind!r} registered twice")
-        _REGISTRY[kind] = cls
+        _REGISTRY.register(kind, cls)
         cls.kind = kind
         return cls
     return deco
 
 
-def _discover() -> None:
-    global _DISCOVERED
-    if not _DISCOVERED:
-        import mjslew.maneuvers as package
-        for info in pkgutil.iter_modules(package.__path__):
-            if info.name != "base":
-                importlib.import_module(f"mjslew.maneuvers.{info.name}")
-        _DISCOVERED = True
-
-
 def kinds() -> list:
     """Registered maneuver kinds."""
-    _discover()
-    return sorted(_REGISTRY)
+    return _REGISTRY.kinds()
 
 
 def from_scenario(s) -> Maneuver:
     """The maneuver of a scenario (``maneuver.kind``)."""
     from mjslew.scenario import ScenarioError
-    _discover()
-    kind = s.maneuver.kind
-    if kind not in _REGISTRY:
-        raise ScenarioError(f"maneuver.kind = {kind!r}: must be one of {', '.join(kinds())}")
-    return _REGISTRY[kind].from_scenario(s)
+    cls = _REGISTRY.get(s.maneuver.kind)
+    if cls is None:
+        raise ScenarioError(f"maneuver.kind = {s.maneuver.kind!r}: must be one of {', '.join(kinds())}")
+    return cls.from_scenario(s)
 
