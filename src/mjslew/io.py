@@ -38,11 +38,33 @@ def atomic_path(path, suffix=""):
 
 
 def write_text(path, text: str) -> None:
+    """Write a text file atomically (via :func:`atomic_path`; missing parent folders are created).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file; replaced whole, or left untouched if writing fails.
+    text : str
+        The content.
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(text)
 
 
 def to_jsonable(x):
+    """``x`` with its containers and numpy values converted, recursively, for :func:`json.dumps`.
+
+    Parameters
+    ----------
+    x : object
+        Dicts (keys become ``str``), lists and tuples (become lists), numpy arrays (nested
+        lists), numpy scalars (Python ``float``/``int``/``bool``); anything else is returned as is.
+
+    Returns
+    -------
+    object
+        The converted value; non-finite floats (NaN, +-inf) become ``None`` (JSON ``null``).
+    """
     if isinstance(x, dict):
         return {str(k): to_jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -60,6 +82,16 @@ def to_jsonable(x):
 
 
 def write_json(path, obj) -> None:
+    """Write ``obj`` as indented JSON with a trailing newline, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file (see :func:`write_text`).
+    obj : object
+        Passed through :func:`to_jsonable` first, so numpy values are accepted and NaN/inf
+        are written as ``null``.
+    """
     write_text(path, json.dumps(to_jsonable(obj), indent=2, sort_keys=False) + "\n")
 
 

@@ -45,6 +45,14 @@ class Progress:
         self.shown = False
 
     def update(self, done: float) -> None:
+        """Report progress (nothing if quiet, or before ``delay`` s of wall time have passed).
+
+        Parameters
+        ----------
+        done : float
+            Work done so far, in the unit of ``total`` (simulated [s] or frames); the shown
+            fraction is clipped to [0, 1].
+        """
         if self.quiet:
             return
         now = time.perf_counter()
@@ -70,6 +78,7 @@ class Progress:
                 sys.stderr.flush()
 
     def close(self) -> None:
+        """End the redrawn terminal bar with a newline (only if one was drawn)."""
         if self.shown and self.tty and not self.quiet:
             sys.stderr.write("\n")
             self.shown = False

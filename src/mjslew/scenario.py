@@ -167,10 +167,12 @@ class Scenario:
     # -- derived rigid-body properties (SI) ---------------------------------
     @property
     def beam_mass(self) -> float:
+        """m_b = rho L [kg]: mass of the beam."""
         return self.beam.rho * self.beam.length
 
     @property
     def total_mass(self) -> float:
+        """M = m_h + m_b [kg]: mass of the whole spacecraft."""
         return self.hub.mass + self.beam_mass
 
     @property
@@ -186,12 +188,28 @@ class Scenario:
         return i_hub_centre - self.total_mass * self.cm_offset**2
 
     def replace(self, **changes) -> "Scenario":
+        """A copy with some top-level fields replaced (``dataclasses.replace``; not re-validated).
+
+        Parameters
+        ----------
+        **changes
+            Field name to new value, e.g. ``beam=Beam(...)`` or ``controller=None``.
+
+        Returns
+        -------
+        Scenario
+        """
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """Nested plain dict of the scenario, one table per section (units as in the TOML files).
+
+        Tuples become lists; absent optional tables (``None``) are left out.
+        """
         return _to_dict(self)
 
     def to_toml(self) -> str:
+        """The scenario as TOML text (:meth:`to_dict`, what ``mjslew show`` prints)."""
         return tomli_w.dumps(self.to_dict())
 
 

@@ -62,6 +62,7 @@ class Trajectory:
 
     @property
     def duration(self) -> float:
+        """Time span t[-1] - t[0] of the samples [s] (0 when there are none)."""
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
     def at(self, t: float) -> int:
@@ -78,12 +79,41 @@ class Trajectory:
 
     @classmethod
     def load(cls, path) -> "Trajectory":
+        """Read a trajectory written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.npz`` file.
+
+        Returns
+        -------
+        Trajectory
+            Optional arrays (``tip_est``, ``f_est``) are None when the file lacks them.
+        """
         with np.load(Path(path), allow_pickle=False) as z:
             kw = {k: z[k] for k in _ARRAYS + _OPTIONAL if k in z.files}
             return cls(plant=str(z["plant"]), scenario=str(z["scenario"]),
                        meta=json.loads(str(z["meta"])), **kw)
 
     def equals(self, other: "Trajectory", rtol=0.0, atol=0.0) -> bool:
+        """Whether every array of two trajectories agrees (``plant``, ``scenario``, ``meta`` ignored).
+
+        Parameters
+        ----------
+        other : Trajectory
+        rtol : float
+            Relative tolerance of :func:`numpy.allclose`, dimensionless.
+        atol : float
+            Absolute tolerance, in each array's own units; both 0 (default) means exactly
+            equal (NaN never equals NaN).
+
+        Returns
+        -------
+        bool
+            True if all arrays have the same shapes and agree, and the optional ones are
+            present in both or in neither.
+        """
         def same(a, b):
             if a is None or b is None:
                 return a is None and b is None

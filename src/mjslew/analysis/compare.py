@@ -63,6 +63,23 @@ def tip_nrmse(mujoco: Trajectory, linear: Trajectory) -> float:
 
 
 def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
+    """The numbers of summary.json: :func:`metrics` per plant, plus ``tip_nrmse`` for a pair.
+
+    Parameters
+    ----------
+    trajs : dict
+        Plant name (``"linear"``, ``"mujoco"``) to :class:`~mjslew.trajectory.Trajectory`.
+    tf : float
+        End of the maneuver t_f [s].
+    t1 : float, optional
+        Switching time t_1 [s]; adds the values at t_1 (and at both t_h) when given.
+
+    Returns
+    -------
+    dict
+        ``{plant: metrics}``, and ``"tip_nrmse"`` (dimensionless, :func:`tip_nrmse`) when both
+        ``"linear"`` and ``"mujoco"`` are present.
+    """
     out = {name: metrics(tr, tf=tf, t1=t1) for name, tr in trajs.items()}
     if "linear" in trajs and "mujoco" in trajs:
         out["tip_nrmse"] = tip_nrmse(trajs["mujoco"], trajs["linear"])

@@ -18,6 +18,14 @@ STYLE = {"linear": "--", "mujoco": "-"}
 
 
 def save(fig, path) -> None:
+    """Write a figure as PNG (120 dpi) atomically, then close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or os.PathLike
+        Destination file; written in PNG format whatever its suffix.
+    """
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)

@@ -83,6 +83,17 @@ def _print_design(rep: dict) -> None:
 
 
 def cmd_design(args) -> None:
+    """Print the compensator design of a scenario (``mjslew design``).
+
+    A scenario with a ``riccati_demo`` table gets the eq. (62) Riccati demonstration
+    (Figs. 4/5) instead.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``, ``json`` (one JSON object instead of text), ``no_search`` (skip
+        the alpha* search of eq. 83), ``observer_start``, ``quiet``, ``force``.
+    """
     s = scn.load(args.scenario, args.set or [])
     if s.riccati_demo is not None:
         rep = demo_report(s)

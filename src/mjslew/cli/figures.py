@@ -5,6 +5,14 @@ from __future__ import annotations
 from mjslew.cli.common import command_line
 
 def cmd_figures(args):
+    """Reproduce the paper's Figs. 2-8 on both plants into one folder (``mjslew figures``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out`` (the run folder: PNGs, ``claims.md``, ``claims.json``, written whole or not at
+        all), ``no_alternatives``, ``no_search``, ``quiet``.
+    """
     from mjslew.io import output_dir
     from mjslew.analysis.reproduce import reproduce
     with output_dir(args.out, command=command_line(args), quiet=args.quiet) as tmp:

@@ -5,6 +5,19 @@ from __future__ import annotations
 from mjslew.cli.common import UserError, add_scenario_args, load
 
 def cmd_model(args):
+    """Write a scenario's generated MJCF, and optionally a scene including it (``mjslew model``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``, ``output`` (the model .xml), ``scene`` (None, or a scene .xml
+        that includes the model by relative path).
+
+    Raises
+    ------
+    mjslew.cli.common.UserError
+        If ``scene`` and ``output`` are the same file.
+    """
     import os
     from pathlib import Path
 

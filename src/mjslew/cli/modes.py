@@ -10,6 +10,17 @@ from mjslew.cli.common import add_scenario_args
 from mjslew.io import to_jsonable
 
 def cmd_modes(args):
+    """Print the elastic frequencies [Hz]: paper, continuum FEM, MuJoCo chain (``mjslew modes``).
+
+    Also the chain's frequency errors [%], slope MAC (dimensionless), total mass [kg] and
+    inertia about the mass centre [kg m^2].
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``, ``json`` (one JSON object instead of the table), ``links``
+        (None, or an override of ``mujoco.links``).
+    """
     extra = [] if args.links is None else [f"mujoco.links={args.links}"]
     s = scn.load(args.scenario, (args.set or []) + extra)          # --links is validated like the key
     rep = modes_report(s)

@@ -5,6 +5,20 @@ from __future__ import annotations
 from mjslew.cli.common import UserError, add_force, add_scenario_args, load, run_or_fail
 
 def cmd_render(args):
+    """Fly the scenario on MuJoCo and write an offscreen H.264 video (``mjslew render``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``, ``out`` (must end in .mp4), ``fps`` (frames per second, in
+        (0, 240]), ``width``, ``height`` (even pixel counts in 16..4096), ``magnify``
+        (render-only deflection magnification, dimensionless, in (0, 1e4]), ``quiet``, ``force``.
+
+    Raises
+    ------
+    mjslew.cli.common.UserError
+        For an invalid option (the options are all checked before anything is simulated).
+    """
     import math
 
     from mjslew.analysis.render import ensure_gl_backend

@@ -9,6 +9,21 @@ from mjslew.analysis.outputs import write_run_outputs
 from mjslew.cli.common import add_force, add_scenario_args, command_line, load, run_or_fail
 
 def cmd_run(args):
+    """Fly a scenario on one or both plants and write one run folder (``mjslew run``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``, ``plant`` (``"linear"``, ``"mujoco"`` or ``"both"``), ``out``
+        (trajectories, summary.json and plots, written whole or not at all), ``require``
+        (None or a list of checks on the summary), ``quiet``, ``force``.
+
+    Returns
+    -------
+    int
+        1 if a ``--require`` check fails, else 0.  A malformed check or an unknown summary
+        key is an error raised before anything is written.
+    """
     from mjslew import require
     from mjslew import run as runmod
     from mjslew.io import output_dir

@@ -8,12 +8,26 @@ from mjslew import scenario as scn
 from mjslew.cli.common import add_scenario_args, load
 
 def cmd_scenarios(args):
+    """Print each built-in scenario's name and description (``mjslew scenarios``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Unused.
+    """
     for name in scn.builtin_names():
         s = scn.load(name)
         print(f"{name:16s} {s.description}")
 
 
 def cmd_show(args):
+    """Print a scenario, ``--set`` overrides applied, as TOML (``mjslew show``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``.
+    """
     sys.stdout.write(load(args).to_toml())
 
 

@@ -67,18 +67,22 @@ class ReducedModel:
 
     @property
     def n_C(self) -> int:
+        """n_C: dimension of the controlled state z_C (twice the controlled modes), eq. (11)."""
         return self.part.n_C
 
     @property
     def n_O(self) -> int:
+        """n_O: dimension of the observed-but-uncontrolled state z_O (twice its modes), eq. (11)."""
         return self.part.n_O
 
     @property
     def n_R(self) -> int:
+        """n_R = n_M - n_C - n_O: dimension of the residual state z_R, eq. (11)."""
         return self.part.n_R
 
     @property
     def n_M(self) -> int:
+        """n_M = 2N: order of the modeled system z_e = [v_e; v_e'] (Sec. IV)."""
         return 2 * self.qm.N
 
     @property
@@ -88,14 +92,17 @@ class ReducedModel:
 
     @property
     def n_E(self) -> int:
+        """n_E = n_C + n_O + n_W/2: dimension of the observer state eta_E = [z_C; z_O; f_E], eq. (27)."""
         return self.n_C + self.n_O + self.n_f
 
     @property
     def p(self) -> int:
+        """p: number of beam actuators (columns of B, eq. 5b)."""
         return self.B.shape[1]
 
     @property
     def m(self) -> int:
+        """m: number of beam measurements, 2 per sensor pair (angle and rate; rows of C, eq. 9)."""
         return self.C.shape[0]
 
     # -- blocks ---------------------------------------------------------------------
@@ -113,14 +120,17 @@ class ReducedModel:
 
     @property
     def B_C(self) -> np.ndarray:
+        """Eq. (11a): the z_C rows of B  (n_C, p) [kg^-1/2 m^-1]; zero on the position rows."""
         return self.B[self._s("C")]
 
     @property
     def B_O(self) -> np.ndarray:
+        """Eq. (11a): the z_O rows of B  (n_O, p) [kg^-1/2 m^-1]; zero on the position rows."""
         return self.B[self._s("O")]
 
     @property
     def B_R(self) -> np.ndarray:
+        """Eq. (11a): the z_R rows of B  (n_R, p) [kg^-1/2 m^-1]; zero on the position rows."""
         return self.B[self._s("R")]
 
     @property
@@ -458,14 +468,50 @@ class HalfInterval:
         return float(np.max(self.P.deviation()))
 
     def K_C_at(self, t: float) -> np.ndarray:
+        """Controller gain K_C(t) of eq. (18b), linearly interpolated on this interval's grid.
+
+        Parameters
+        ----------
+        t : float
+            Time [s]; values outside [t_i, t_h] give the gain at the nearer end.
+
+        Returns
+        -------
+        np.ndarray
+            (p, n_C): beam torques [N m] per unit z_hat_C (modal units).
+        """
         k, w = _lerp_index(self.t, t)
         return (1 - w) * self.K_C[k] + w * self.K_C[k + 1]
 
     def K_E_at(self, t: float) -> np.ndarray:
+        """Observer gain K_E(t) of eq. (36), linearly interpolated on this interval's grid.
+
+        Parameters
+        ----------
+        t : float
+            Time [s]; values outside [t_i, t_h] give the gain at the nearer end.
+
+        Returns
+        -------
+        np.ndarray
+            (n_E, m): multiplies the output error y_hat_m - y_m [rad, rad/s] in eq. (31).
+        """
         k, w = _lerp_index(self.t, t)
         return (1 - w) * self.K_E[k] + w * self.K_E[k + 1]
 
     def Omega0_at(self, t: float) -> float:
+        """Commanded slew rate Omega0(t) [rad/s] of eq. (10b), interpolated on this interval's grid.
+
+        Parameters
+        ----------
+        t : float
+            Time [s]; values outside [t_i, t_h] give the rate at the nearer end.
+
+        Returns
+        -------
+        float
+            Omega0 [rad/s].
+        """
         k, w = _lerp_index(self.t, t)
         return float((1 - w) * self.Omega0[k] + w * self.Omega0[k + 1])
 
@@ -539,15 +585,63 @@ class GainSchedule:
         return (1.0 - w) * stack[k] + w * stack[k + 1]
 
     def K_C(self, t: float) -> np.ndarray:
+        """Controller gain K_C(t) of eq. (18b); K_bar_C (eq. 68a) outside [t_0, t_f).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        np.ndarray
+            (p, n_C): beam torques [N m] per unit z_hat_C (modal units).
+        """
         return self._lerp(self.K_C_stack, self.K_C_bar, t)
 
     def K_E(self, t: float) -> np.ndarray:
+        """Observer gain K_E(t) of eq. (36); K_bar_E (eq. 70a) outside [t_0, t_f).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        np.ndarray
+            (n_E, m): multiplies the output error y_hat_m - y_m [rad, rad/s] in eq. (31).
+        """
         return self._lerp(self.K_E_stack, self.K_E_bar, t)
 
     def A_EE(self, t: float) -> np.ndarray:
+        """Observer matrix A_EE(t) of eq. (28) at Omega0(t); A_EE(Omega0 = 0) outside [t_0, t_f).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        np.ndarray
+            (n_E, n_E), in partition order [z_C | z_O | f_E].
+        """
         return self._lerp(self.A_EE_stack, self.A_EE_bar, t)
 
     def K_t(self, t: float) -> np.ndarray:
+        """Rigid translation gain K_t(t) of the eq. (3a) LQR; its algebraic value outside [t_0, t_f).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        np.ndarray
+            (2, 4): [T1, T2] [N] = K_t [v_t; v_t'] (modal units).
+        """
         return self._lerp(self.K_t_stack, self.K_t_bar, t)
 
     def interval(self, t: float) -> int:
@@ -587,26 +681,32 @@ class Design:
     # paper names for the constant matrices
     @property
     def B_C(self):
+        """Eq. (11a): B_C  (n_C, p) [kg^-1/2 m^-1] (see :attr:`ReducedModel.B_C`)."""
         return self.model.B_C
 
     @property
     def B_E(self):
+        """Eq. (28): B_E = [B_C; B_O; 0]  (n_E, p) [kg^-1/2 m^-1]."""
         return self.model.B_E
 
     @property
     def C_E(self):
+        """Eq. (30): C_E = [C_C | C_O | 0]  (m, n_E) [kg^-1/2 m^-1]."""
         return self.model.C_E
 
     @property
     def C_R(self):
+        """Eq. (30): C_R  (m, n_R) [kg^-1/2 m^-1]."""
         return self.model.C_R
 
     @property
     def H_E(self):
+        """Eq. (25b): H_E  (n_C + n_O, n_W/2), zeros and ones, dimensionless."""
         return self.model.H_E
 
     @property
     def I_E_star(self):
+        """Eq. (28): I_E* = [0; 0; I_E]  (n_E, n_W/2), dimensionless."""
         return self.model.I_E_star
 
     @property
@@ -616,14 +716,17 @@ class Design:
 
     @property
     def Gamma(self) -> np.ndarray:
+        """Eq. (57): Gamma, the Schur complement of F_bar_E in F_0  (n_M, n_M) (same on both half-intervals)."""
         return self.intervals[0].accommodation.Gamma
 
     @property
     def F0(self) -> np.ndarray:
+        """Eq. (49): F_0, F(t) of eq. (45) with Omega0 = 0, K_bar_C, K_bar_E  (n_A, n_A); condition (52), checked, makes it stable."""
         return self.intervals[0].accommodation.F0
 
     @property
     def max_riccati_deviation(self) -> float:
+        """Worst deviation of the controller S(t) from S_bar_0 over both half-intervals, dimensionless (Figs. 4/5)."""
         return max(h.max_riccati_deviation for h in self.intervals)
 
     def K_C(self, t: float) -> np.ndarray:
@@ -635,9 +738,33 @@ class Design:
         return self.schedule.K_E(t)
 
     def A_CC(self, t: float) -> np.ndarray:
+        """Eq. (12a): A_CC (the matrix of eq. 13) at the commanded rate Omega0(t) of the maneuver.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (Omega0 = 0 outside the maneuver).
+
+        Returns
+        -------
+        np.ndarray
+            (n_C, n_C): [[0, I], [-Lambda_CC + Omega0^2 K_CC, -D_CC]], blocks in [1/s^2] and [1/s].
+        """
         return self.model.A_CC(float(self.maneuver.rate(t)))
 
     def A_EE(self, t: float) -> np.ndarray:
+        """Eq. (28): A_EE at the commanded rate Omega0(t) of the maneuver (exact, no interpolation).
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (Omega0 = 0 outside the maneuver).
+
+        Returns
+        -------
+        np.ndarray
+            (n_E, n_E), in partition order [z_C | z_O | f_E].
+        """
         return self.model.A_EE(float(self.maneuver.rate(t)))
 
     def A_tilde(self, t: float, interval: Optional[int] = None) -> np.ndarray:

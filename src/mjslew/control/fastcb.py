@@ -393,6 +393,7 @@ class FastController:
         return self.rt.n_E
 
     def reset(self):
+        """Observer state to zero; no previous step; no recorded failure time."""
         o = self.offs
         self.F[o["eta"]:o["eta"] + self.rt.n_E] = 0.0
         self.F[o["state"]:o["state"] + 3] = [0.0, 0.0, -1.0]
@@ -434,6 +435,7 @@ class FastController:
 
     @property
     def eta(self):
+        """(n_E,) observer state [z_C_hat; z_O_hat; f_E_hat] of eq. (31): a live view, not a copy."""
         o = self.offs["eta"]
         return self.F[o:o + self.rt.n_E]
 
@@ -443,7 +445,9 @@ class FastController:
                 "f_est": rec[:, self.rt.n_C + self.rt.n_O:]}
 
     def tip_estimate(self) -> float:
+        """Tip deflection implied by the estimated modes [m]."""
         return float(self.rt.tip_w @ self.eta[self.rt.ipos])
 
     def f_estimate(self) -> np.ndarray:
+        """The disturbance estimate f_E_hat  (n_W/2,) [kg^1/2 m/s^2], a copy."""
         return self.eta[self.rt.n_C + self.rt.n_O:].copy()

@@ -46,15 +46,29 @@ class HubBeam:
 
     @classmethod
     def from_scenario(cls, s) -> "HubBeam":
+        """The hub-beam of a scenario's ``hub`` and ``beam`` tables.
+
+        Parameters
+        ----------
+        s : mjslew.scenario.Scenario
+            Uses hub radius [m], mass [kg], inertia [kg m^2] and beam length [m],
+            rho [kg/m], EI [N m^2] (``beam.zeta`` is not part of the structure).
+
+        Returns
+        -------
+        HubBeam
+        """
         return cls(r=s.hub.radius, m_h=s.hub.mass, I_h=s.hub.inertia,
                    L=s.beam.length, rho=s.beam.rho, EI=s.beam.EI)
 
     @property
     def m_b(self) -> float:
+        """Beam mass rho L [kg]."""
         return self.rho * self.L
 
     @property
     def M(self) -> float:
+        """Total mass m_h + m_b [kg]."""
         return self.m_h + self.m_b
 
     @property
@@ -101,6 +115,7 @@ class FEModel:
 
     @property
     def n(self) -> int:
+        """Number of FE coordinates: 3 hub dofs plus (w, w') at each of the n_el non-root nodes."""
         return 3 + 2 * self.n_el
 
     def element_dofs(self, e: int) -> np.ndarray:
@@ -202,10 +217,12 @@ class ModeSet:
 
     @property
     def hz(self) -> np.ndarray:
+        """(N,) elastic natural frequencies [Hz]."""
         return self.omega / (2 * np.pi)
 
     @property
     def N(self) -> int:
+        """Number of elastic modes."""
         return len(self.omega)
 
     @property
@@ -227,6 +244,17 @@ class ModeSet:
         return self.fe.shape_rows(s, 1) @ self.Phi
 
     def truncate(self, N: int) -> "ModeSet":
+        """The first ``N`` elastic modes (same FE model and rigid modes).
+
+        Parameters
+        ----------
+        N : int
+            Number of elastic modes to keep (all of them if N exceeds :attr:`N`).
+
+        Returns
+        -------
+        ModeSet
+        """
         return ModeSet(self.fe, self.omega[:N], self.Phi[:, :N], self.Phi_rigid)
 
 

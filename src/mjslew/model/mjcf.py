@@ -76,6 +76,19 @@ class ChainModes:
 
 
 def dof_names(n: int) -> list[str]:
+    """Joint names of an ``n``-link chain in MuJoCo dof order.
+
+    Parameters
+    ----------
+    n : int
+        Number of moving beam links (``mujoco.links``).
+
+    Returns
+    -------
+    list of str
+        ``["hub_x", "hub_y", "hub_theta", "joint_1", ..., "joint_n"]`` (3 + n names): two hub
+        slides [m], the hub hinge [rad] and the beam hinges [rad].
+    """
     return ["hub_x", "hub_y", "hub_theta"] + [f"joint_{i}" for i in range(1, n + 1)]
 
 
@@ -404,6 +417,18 @@ def auto_timestep(omega_max: float, zeta: float = 0.0) -> float:
 
 
 def to_xml(chain: Chain) -> str:
+    """The MJCF XML text of a built chain (what ``mjslew model`` writes).
+
+    Parameters
+    ----------
+    chain : Chain
+        From :func:`build`.
+
+    Returns
+    -------
+    str
+        ``chain.spec.to_xml()``: a self-contained model (SI units) that MuJoCo loads as is.
+    """
     return chain.spec.to_xml()
 
 

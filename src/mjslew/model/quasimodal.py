@@ -117,26 +117,32 @@ class Quasimodal:
 
     @property
     def N(self) -> int:
+        """N: number of elastic modes in the model."""
         return self.modes.N
 
     @property
     def omega(self) -> np.ndarray:
+        """(N,) elastic natural frequencies omega_j [rad/s] of the nonmaneuvering structure."""
         return self.modes.omega
 
     @property
     def Lambda_e(self) -> np.ndarray:
+        """(N, N) elastic block of Lambda, eq. (1a): diag(omega_j^2) [1/s^2]."""
         return self.Lambda[3:, 3:]
 
     @property
     def D_e(self) -> np.ndarray:
+        """(N, N) elastic block of D_bar, eq. (1a): diag(2 zeta omega_j) [1/s]."""
         return self.D_bar[3:, 3:]
 
     @property
     def K22(self) -> np.ndarray:
+        """(N, N) elastic block K_bar_22 of the centrifugal matrix, eq. (2a), dimensionless (times Omega0^2)."""
         return self.K_bar[3:, 3:]
 
     @property
     def Psi_e(self) -> np.ndarray:
+        """(N,) elastic part Psi_bar_e = -I_C psi of the inertial load, eqs. (1a)/(3c) [kg^1/2 m]."""
         return self.Psi_bar[3:]
 
     # -- state form of the elastic motion, eqs. (5)-(9) -----------------------------
@@ -151,6 +157,7 @@ class Quasimodal:
 
     @property
     def A0(self) -> np.ndarray:
+        """Eq. (5a) at Omega0 = 0: [[0, I], [-Lambda_e, -D_e]]  (2N x 2N), z_e order [v_e; v_e']."""
         return self.A(0.0)
 
     @property
@@ -185,6 +192,25 @@ class Quasimodal:
         return build(self.modes.truncate(N), zeta=self.zeta, act_s=self.act_s, sen_s=self.sen_s)
 
     def partition(self, n_C: int, n_O: int) -> "Partition":
+        """The C/O/R partition of eqs. (11)-(12) of this model.
+
+        Parameters
+        ----------
+        n_C : int
+            Dimension of z_C (twice the number of controlled modes): even, >= 2.
+        n_O : int
+            Dimension of z_O (twice the number of observed, uncontrolled modes): even, >= 0,
+            with n_C + n_O <= 2N.
+
+        Returns
+        -------
+        Partition
+
+        Raises
+        ------
+        ValueError
+            If n_C or n_O is odd or out of range.
+        """
         return Partition(self, n_C, n_O)
 
 
@@ -207,6 +233,20 @@ class Partition:
         self.slices = {"C": slice(0, n_C), "O": slice(n_C, n_C + n_O), "R": slice(n_C + n_O, 2 * N)}
 
     def permute(self, M: np.ndarray, rows: bool = True, cols: bool = True) -> np.ndarray:
+        """Reorder an array from z_e order [v_e; v_e'] to partition order [z_C | z_O | z_R].
+
+        Parameters
+        ----------
+        M : np.ndarray
+            1-D or 2-D array; each permuted axis has length 2N and follows z_e (units unchanged).
+        rows, cols : bool
+            Which axes to permute; ``cols`` is ignored for a 1-D ``M``.
+
+        Returns
+        -------
+        np.ndarray
+            A permuted copy of ``M`` (``M`` itself if neither axis is permuted).
+        """
         M = M[self.perm] if rows else M
         return M[:, self.perm] if cols and M.ndim == 2 else M
 

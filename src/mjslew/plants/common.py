@@ -19,10 +19,12 @@ class TimeGrid:
 
     @property
     def n_samples(self) -> int:
+        """Number of recorded samples, t = 0 included: n_steps // decim + 1."""
         return self.n_steps // self.decim + 1
 
     @property
     def t(self) -> np.ndarray:
+        """(n_samples,) sample times [s], every decim dt from 0."""
         return np.arange(self.n_samples) * self.decim * self.dt
 
 

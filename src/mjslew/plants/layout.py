@@ -36,10 +36,12 @@ class MeasurementLayout:
 
     @property
     def hub_pos(self) -> slice:
+        """Slice of [dx, dy] [m] (mass-centre point, commanded frame) and dtheta [rad]."""
         return slice(0, 3)
 
     @property
     def hub_rate(self) -> slice:
+        """Slice of [dx', dy'] [m/s] and dtheta' [rad/s]."""
         return slice(3, 6)
 
     @property
@@ -59,14 +61,17 @@ class MeasurementLayout:
 
     @property
     def sen_ang(self) -> slice:
+        """Slice of the beam-section angles minus theta0 at the sensors [rad] (n_sensors entries)."""
         return slice(6, 6 + self.n_sensors)
 
     @property
     def sen_rate(self) -> slice:
+        """Slice of the beam-section rates minus Omega0 at the sensors [rad/s] (n_sensors entries)."""
         return slice(6 + self.n_sensors, 6 + 2 * self.n_sensors)
 
     @property
     def size(self) -> int:
+        """Length of the measurement vector: 6 + 2 n_sensors."""
         return 6 + 2 * self.n_sensors
 
 
@@ -79,8 +84,10 @@ class InputLayout:
 
     @property
     def beam(self) -> slice:
+        """Slice of the beam actuator torques T_e [N m] (n_actuators entries)."""
         return slice(3, 3 + self.n_actuators)
 
     @property
     def size(self) -> int:
+        """Length of the command vector: 3 + n_actuators."""
         return 3 + self.n_actuators

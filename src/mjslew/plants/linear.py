@@ -108,6 +108,20 @@ class LinearPlant:
         return self.A0 + W * self.A1 + Wd * self.A3 + (W * W) * self.A2, Wd * self.r
 
     def measure(self, x) -> np.ndarray:
+        """The measurement vector of a state.
+
+        Parameters
+        ----------
+        x : np.ndarray
+            (6 + 2N,) state [v_t, v_t', v3, v3', v_e, v_e'] (mass-normalised modal coordinates
+            [kg^1/2 m] and their rates [kg^1/2 m/s]).
+
+        Returns
+        -------
+        np.ndarray
+            (6 + m,) y = C_y x in the :class:`~mjslew.plants.layout.MeasurementLayout` order,
+            SI units ([m], [rad], [m/s], [rad/s]).
+        """
         return self.Cy @ x
 
 
