@@ -120,24 +120,45 @@ def _check_parent_writable(path: Path, opt: str) -> None:
         raise OutputError(f"{opt} {str(path)!r}: cannot write there ({e.strerror or e})") from None
 
 
-def _lock(path: Path, opt: str):
-    """An exclusive, non-blocking lock on ``.NAME.lock`` beside ``path`` (released on exit or death)."""
+@contextmanager
+def _locked(path: Path, opt: str):
+    """Hold an exclusive, non-blocking lock on ``.NAME.lock`` beside ``path`` for the body.
+
+    The lock dies with the process (flock), so a killed run never blocks the next one; the
+    file is removed on exit.  After locking, the file must still be the one at the path (a
+    writer that just finished may have unlinked it): else lock again.
+    """
     import fcntl
     lock_path = path.parent / f".{path.name}.lock"
-    f = open(lock_path, "a+")
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        f.seek(0)
-        who = f.read().strip()
+    while True:
+        f = open(lock_path, "a+")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            who = f.read().strip()
+            f.close()
+            raise OutputError(f"{opt} {str(path)!r}: another mjslew process is writing there"
+                              + (f" (pid {who})" if who else "") + "; wait for it or choose another path") from None
+        try:
+            same = os.fstat(f.fileno()).st_ino == os.stat(lock_path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
         f.close()
-        raise OutputError(f"{opt} {str(path)!r}: another mjslew process is writing there"
-                          + (f" (pid {who})" if who else "") + "; wait for it or choose another path") from None
     f.seek(0)
     f.truncate()
     f.write(str(os.getpid()))
     f.flush()
-    return f, lock_path
+    try:
+        yield
+    finally:
+        try:
+            lock_path.unlink()
+        except OSError:
+            pass
+        f.close()
 
 
 def _clean_orphans(path: Path) -> list[str]:
@@ -195,8 +216,7 @@ def output_dir(path, opt: str = "--out", *, command: str = "", quiet: bool = Tru
     if path.name in ("", ".", "..") or path.is_symlink():
         path = path.resolve()                    # a symlinked folder: the run replaces its target
     _check_parent_writable(path, opt)
-    lock_file, lock_path = _lock(path, opt)
-    try:
+    with _locked(path, opt):
         _clean_orphans(path)
         replacing = _previous_run(path, opt)
         tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
@@ -220,12 +240,6 @@ def output_dir(path, opt: str = "--out", *, command: str = "", quiet: bool = Tru
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-    finally:
-        lock_file.close()
-        try:
-            lock_path.unlink()
-        except OSError:
-            pass
 
 
 def _umask() -> int:
@@ -244,14 +258,7 @@ def output_file(path, opt: str = "--out"):
     if path.is_dir():
         raise OutputError(f"{opt} {str(path)!r}: is a directory, expected a file path")
     _check_parent_writable(path, opt)
-    lock_file, lock_path = _lock(path, opt)
-    try:
+    with _locked(path, opt):
         _clean_orphans(path)
         with atomic_path(path) as tmp:
             yield tmp
-    finally:
-        lock_file.close()
-        try:
-            lock_path.unlink()
-        except OSError:
-            pass

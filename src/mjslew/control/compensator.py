@@ -33,7 +33,7 @@ import numpy as np
 from mjslew.model import quasimodal
 from mjslew.maneuvers import BangBang
 from mjslew.control.riccati import (RiccatiSolution, control_are, filter_are, solve_control_rde,
-                      solve_filter_rde, time_grid)
+                      solve_filter_rde, gain_grid)
 from mjslew.errors import DesignConditionError, ScenarioError
 
 __all__ = [
@@ -42,6 +42,11 @@ __all__ = [
     "GainSchedule",
     "Design", "design", "bench_design",
 ]
+
+
+# Numerical thresholds of the design checks
+RANK_RTOL = 1e-10         # a singular value below this x the largest makes L_y / W rank-deficient
+GAMMA_COND_MAX = 1e14     # cond(Gamma) above this: Gamma is singular to double precision (eq. 57)
 
 
 # --------------------------------------------------------------------------------------
@@ -230,7 +235,7 @@ def reduced_model(scenario, qm: Optional[quasimodal.Quasimodal] = None) -> Reduc
             f"for {N} modeled modes make W = L_y^T L_y singular; give at least {N} distinct positions")
     L_y = L_y_matrix(qm, np.asarray(c.Ly_positions) * scenario.beam.length)[:, perm]
     sv = np.linalg.svd(L_y, compute_uv=False)
-    if sv[-1] <= 1e-10 * sv[0]:
+    if sv[-1] <= RANK_RTOL * sv[0]:
         raise ScenarioError(
             f"compensator.Ly_positions = {list(c.Ly_positions)!r}: the slopes at these stations do not "
             f"span the {N} modeled modes (W = L_y^T L_y singular); choose distinct, non-nodal positions")
@@ -365,7 +370,7 @@ def accommodation(model: ReducedModel, *, K_C_bar: np.ndarray, K_E_bar: np.ndarr
                   f"or the device positions){sfx}")
     # Eq. (57) (misprinted "Gamma = F_C = -..."): the Schur complement of F_bar_E in F_0
     Gamma = F_C - F_12 @ np.linalg.solve(F_E, F_21)
-    if np.linalg.cond(Gamma) > 1e14:
+    if np.linalg.cond(Gamma) > GAMMA_COND_MAX:
         raise DesignConditionError("57", f"condition (57) fails: Gamma is singular "
                                          f"(cond = {np.linalg.cond(Gamma):.3g}){sfx}")
     W = model.W
@@ -518,7 +523,7 @@ class HalfInterval:
 
 def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float, *, alpha, beta,
                    S_bar0, P_bar0, P_start, rigid: RigidLQR, acc: Accommodation) -> HalfInterval:
-    t = time_grid(t_i, t_h, c.grid_dt)
+    t = gain_grid(t_i, t_h, c.grid_dt)
     Omega0_dot = float(bb.accel(0.5 * (t_i + t_h)))
     # Eq. (10b) on this interval as a plain affine function (the RHS is called thousands of times)
     t_zero = bb.t0 if Omega0_dot * bb.sign > 0 else bb.tf       # where Omega0 = 0 on this line

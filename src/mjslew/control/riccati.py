@@ -37,7 +37,7 @@ from scipy.integrate import solve_ivp
 from mjslew.errors import DesignConditionError
 
 __all__ = [
-    "RiccatiSolution", "time_grid", "control_are", "filter_are",
+    "RiccatiSolution", "gain_grid", "control_are", "filter_are",
     "solve_control_rde", "solve_filter_rde", "relative_deviation",
     "demo_A_star", "demo_B", "demo_solution", "demo_independent_until", "demo_deviation_table",
 ]
@@ -137,7 +137,7 @@ def relative_deviation(X: np.ndarray, X_bar: np.ndarray) -> np.ndarray:
     return float(dev[0]) if single else dev
 
 
-def time_grid(t_i: float, t_h: float, dt: float) -> np.ndarray:
+def gain_grid(t_i: float, t_h: float, dt: float) -> np.ndarray:
     """Uniform grid from t_i to t_h inclusive with spacing at most ``dt``."""
     n = max(1, int(np.ceil((t_h - t_i) / dt - 1e-9)))
     return np.linspace(t_i, t_h, n + 1)
