@@ -5,6 +5,7 @@ the same `mjslew run` path as the paper's compensator, with no edit to plants or
 """
 import numpy as np
 import pytest
+from numba import njit
 
 from mjslew import controllers
 from mjslew import scenario
@@ -12,12 +13,21 @@ from mjslew.cli import main
 from mjslew.run import run
 
 
+@njit(cache=True)
+def _pd_step(t, y, u, P):
+    # the compiled form of _HubPD.step: u[T3] = -kp y[theta] - kd y[theta_rate]
+    u[2] = -P[0] * y[2] - P[1] * y[5]
+
+
 @controllers.register("test-hub-pd")
 class _HubPD:
+    compiled_step = staticmethod(_pd_step)
+
     def __init__(self, s, ctx):
         self.kp, self.kd = s.controller.params.get("kp", 50.0), s.controller.params.get("kd", 500.0)
         self.y, self.u = ctx.layout, ctx.inputs
         self.calls = 0
+        assert (self.u.T3, self.y.theta, self.y.theta_rate) == (2, 2, 5)   # what _pd_step hard-codes
 
     def reset(self):
         self.calls = 0
@@ -27,6 +37,9 @@ class _HubPD:
         u = np.zeros(self.u.size)
         u[self.u.T3] = -self.kp * y[self.y.theta] - self.kd * y[self.y.theta_rate]
         return u
+
+    def compiled_params(self):
+        return np.array([self.kp, self.kd])
 
 
 def _with(kind, *extra):
@@ -45,8 +58,67 @@ def test_none_controller_equals_the_open_loop_slew():
         assert np.max(np.abs(a.controls - b.controls)) < 1e-9 * np.abs(a.controls).max(), p
 
 
+def test_registered_pd_compiled_equals_python_on_mujoco():
+    # the same law through the generic native callback (mjslew.plants.kernels) and through
+    # the Python mjcb_control: identical arithmetic, so identical to round-off
+    a = run(_with("test-hub-pd", "controller.compiled=false"), ("mujoco",)).trajectories["mujoco"]
+    b = run(_with("test-hub-pd", "controller.compiled=true"), ("mujoco",)).trajectories["mujoco"]
+    assert not a.meta["compiled_callback"] and b.meta["compiled_callback"]
+    assert np.max(np.abs(a.controls - b.controls)) < 1e-12 * np.abs(a.controls).max()
+    assert np.max(np.abs(a.tip - b.tip)) < 1e-12 * np.abs(a.tip).max()
+    # and the Python path's controls are really the PD's (not the open loop's)
+    assert np.abs(a.controls[:, 2] - run(scenario.load("paper-fig2", ["maneuver.post_s=1.0"]),
+                                         ("mujoco",)).trajectories["mujoco"].controls[:, 2]).max() > 1.0
+
+
+def test_two_compiled_controllers_serve_two_mjdata_at_once():
+    # the native callback finds its state through the mjData pointer: two MjData of one model,
+    # with different gains, installed at once and stepped in alternation
+    import mujoco
+    from mjslew.controllers import PlantContext
+    from mjslew.maneuvers import from_scenario
+    from mjslew.model import mjcf
+    from mjslew.plants.kernels import CompiledController
+    from mjslew.plants.layout import InputLayout, MeasurementLayout
+    from mjslew.plants.mujoco import SensorMap, feedforward, measurement
+    s0 = _with("test-hub-pd")
+    ch = mjcf.build(s0)
+    m, dt, n = ch.model, ch.model.opt.timestep, 200
+    man = from_scenario(s0)
+    tt = np.arange(n + 1) * dt
+    ff = feedforward(man, s0.inertia_cm, n + 1, dt)
+    sm = SensorMap(m, ())
+    gains = ((50.0, 500.0), (5.0, 50.0))
+    runs = []
+    for kp, kd in gains:
+        s = _with("test-hub-pd", f"controller.params.kp={kp}", f"controller.params.kd={kd}")
+        ctx = PlantContext(scenario=s, maneuver=man, dt=dt, layout=MeasurementLayout(0),
+                           inputs=InputLayout(0), I_C=s.inertia_cm)
+        d = mujoco.MjData(m)
+        fc = CompiledController(_HubPD(s, ctx), model=m, data=d, sensor_map=sm,
+                                act_ids=[m.actuator(a).id for a in ("T1", "T2", "T3")], ff=ff,
+                                theta0=man.angle(tt), omega0=man.rate(tt))
+        runs.append((d, fc, fc.install_pointer()))
+    try:
+        mujoco.set_mjcb_control(runs[0][2])          # one callback serves both MjData
+        for _ in range(100):
+            for d, _, _ in runs:
+                mujoco.mj_step(m, d)
+    finally:
+        mujoco.set_mjcb_control(None)
+        for _, fc, _ in runs:
+            fc.release()
+    # after mj_step the sensors describe the start of the last step, where the callback ran
+    k = 99
+    for (d, _, _), (kp, kd) in zip(runs, gains):
+        y = measurement(sm, d.sensordata, man.angle(k * dt), man.rate(k * dt))
+        want = -kp * y[2] - kd * y[5] + ff[k]
+        assert d.ctrl[2] == pytest.approx(want, rel=1e-12, abs=1e-12)
+    assert runs[0][0].ctrl[2] != runs[1][0].ctrl[2]
+
+
 def test_registered_pd_flies_both_plants_with_its_law_applied_exactly():
-    s = _with("test-hub-pd")
+    s = _with("test-hub-pd", "controller.compiled=false")
     res = run(s)
     ol = run(scenario.load("paper-fig2", ["maneuver.post_s=1.0"]))
     for p in ("linear", "mujoco"):

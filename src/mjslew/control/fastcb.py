@@ -27,8 +27,7 @@ __all__ = ["FastController", "MAX_SLOTS"]
 
 try:  # numba is a runtime dependency, but keep the package importable without it
     from numba import carray, cfunc, njit, types
-    from numba.core import cgutils
-    from numba.extending import intrinsic
+    from mjslew.plants.kernels import addr_of, measure_into, ptr_of, sensor_index
     _HAVE_NUMBA = True
 except ImportError:  # pragma: no cover
     _HAVE_NUMBA = False
@@ -45,8 +44,8 @@ _TABLE_ADDR = int(_TABLE.ctypes.data)
 
 # integer header of I (offsets of float arrays inside F follow at _IO)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
- I_CM0, I_CM1, I_CMV0, I_CMV1, I_HTH, I_HTHR, I_OSA, I_OSR, I_OIP, I_OIR, I_OACT, I_FRESET) = range(26)
-_IO = 26
+ I_CM0, I_CM1, I_CMV0, I_CMV1, I_HTH, I_HTHR, I_OSA, I_OSR, I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(27)
+_IO = 27
 F_NAMES = ("t", "KC", "KE", "AEE", "Kt", "KD", "KCb", "KEb", "AEEb", "Ktb", "Kr", "BE", "CE", "E3",
            "eta", "yprev", "uprev", "state", "ff", "scal", "work", "th0", "om0")
 # slot in I of each float array's offset inside F (numba reads module-level ints as constants)
@@ -78,22 +77,6 @@ SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
 
 if _HAVE_NUMBA:
-    @intrinsic
-    def _ptr(typingctx, addr):
-        sig = types.voidptr(types.int64)
-
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], cgutils.voidptr_t)
-        return sig, codegen
-
-    @intrinsic
-    def _addr(typingctx, ptr):
-        sig = types.int64(types.voidptr)
-
-        def codegen(context, builder, signature, args):
-            return builder.ptrtoint(args[0], cgutils.intp_t)
-        return sig, codegen
-
     @njit(cache=True)
     def _lerp_into(out, F, base, k, w, n, use_bar, bar):
         if use_bar:
@@ -196,22 +179,17 @@ if _HAVE_NUMBA:
             kff = I[I_NFF] - 1
         th0 = F[I[O_TH0] + kff]
         W = F[I[O_OM0] + kff]
-        # measurements, as mjslew.plants.mujoco.measurement
-        cs, sn = np.cos(th0), np.sin(th0)
-        px, py = sd[I[I_CM0]], sd[I[I_CM1]]
-        vx, vy = sd[I[I_CMV0]], sd[I[I_CMV1]]
-        dx, dy = cs * px + sn * py, -sn * px + cs * py
-        ddx, ddy = cs * vx + sn * vy + W * dy, -sn * vx + cs * vy - W * dx
-        dth = sd[I[I_HTH]] - th0
-        dthr = sd[I[I_HTHR]] - W
+        # measurements (the shared compiled formula), then the beam part relative to the hub (3g)
         wk = I[O_WORK]
+        yf = F[wk + m: wk + m + 6 + m]
+        measure_into(sd, I[I[I_OS]:I[I_OS] + 7 + m], th0, W, yf)
+        dx, dy, dth, ddx, ddy, dthr = yf[0], yf[1], yf[2], yf[3], yf[4], yf[5]
         ym = F[wk: wk + m]
-        osa, osr = I[I_OSA], I[I_OSR]
         for j in range(m2):
-            ym[j] = (sd[I[osa + j]] - th0) - dth
-            ym[m2 + j] = (sd[I[osr + j]] - W) - dthr
+            ym[j] = yf[6 + j] - dth
+            ym[m2 + j] = yf[6 + m2 + j] - dthr
         # scratch
-        base = wk + m
+        base = wk + m + 6 + m
         KC = F[base: base + p * nC]; base += p * nC
         KE = F[base: base + nE * m]; base += nE * m
         AEE = F[base: base + nE * nE]; base += nE * nE
@@ -311,8 +289,8 @@ if _HAVE_NUMBA:
 
     @cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
     def _callback(m_ptr, d_ptr):
-        tab = carray(_ptr(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
-        key = _addr(d_ptr)
+        tab = carray(ptr_of(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
+        key = addr_of(d_ptr)
         row = -1
         for r in range(MAX_SLOTS):
             if tab[r, S_KEY] == key:
@@ -320,14 +298,14 @@ if _HAVE_NUMBA:
                 break
         if row < 0:
             return                               # not ours: leave the controls alone
-        F = carray(_ptr(tab[row, S_F]), (tab[row, S_NF],), np.float64)
-        I = carray(_ptr(tab[row, S_I]), (tab[row, S_NI],), np.int64)
-        sd = carray(_ptr(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
-        ctrl = carray(_ptr(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
+        F = carray(ptr_of(tab[row, S_F]), (tab[row, S_NF],), np.float64)
+        I = carray(ptr_of(tab[row, S_I]), (tab[row, S_NI],), np.int64)
+        sd = carray(ptr_of(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
+        ctrl = carray(ptr_of(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
         kernel(sd, ctrl, F, I)
         if tab[row, S_HROWS] > 0:
-            H = carray(_ptr(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
-            qpos = carray(_ptr(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
+            H = carray(ptr_of(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
+            qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
             record(sd, ctrl, qpos, F, I, H, tab[row, S_DECIM])
 
 
@@ -354,7 +332,7 @@ class FastController:
             "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
             "ff": ff,
             "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
-            "work": np.zeros(2 * rt.m + rt.p * rt.n_C + 2 * rt.n_E * rt.m + 2 * rt.n_E * rt.n_E + 8
+            "work": np.zeros(2 * rt.m + 6 + rt.m + rt.p * rt.n_C + 2 * rt.n_E * rt.m + 2 * rt.n_E * rt.n_E + 8
                              + 4 * rt.n_E + rt.p),
             "th0": theta0, "om0": omega0,
         }
@@ -377,9 +355,9 @@ class FastController:
                                                                sm.hub[2], sm.hub_rate[2]]
         for i, name in enumerate(F_NAMES):
             head[_IO + i] = offs[name]
-        tail = [sm.sen_ang, sm.sen_rate, rt.ipos, rt.irate, np.asarray(act_ids)]
+        tail = [sm.sen_ang, sm.sen_rate, rt.ipos, rt.irate, np.asarray(act_ids), sensor_index(sm)]
         pos = len(head)
-        for slot, arr in zip((I_OSA, I_OSR, I_OIP, I_OIR, I_OACT), tail):
+        for slot, arr in zip((I_OSA, I_OSR, I_OIP, I_OIR, I_OACT, I_OS), tail):
             head[slot] = pos
             pos += len(arr)
         self.I = np.concatenate([head] + [np.asarray(a, dtype=np.int64) for a in tail])

@@ -199,20 +199,16 @@ def control_callback(fn):
 def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> np.ndarray:
     """Perturbed measurements from sensor data, laid out by :class:`mjslew.plants.layout.MeasurementLayout`.
 
-    theta0 [rad] and Omega0 [rad/s] are the commanded angle and rate at the sample time.
+    theta0 [rad] and Omega0 [rad/s] are the commanded angle and rate at the sample time.  The
+    formula is the compiled :func:`mjslew.plants.kernels.measure_into`, shared with every
+    native callback.
     """
-    lay = MeasurementLayout(len(sm.sen_ang))
-    c, s = np.cos(theta0), np.sin(theta0)
-    px, py = sd[sm.cm[0]], sd[sm.cm[1]]
-    vx, vy = sd[sm.cm_vel[0]], sd[sm.cm_vel[1]]
-    dx, dy = c * px + s * py, -s * px + c * py
-    # rate in the commanded frame: R^T v - Omega0 J r
-    ddx, ddy = c * vx + s * vy + Omega0 * dy, -s * vx + c * vy - Omega0 * dx
-    y = np.empty(lay.size)
-    y[lay.hub_pos] = dx, dy, sd[sm.hub[2]] - theta0
-    y[lay.hub_rate] = ddx, ddy, sd[sm.hub_rate[2]] - Omega0
-    y[lay.sen_ang] = sd[sm.sen_ang] - theta0
-    y[lay.sen_rate] = sd[sm.sen_rate] - Omega0
+    from mjslew.plants.kernels import measure_into
+    if getattr(sm, "_S", None) is None:
+        from mjslew.plants.kernels import sensor_index
+        sm._S = sensor_index(sm)
+    y = np.empty(MeasurementLayout(len(sm.sen_ang)).size)
+    measure_into(np.ascontiguousarray(sd, dtype=np.float64), sm._S, float(theta0), float(Omega0), y)
     return y
 
 
@@ -245,9 +241,10 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     ``mjcb_control`` at every physics step.
 
     With ``compiled`` and a controller that offers ``compiled_mujoco`` (the paper's
-    compensator: :mod:`mjslew.control.fastcb`), its native callback runs instead of the Python
-    ``step``; both give the same trajectory to round-off.  Otherwise ``compiled`` is ignored
-    and ``meta["compiled_callback"]`` says which ran.
+    compensator: :mod:`mjslew.control.fastcb`) or ``compiled_step`` + ``compiled_params``
+    (any controller: :mod:`mjslew.plants.kernels`), a native callback runs instead of the
+    Python ``step``; both give the same trajectory to round-off.  Otherwise ``compiled`` is
+    ignored and ``meta["compiled_callback"]`` says which ran.
     """
     m = chain.model
     if abs(m.opt.timestep - grid.dt) > 1e-15:
@@ -263,7 +260,10 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     dt = grid.dt
     failure = []
     controller.reset()
-    compiled = bool(compiled) and callable(getattr(controller, "compiled_mujoco", None))
+    native = callable(getattr(controller, "compiled_mujoco", None))
+    generic = callable(getattr(controller, "compiled_step", None)) and callable(
+        getattr(controller, "compiled_params", None))
+    compiled = bool(compiled) and (native or generic)
     has_est = callable(getattr(controller, "estimates", None))
 
     def step_index(t):
@@ -286,8 +286,13 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     L = chain.hb.L
     est = {}
     if compiled:
-        fc = controller.compiled_mujoco(model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
-                                        theta0=theta0, omega0=omega0)
+        if native:
+            fc = controller.compiled_mujoco(model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
+                                            theta0=theta0, omega0=omega0)
+        else:
+            from mjslew.plants.kernels import CompiledController
+            fc = CompiledController(controller, model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
+                                    theta0=theta0, omega0=omega0)
         nE = fc.n_record
         H = np.full((ns, nsd + nu + nE + nq), np.nan)
         chunk = grid.decim * max(1, min(int(round(CHUNK_S / (grid.decim * dt))),
