@@ -201,3 +201,25 @@ def test_render_short_clip_reads_back(tmp_path):
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5   # the spacecraft moved
     meta = iio.immeta(out)
     assert "h264" in str(meta.get("codec", "")).lower()
+
+
+def test_linear_rk4_is_fourth_order_across_the_switches():
+    # the steps straddle t_1 and t_f (neither is on any grid below): with the step split at
+    # the switches the error falls 16x per halving of dt; unsplit RK4 measured 0.5x and 3.9x
+    from mjslew.model import quasimodal
+    from mjslew.plants.common import TimeGrid
+    # 3 modes: omega_max dt <= 0.13 at 4 ms, inside RK4's asymptotic range
+    s = scenario.load("paper-fig2", ["maneuver.post_s=0.3", "model.n_modes=3", "compensator.n_modeled=3",
+                                     "compensator.n_controlled=3"])
+    man = BangBang.from_scenario(s)
+    plant = lin.LinearPlant(quasimodal.from_scenario(s), man)
+    T = 5.4                                         # t_1 = 2.5066 s, t_f = 5.0133 s: off-grid
+    tips = []
+    for n in (1350, 2700, 5400, 43200):             # dt = 4, 2, 1 ms; reference 0.125 ms
+        g = TimeGrid(dt=T / n, n_steps=n, decim=n)
+        tr = lin.simulate(plant, g, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset)
+        tips.append(tr.tip[-1])
+    e = np.abs(np.array(tips[:3]) - tips[3])
+    ratios = e[:-1] / e[1:]
+    assert np.all((ratios > 12) & (ratios < 20)), ratios          # 2^4 = 16; measured 14.7, 15.5
+    assert e[2] < 3e-9 * abs(tips[3])          # measured 3.3e-10 at 1 ms (1.3e-4 without the split)

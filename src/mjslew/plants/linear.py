@@ -10,7 +10,8 @@ State x = [v_t (2), v_t' (2), v3, v3', v_e (N), v_e' (N)]:
 with T_r = T3 + sum T_i (T3: the hub torque *perturbation*, Sec. II). The commanded torque
 I_C Omega0' of the rigid slew is inside -Omega0' Psi_e (see :mod:`mjslew.model.quasimodal`).
 Inputs are held over each step (zero-order hold, as MuJoCo does) and the state advances by
-classical RK4 — at omega_max dt ~ 0.2 its phase error is ~1e-5 per period.
+classical RK4 — at omega_max dt ~ 0.2 its phase error is ~1e-5 per period — split exactly at
+the maneuver's switch times so the jumps of Omega0' keep it fourth order.
 
 Measurements (same layout as the MuJoCo plant, :class:`mjslew.plants.layout.MeasurementLayout`):
     [dx, dy, dtheta, dx', dy', dtheta', beam angles - theta0 (m/2), beam rates - Omega0 (m/2)]
@@ -38,6 +39,7 @@ class LinearPlant:
 
     def __init__(self, qm: Quasimodal, man):
         self.qm, self.man = qm, man
+        self.switch_times = tuple(float(s) for s in man.switch_times)
         N = qm.N
         self.N = N
         self.n = 6 + 2 * N
@@ -92,19 +94,36 @@ class LinearPlant:
         self.tip_ang_row = np.zeros(n); self.tip_ang_row[4] = qm.e2; self.tip_ang_row[ie] = qm.E3 + qm.tip_slope
 
     def step(self, t, x, u, dt) -> np.ndarray:
-        """One RK4 step with u held over [t, t + dt)."""
-        bu = self.Bu @ u
-        Am, bm = self._stage(t + 0.5 * dt)
-        A0, b0 = self._stage(t)
-        A1, b1 = self._stage(t + dt)
-        k1 = A0 @ x + b0 + bu
-        k2 = Am @ (x + 0.5 * dt * k1) + bm + bu
-        k3 = Am @ (x + 0.5 * dt * k2) + bm + bu
-        k4 = A1 @ (x + dt * k3) + b1 + bu
-        return x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        """One step of classical RK4 from t to t + dt [s] with u held, split exactly at switches.
 
-    def _stage(self, t):
-        W, Wd = self.man.scalars(t)
+        Omega0' jumps at the maneuver's switch times, which in general fall inside a step: RK4
+        across the jump drops to first order there (tip off by ~1e-4 relative at 1 ms).  So
+        the step is split at every switch time inside (t, t + dt), and each piece is an RK4
+        step on which Omega0' is constant (its value at the piece's midpoint) and Omega0 is
+        evaluated where RK4 asks (it is continuous).  Fourth order holds across the switch.
+        """
+        bu = self.Bu @ u
+        t_end = t + dt
+        cuts = [s for s in self.switch_times if t < s < t_end - 1e-12 * dt]
+        a = t
+        for b in cuts + [t_end]:
+            x = self._rk4(a, b - a, x, bu)
+            a = b
+        return x
+
+    def _rk4(self, t, h, x, bu):
+        Wd = float(self.man.scalars(t + 0.5 * h)[1])        # constant on this piece
+        A0, b0 = self._stage(t, Wd)
+        Am, bm = self._stage(t + 0.5 * h, Wd)
+        A1, b1 = self._stage(t + h, Wd)
+        k1 = A0 @ x + b0 + bu
+        k2 = Am @ (x + 0.5 * h * k1) + bm + bu
+        k3 = Am @ (x + 0.5 * h * k2) + bm + bu
+        k4 = A1 @ (x + h * k3) + b1 + bu
+        return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def _stage(self, t, Wd):
+        W = self.man.scalars(t)[0]
         return self.A0 + W * self.A1 + Wd * self.A3 + (W * W) * self.A2, Wd * self.r
 
     def measure(self, x) -> np.ndarray:
