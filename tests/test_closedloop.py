@@ -10,7 +10,7 @@ from mjslew import scenario
 from mjslew.control.runtime import Runtime
 from mjslew.maneuvers import BangBang
 from mjslew.run import run
-from mjslew.plants import SimulationError
+from mjslew.errors import SimulationError
 from mjslew.plants import linear as lin
 from mjslew.plants import mujoco as mjsim
 from mjslew.plants.common import time_grid

@@ -16,7 +16,7 @@ from mjslew.cli import main
 from mjslew.analysis.compare import tip_nrmse
 from mjslew.maneuvers import BangBang
 from mjslew.run import run
-from mjslew.plants import SimulationError
+from mjslew.errors import SimulationError
 from mjslew.plants import linear as lin
 from mjslew.plants import mujoco as mjsim
 from mjslew.plants.common import time_grid

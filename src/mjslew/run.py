@@ -4,21 +4,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from mjslew import budget
-from mjslew import maneuvers
-from mjslew.model import mjcf
-from mjslew.model import quasimodal
+from mjslew import budget, maneuvers
 from mjslew.analysis.compare import summary
 from mjslew.controllers import PlantContext, make as make_controller, resolve as resolve_controller
+from mjslew.model import mjcf
+from mjslew.plants import PLANTS as PLANT_TYPES
+from mjslew.plants.common import time_grid
 from mjslew.plants.layout import InputLayout, MeasurementLayout
 from mjslew.progress import Progress, phase
-from mjslew.plants import linear as lin
-from mjslew.plants import mujoco as mjsim
-from mjslew.plants.common import time_grid
 
 __all__ = ["RunResult", "run", "PLANTS"]
 
-PLANTS = ("linear", "mujoco")
+PLANTS = tuple(PLANT_TYPES)              # ("linear", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -68,21 +65,13 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
             with phase("mujoco", "compiling the control callback (numba; cached on disk afterwards)",
                        quiet=quiet):
                 from mjslew.control import fastcb  # noqa: F401 - compiles (or loads) the kernels once per process
-    if "linear" in plants:
-        plant = lin.LinearPlant(quasimodal.from_scenario(s), man)
-        pr = Progress("linear", grid.t[-1], quiet=quiet)
-        trajs["linear"] = lin.simulate(plant, grid, scenario=s.name, I_C=I_C, d=s.cm_offset, progress=pr,
-                                       controller=ctl)
+    for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
+        plant = PLANT_TYPES[name](s, chain)
+        pr = Progress(name, grid.t[-1], quiet=quiet)
+        trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
+                                   compiled=bool(s.controller is not None and s.controller.compiled))
         pr.close()
-    if "mujoco" in plants:
-        pr = Progress("mujoco", grid.t[-1], quiet=quiet)
-        if ctl is None:
-            res = mjsim.simulate(chain, man, grid, scenario=s.name, I_C=I_C, progress=pr, keep_qpos=keep_qpos)
-        else:
-            res = mjsim.simulate_closed(chain, man, grid, ctl, scenario=s.name, I_C=I_C, progress=pr,
-                                        keep_qpos=keep_qpos, compiled=s.controller.compiled)
-        pr.close()
-        trajs["mujoco"], qpos = res if keep_qpos else (res, None)
+        qpos = q if q is not None else qpos
     sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None))
     if ctl is not None and callable(getattr(ctl, "summary", None)):
         sm["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()

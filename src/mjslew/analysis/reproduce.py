@@ -56,7 +56,7 @@ def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
     """Run a scenario on each plant separately so one plant's failure does not hide the other."""
     from mjslew.control.compensator import DesignConditionError
     from mjslew.run import run
-    from mjslew.plants import SimulationError
+    from mjslew.errors import SimulationError
     s = scn.load(name, list(overrides))
     out = {"scenario": s, "trajs": {}, "summary": {}, "errors": {}}
     for p in plants:

@@ -1,3 +1,68 @@
-"""Simulators producing :class:`mjslew.trajectory.Trajectory`: linear LTV model and MuJoCo."""
+"""The two plants behind one interface: the quasimodal LTV model and the MuJoCo chain.
 
-from mjslew.plants.common import SimulationError, time_grid  # noqa: F401
+Both implement :class:`Plant`: ``fly(maneuver, grid, controller=None, ...)`` returns a
+:class:`mjslew.trajectory.Trajectory` on the same time grid, with the same measurement layout
+(:class:`mjslew.plants.layout.MeasurementLayout`) fed to the same controller.  ``PLANTS`` maps
+the names ``run(..., plants=...)`` takes to their builders, so a plant variant is one more
+entry.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+from mjslew.plants.common import TimeGrid, time_grid
+
+__all__ = ["Plant", "LinearModel", "MujocoChain", "PLANTS", "TimeGrid", "time_grid"]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """Flies a maneuver, optionally under a controller, on a time grid."""
+    name: str
+
+    def fly(self, maneuver, grid: TimeGrid, *, controller=None, compiled: bool = False,
+            progress=None, keep_qpos: bool = False):
+        """Returns ``(trajectory, qpos)``; qpos [MuJoCo joint positions per sample] or None."""
+
+
+class LinearModel:
+    """The quasimodal LTV model of a scenario (eqs. 3a-3c, :mod:`mjslew.plants.linear`)."""
+    name = "linear"
+
+    def __init__(self, scenario, chain=None):
+        from mjslew.model import quasimodal
+        self.scenario = scenario
+        self.qm = quasimodal.from_scenario(scenario)
+
+    def fly(self, maneuver, grid, *, controller=None, compiled=False, progress=None, keep_qpos=False):
+        """RK4 at the grid's dt (``compiled`` and ``keep_qpos`` do not apply: qpos is None)."""
+        from mjslew.plants import linear
+        s = self.scenario
+        tr = linear.simulate(linear.LinearPlant(self.qm, maneuver), grid, scenario=s.name, I_C=s.inertia_cm,
+                             d=s.cm_offset, progress=progress, controller=controller)
+        return tr, None
+
+
+class MujocoChain:
+    """The MuJoCo truth plant of a scenario (:mod:`mjslew.model.mjcf`, :mod:`mjslew.plants.mujoco`)."""
+    name = "mujoco"
+
+    def __init__(self, scenario, chain):
+        self.scenario, self.chain = scenario, chain
+
+    def fly(self, maneuver, grid, *, controller=None, compiled=False, progress=None, keep_qpos=False):
+        """Open loop (feedforward only) without a controller, else the controller in mjcb_control."""
+        from mjslew.plants import mujoco as mjsim
+        s = self.scenario
+        if controller is None:
+            res = mjsim.simulate(self.chain, maneuver, grid, scenario=s.name, I_C=s.inertia_cm,
+                                 progress=progress, keep_qpos=keep_qpos)
+        else:
+            res = mjsim.simulate_closed(self.chain, maneuver, grid, controller, scenario=s.name,
+                                        I_C=s.inertia_cm, progress=progress, keep_qpos=keep_qpos,
+                                        compiled=compiled)
+        return res if keep_qpos else (res, None)
+
+
+PLANTS = {"linear": LinearModel, "mujoco": MujocoChain}
