@@ -173,19 +173,21 @@ class Scenario:
     @property
     def total_mass(self) -> float:
         """M = m_h + m_b [kg]: mass of the whole spacecraft."""
-        return self.hub.mass + self.beam_mass
+        return self._mass_properties()[0]
 
     @property
     def cm_offset(self) -> float:
         """d [m]: distance from hub centre to the system mass centre, along the beam axis."""
-        return self.beam_mass * (self.hub.radius + 0.5 * self.beam.length) / self.total_mass
+        return self._mass_properties()[1]
 
     @property
     def inertia_cm(self) -> float:
         """I [kg m^2]: moment of inertia of the undeformed spacecraft about its mass centre."""
-        r, L, rho = self.hub.radius, self.beam.length, self.beam.rho
-        i_hub_centre = self.hub.inertia + rho * ((r + L) ** 3 - r**3) / 3.0
-        return i_hub_centre - self.total_mass * self.cm_offset**2
+        return self._mass_properties()[2]
+
+    def _mass_properties(self):
+        from mjslew.model.massprops import mass_properties
+        return mass_properties(self.hub.radius, self.hub.mass, self.hub.inertia, self.beam.length, self.beam.rho)
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some top-level fields replaced (``dataclasses.replace``; not re-validated).

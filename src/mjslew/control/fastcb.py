@@ -44,8 +44,8 @@ _TABLE_ADDR = int(_TABLE.ctypes.data)
 
 # integer header of I (offsets of float arrays inside F follow at _IO)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
- I_CM0, I_CM1, I_CMV0, I_CMV1, I_HTH, I_HTHR, I_OSA, I_OSR, I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(27)
-_IO = 27
+ I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(19)
+_IO = 19
 F_NAMES = ("t", "KC", "KE", "AEE", "Kt", "KD", "KCb", "KEb", "AEEb", "Ktb", "Kr", "BE", "CE", "E3",
            "eta", "yprev", "uprev", "state", "ff", "scal", "work", "th0", "om0")
 # slot in I of each float array's offset inside F (numba reads module-level ints as constants)
@@ -351,13 +351,11 @@ class FastController:
         head[[I_ACC, I_RIG, I_HOLD, I_FRESET]] = [int(rt.accommodation), int(rt.rigid), int(rt.hold_compensation),
                                                   int(rt.disturbance_reset)]
         head[I_CLOCK] = int(model.sensor("clock").adr[0])
-        head[[I_CM0, I_CM1, I_CMV0, I_CMV1, I_HTH, I_HTHR]] = [sm.cm[0], sm.cm[1], sm.cm_vel[0], sm.cm_vel[1],
-                                                               sm.hub[2], sm.hub_rate[2]]
         for i, name in enumerate(F_NAMES):
             head[_IO + i] = offs[name]
-        tail = [sm.sen_ang, sm.sen_rate, rt.ipos, rt.irate, np.asarray(act_ids), sensor_index(sm)]
+        tail = [rt.ipos, rt.irate, np.asarray(act_ids), sensor_index(sm)]
         pos = len(head)
-        for slot, arr in zip((I_OSA, I_OSR, I_OIP, I_OIR, I_OACT, I_OS), tail):
+        for slot, arr in zip((I_OIP, I_OIR, I_OACT, I_OS), tail):
             head[slot] = pos
             pos += len(arr)
         self.I = np.concatenate([head] + [np.asarray(a, dtype=np.int64) for a in tail])

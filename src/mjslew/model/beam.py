@@ -28,6 +28,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from mjslew.model.massprops import mass_properties
+
 __all__ = ["HubBeam", "FEModel", "ModeSet", "assemble", "modes", "exact_frequencies",
            "hermite", "gauss"]
 
@@ -69,18 +71,17 @@ class HubBeam:
     @property
     def M(self) -> float:
         """Total mass m_h + m_b [kg]."""
-        return self.m_h + self.m_b
+        return mass_properties(self.r, self.m_h, self.I_h, self.L, self.rho)[0]
 
     @property
     def d(self) -> float:
         """Offset of the system mass centre from the hub centre, along the beam axis [m]."""
-        return self.m_b * (self.r + 0.5 * self.L) / self.M
+        return mass_properties(self.r, self.m_h, self.I_h, self.L, self.rho)[1]
 
     @property
     def I_cm(self) -> float:
         """Inertia of the undeformed structure about the system mass centre [kg m^2]."""
-        I_O = self.I_h + self.rho * ((self.r + self.L) ** 3 - self.r**3) / 3.0
-        return I_O - self.M * self.d**2
+        return mass_properties(self.r, self.m_h, self.I_h, self.L, self.rho)[2]
 
 
 def gauss(n: int = 6):
