@@ -100,8 +100,9 @@ def test_callback_removed_after_a_run_that_raised():
     import dataclasses
     times = []
     for compiled in (False, True):
-        bad = Runtime(des, dt=g.dt)
-        bad.sched = dataclasses.replace(bad.sched, K_C_stack=bad.sched.K_C_stack * 1e4)
+        bad_design = dataclasses.replace(des, schedule=dataclasses.replace(
+            des.schedule, K_C_stack=des.schedule.K_C_stack * 1e4))
+        bad = Runtime(bad_design, dt=g.dt)
         with pytest.raises(SimulationError) as e:
             mjsim.simulate_closed(ch, man, g, bad, scenario=s.name, I_C=s.inertia_cm, compiled=compiled)
         assert "at t = " in str(e.value)

@@ -23,14 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FastController", "MAX_SLOTS"]
+__all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size"]
 
-try:  # numba is a runtime dependency, but keep the package importable without it
-    from numba import carray, cfunc, njit, types
-    from mjslew.plants.kernels import addr_of, measure_into, ptr_of, sensor_index
-    _HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    _HAVE_NUMBA = False
+from numba import carray, cfunc, njit, types
+
+from mjslew.plants.kernels import addr_of, measure_into, ptr_of, sensor_index
 
 
 # One row per served MjData: [mjData* key, F addr, F len, I addr, I len, sensordata addr, len,
@@ -76,289 +73,321 @@ O_OM0 = _IO + 22
 SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
 
-if _HAVE_NUMBA:
-    @njit(cache=True)
-    def _lerp_into(out, F, base, k, w, n, use_bar, bar):
-        if use_bar:
-            for i in range(n):
-                out[i] = F[bar + i]
-        else:
-            a, b = base + k * n, base + (k + 1) * n
-            for i in range(n):
-                out[i] = (1.0 - w) * F[a + i] + w * F[b + i]
+@njit(cache=True)
+def _lerp_into(out, F, base, k, w, n, use_bar, bar):
+    if use_bar:
+        for i in range(n):
+            out[i] = F[bar + i]
+    else:
+        a, b = base + k * n, base + (k + 1) * n
+        for i in range(n):
+            out[i] = (1.0 - w) * F[a + i] + w * F[b + i]
 
-    @njit(cache=True)
-    def _gains(F, I, t, KC, KE, AEE, Kt):
-        """Fill KC, KE, AEE, Kt at t; return the half-interval index (or -1 outside the maneuver)."""
-        sc = I[O_SCAL]
-        t0, t1, tf = F[sc + SC_T0], F[sc + SC_T1], F[sc + SC_TF]
-        nt = I[I_NT]
-        p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
-        inside = t0 <= t < tf
-        k, w = 0, 0.0
-        if inside:
-            ot = I[O_T]
-            lo, hi = 0, nt                       # searchsorted(t_grid, t, side="right") - 1
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if F[ot + mid] <= t:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            k = lo - 1
-            if k < 0:
-                k = 0
-            if k > nt - 2:
-                k = nt - 2
-            w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
-            w = min(max(w, 0.0), 1.0)
-        _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
-        _lerp_into(KE, F, I[O_KE], k, w, nE * m, not inside, I[O_KEB])
-        _lerp_into(AEE, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
-        _lerp_into(Kt, F, I[O_KT], k, w, 8, not inside, I[O_KTB])
-        if not inside:
-            return -1
-        return 0 if t < t1 else 1
+@njit(cache=True)
+def _gains(F, I, t, KC, KE, AEE, Kt):
+    """Fill KC, KE, AEE, Kt at t; return the half-interval index (or -1 outside the maneuver)."""
+    sc = I[O_SCAL]
+    t0, t1, tf = F[sc + SC_T0], F[sc + SC_T1], F[sc + SC_TF]
+    nt = I[I_NT]
+    p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
+    inside = t0 <= t < tf
+    k, w = 0, 0.0
+    if inside:
+        ot = I[O_T]
+        lo, hi = 0, nt                       # searchsorted(t_grid, t, side="right") - 1
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if F[ot + mid] <= t:
+                lo = mid + 1
+            else:
+                hi = mid
+        k = lo - 1
+        if k < 0:
+            k = 0
+        if k > nt - 2:
+            k = nt - 2
+        w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
+        w = min(max(w, 0.0), 1.0)
+    _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
+    _lerp_into(KE, F, I[O_KE], k, w, nE * m, not inside, I[O_KEB])
+    _lerp_into(AEE, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
+    _lerp_into(Kt, F, I[O_KT], k, w, 8, not inside, I[O_KTB])
+    if not inside:
+        return -1
+    return 0 if t < t1 else 1
 
-    @njit(cache=True)
-    def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
-        """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b."""
-        nE, m = I[I_NE], I[I_M]
-        oce = I[O_CE]
+@njit(cache=True)
+def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
+    """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b."""
+    nE, m = I[I_NE], I[I_M]
+    oce = I[O_CE]
+    for r in range(m):
+        acc = -y[r]
+        for j in range(nE):
+            acc += F[oce + r * nE + j] * eta[j]
+        ce[r] = acc
+    for i in range(nE):
+        acc = b[i]
+        for j in range(nE):
+            acc += AEE[i * nE + j] * eta[j]
         for r in range(m):
-            acc = -y[r]
-            for j in range(nE):
-                acc += F[oce + r * nE + j] * eta[j]
-            ce[r] = acc
-        for i in range(nE):
-            acc = b[i]
-            for j in range(nE):
-                acc += AEE[i * nE + j] * eta[j]
-            for r in range(m):
-                acc += KE[i * m + r] * ce[r]
-            out[i] = acc
+            acc += KE[i * m + r] * ce[r]
+        out[i] = acc
 
-    @njit(cache=True)
-    def record(sd, ctrl, qpos, F, I, H, decim):
-        """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos] in H."""
-        dt = F[I[O_SCAL] + SC_DT]
-        k = int(np.floor(sd[I[I_CLOCK]] / dt + 0.5))
-        if k % decim != 0:
-            return
-        row = k // decim
-        if row >= H.shape[0]:
-            return
-        c = 0
-        for i in range(sd.shape[0]):
-            H[row, c] = sd[i]
-            c += 1
-        for i in range(ctrl.shape[0]):
-            H[row, c] = ctrl[i]
-            c += 1
-        oeta = I[O_ETA]
-        for i in range(I[I_NE]):
-            H[row, c] = F[oeta + i]
-            c += 1
-        for i in range(qpos.shape[0]):
-            H[row, c] = qpos[i]
-            c += 1
+@njit(cache=True)
+def record(sd, ctrl, qpos, F, I, H, decim):
+    """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos] in H."""
+    dt = F[I[O_SCAL] + SC_DT]
+    k = int(np.floor(sd[I[I_CLOCK]] / dt + 0.5))
+    if k % decim != 0:
+        return
+    row = k // decim
+    if row >= H.shape[0]:
+        return
+    c = 0
+    for i in range(sd.shape[0]):
+        H[row, c] = sd[i]
+        c += 1
+    for i in range(ctrl.shape[0]):
+        H[row, c] = ctrl[i]
+        c += 1
+    oeta = I[O_ETA]
+    for i in range(I[I_NE]):
+        H[row, c] = F[oeta + i]
+        c += 1
+    for i in range(qpos.shape[0]):
+        H[row, c] = qpos[i]
+        c += 1
 
-    @njit(cache=True)
-    def kernel(sd, ctrl, F, I):
-        p, nC, nO, nf, nE, m, m2, kk = I[I_P], I[I_NC], I[I_NO], I[I_NF], I[I_NE], I[I_M], I[I_M2], I[I_K]
-        sc = I[O_SCAL]
-        dt, e1, e2, t1, tf = F[sc + SC_DT], F[sc + SC_E1], F[sc + SC_E2], F[sc + SC_T1], F[sc + SC_TF]
-        t = sd[I[I_CLOCK]]
-        ost0 = I[O_STATE]
-        if F[ost0] > 0.5 and t < F[ost0 + 1] - 0.5 * dt and F[ost0 + 2] < 0.0:
-            # MuJoCo reset the state (bad acceleration in the step that started at t_prev)
-            F[ost0 + 2] = F[ost0 + 1]
-        # commanded motion at this step, from the maneuver's per-step tables
-        kff = int(np.floor(t / dt + 0.5))
-        if kff > I[I_NFF] - 1:
-            kff = I[I_NFF] - 1
-        th0 = F[I[O_TH0] + kff]
-        W = F[I[O_OM0] + kff]
-        # measurements (the shared compiled formula), then the beam part relative to the hub (3g)
-        wk = I[O_WORK]
-        yf = F[wk + m: wk + m + 6 + m]
-        measure_into(sd, I[I[I_OS]:I[I_OS] + 7 + m], th0, W, yf)
-        dx, dy, dth, ddx, ddy, dthr = yf[0], yf[1], yf[2], yf[3], yf[4], yf[5]
-        ym = F[wk: wk + m]
-        for j in range(m2):
-            ym[j] = yf[6 + j] - dth
-            ym[m2 + j] = yf[6 + m2 + j] - dthr
-        # scratch
-        base = wk + m + 6 + m
-        KC = F[base: base + p * nC]; base += p * nC
-        KE = F[base: base + nE * m]; base += nE * m
-        AEE = F[base: base + nE * nE]; base += nE * nE
-        Kt = F[base: base + 8]; base += 8
-        b = F[base: base + nE]; base += nE
-        g0 = F[base: base + nE]; base += nE
-        g1 = F[base: base + nE]; base += nE
-        pred = F[base: base + nE]; base += nE
-        ue = F[base: base + p]; base += p
-        ce = F[base: base + m]; base += m
-        KEp = F[base: base + nE * m]; base += nE * m          # gains at the previous step
-        AEEp = F[base: base + nE * nE]; base += nE * nE
-        oeta, oyp, oup, ost = I[O_ETA], I[O_YPREV], I[O_UPREV], I[O_STATE]
-        eta = F[oeta: oeta + nE]
-        yprev = F[oyp: oyp + m]
-        uprev = F[oup: oup + p]
-        obe = I[O_BE]
-        has_prev = F[ost] > 0.5
-        # observer, eq. (31): Heun from the previous step with y at both ends
-        if has_prev:
-            tprev = F[ost + 1]
-            hh = t - tprev
-            for i in range(nE):
-                acc = 0.0
-                for j in range(p):
-                    acc += F[obe + i * p + j] * uprev[j]
-                b[i] = acc
-            _deriv(F, I, AEEp, KEp, eta, b, yprev, g0, ce)
-            for i in range(nE):
-                pred[i] = eta[i] + hh * g0[i]
-            half = _gains(F, I, t, KC, KE, AEE, Kt)
-            _deriv(F, I, AEE, KE, pred, b, ym, g1, ce)
-            for i in range(nE):
-                eta[i] = eta[i] + 0.5 * hh * (g0[i] + g1[i])
-            if I[I_FRESET]:
-                if tprev < t1 <= t:
-                    for i in range(nC + nO, nE):
-                        eta[i] = -eta[i]
-                if tprev < tf <= t:
-                    for i in range(nC + nO, nE):
-                        eta[i] = 0.0
-        else:
-            half = _gains(F, I, t, KC, KE, AEE, Kt)
-        # hold compensation: project the estimate to the step midpoint (into pred)
+@njit(cache=True)
+def step_y(t, y, u, F, I):
+    """The compensator step (observer eq. 31 by Heun, control eq. 40, rigid-body control).
+
+    ``y`` [MeasurementLayout] at time t [s] in, ``u`` = [T1, T2, T3, T_e] [N, N, N m, N m]
+    perturbation inputs out; the observer state and the previous step live in ``F``.
+    This one function is the compensator for both plants and both callback paths.
+    """
+    p, nC, nO, nf, nE, m, m2, kk = I[I_P], I[I_NC], I[I_NO], I[I_NF], I[I_NE], I[I_M], I[I_M2], I[I_K]
+    sc = I[O_SCAL]
+    dt, e1, e2, t1, tf = F[sc + SC_DT], F[sc + SC_E1], F[sc + SC_E2], F[sc + SC_T1], F[sc + SC_TF]
+    dx, dy, dth, ddx, ddy, dthr = y[0], y[1], y[2], y[3], y[4], y[5]
+    # beam measurements relative to the hub, eq. (3g)
+    wk = I[O_WORK]
+    ym = F[wk: wk + m]
+    for j in range(m2):
+        ym[j] = y[6 + j] - dth
+        ym[m2 + j] = y[6 + m2 + j] - dthr
+    # scratch (after ym and the callback's y, u: see WORK_SIZE)
+    base = wk + m + 6 + m + 3 + p
+    KC = F[base: base + p * nC]; base += p * nC
+    KE = F[base: base + nE * m]; base += nE * m
+    AEE = F[base: base + nE * nE]; base += nE * nE
+    Kt = F[base: base + 8]; base += 8
+    b = F[base: base + nE]; base += nE
+    g0 = F[base: base + nE]; base += nE
+    g1 = F[base: base + nE]; base += nE
+    pred = F[base: base + nE]; base += nE
+    ue = F[base: base + p]; base += p
+    ce = F[base: base + m]; base += m
+    KEp = F[base: base + nE * m]; base += nE * m          # gains at the previous step
+    AEEp = F[base: base + nE * nE]; base += nE * nE
+    oeta, oyp, oup, ost = I[O_ETA], I[O_YPREV], I[O_UPREV], I[O_STATE]
+    eta = F[oeta: oeta + nE]
+    yprev = F[oyp: oyp + m]
+    uprev = F[oup: oup + p]
+    obe = I[O_BE]
+    has_prev = F[ost] > 0.5
+    # observer, eq. (31): Heun from the previous step with y at both ends
+    if has_prev:
+        tprev = F[ost + 1]
+        hh = t - tprev
         for i in range(nE):
-            pred[i] = eta[i]
-        if I[I_HOLD] and has_prev:
-            _deriv(F, I, AEE, KE, eta, b, ym, g0, ce)
-            for i in range(nE):
-                pred[i] = eta[i] + 0.5 * dt * g0[i]
-        # control, eq. (40)
-        okd = I[O_KD]
-        sum_ue = 0.0
-        for i in range(p):
             acc = 0.0
-            for j in range(nC):
-                acc += KC[i * nC + j] * pred[j]
-            if I[I_ACC] and half >= 0:
-                for j in range(nf):
-                    acc += F[okd + half * p * nf + i * nf + j] * pred[nC + nO + j]
-            ue[i] = acc
-            sum_ue += acc
-        oact = I[I_OACT]
-        T1, T2 = 0.0, 0.0
-        if I[I_RIG]:
-            x0, x1, x2, x3 = dx / e1, dy / e1, ddx / e1, ddy / e1
-            T1 = Kt[0] * x0 + Kt[1] * x1 + Kt[2] * x2 + Kt[3] * x3
-            T2 = Kt[4] * x0 + Kt[5] * x1 + Kt[6] * x2 + Kt[7] * x3
-            oe3, oip, oir = I[O_E3], I[I_OIP], I[I_OIR]
-            s1, s2 = 0.0, 0.0
-            for j in range(kk):
-                s1 += F[oe3 + j] * pred[I[oip + j]]
-                s2 += F[oe3 + j] * pred[I[oir + j]]
-            v3, v3d = (dth - s1) / e2, (dthr - s2) / e2
-            okr = I[O_KR]
-            Tr = F[okr] * v3 + F[okr + 1] * v3d
-            T3 = Tr - sum_ue
-        else:
-            T3 = -sum_ue
-        off = I[O_FF]
-        ctrl[I[oact + 0]] = T1
-        ctrl[I[oact + 1]] = T2
-        ctrl[I[oact + 2]] = T3 + F[off + kff]
-        for i in range(p):
-            ctrl[I[oact + 3 + i]] = ue[i]
-        # remember (t, y_m, u_e) for the next step
-        for r in range(m):
-            yprev[r] = ym[r]
-        for i in range(p):
-            uprev[i] = ue[i]
-        for i in range(nE * m):
-            KEp[i] = KE[i]
-        for i in range(nE * nE):
-            AEEp[i] = AEE[i]
-        F[ost] = 1.0
-        F[ost + 1] = t
+            for j in range(p):
+                acc += F[obe + i * p + j] * uprev[j]
+            b[i] = acc
+        _deriv(F, I, AEEp, KEp, eta, b, yprev, g0, ce)
+        for i in range(nE):
+            pred[i] = eta[i] + hh * g0[i]
+        half = _gains(F, I, t, KC, KE, AEE, Kt)
+        _deriv(F, I, AEE, KE, pred, b, ym, g1, ce)
+        for i in range(nE):
+            eta[i] = eta[i] + 0.5 * hh * (g0[i] + g1[i])
+        if I[I_FRESET]:
+            if tprev < t1 <= t:
+                for i in range(nC + nO, nE):
+                    eta[i] = -eta[i]
+            if tprev < tf <= t:
+                for i in range(nC + nO, nE):
+                    eta[i] = 0.0
+    else:
+        half = _gains(F, I, t, KC, KE, AEE, Kt)
+    # hold compensation: project the estimate to the step midpoint (into pred)
+    for i in range(nE):
+        pred[i] = eta[i]
+    if I[I_HOLD] and has_prev:
+        _deriv(F, I, AEE, KE, eta, b, ym, g0, ce)
+        for i in range(nE):
+            pred[i] = eta[i] + 0.5 * dt * g0[i]
+    # control, eq. (40)
+    okd = I[O_KD]
+    sum_ue = 0.0
+    for i in range(p):
+        acc = 0.0
+        for j in range(nC):
+            acc += KC[i * nC + j] * pred[j]
+        if I[I_ACC] and half >= 0:
+            for j in range(nf):
+                acc += F[okd + half * p * nf + i * nf + j] * pred[nC + nO + j]
+        ue[i] = acc
+        sum_ue += acc
+    T1, T2 = 0.0, 0.0
+    if I[I_RIG]:
+        x0, x1, x2, x3 = dx / e1, dy / e1, ddx / e1, ddy / e1
+        T1 = Kt[0] * x0 + Kt[1] * x1 + Kt[2] * x2 + Kt[3] * x3
+        T2 = Kt[4] * x0 + Kt[5] * x1 + Kt[6] * x2 + Kt[7] * x3
+        oe3, oip, oir = I[O_E3], I[I_OIP], I[I_OIR]
+        s1, s2 = 0.0, 0.0
+        for j in range(kk):
+            s1 += F[oe3 + j] * pred[I[oip + j]]
+            s2 += F[oe3 + j] * pred[I[oir + j]]
+        v3, v3d = (dth - s1) / e2, (dthr - s2) / e2
+        okr = I[O_KR]
+        Tr = F[okr] * v3 + F[okr + 1] * v3d
+        T3 = Tr - sum_ue
+    else:
+        T3 = -sum_ue
+    u[0] = T1
+    u[1] = T2
+    u[2] = T3
+    for i in range(p):
+        u[3 + i] = ue[i]
+    # remember (t, y_m, u_e) for the next step
+    for r in range(m):
+        yprev[r] = ym[r]
+    for i in range(p):
+        uprev[i] = ue[i]
+    for i in range(nE * m):
+        KEp[i] = KE[i]
+    for i in range(nE * nE):
+        AEEp[i] = AEE[i]
+    F[ost] = 1.0
+    F[ost + 1] = t
 
-    @cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
-    def _callback(m_ptr, d_ptr):
-        tab = carray(ptr_of(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
-        key = addr_of(d_ptr)
-        row = -1
-        for r in range(MAX_SLOTS):
-            if tab[r, S_KEY] == key:
-                row = r
-                break
-        if row < 0:
-            return                               # not ours: leave the controls alone
-        F = carray(ptr_of(tab[row, S_F]), (tab[row, S_NF],), np.float64)
-        I = carray(ptr_of(tab[row, S_I]), (tab[row, S_NI],), np.int64)
-        sd = carray(ptr_of(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
-        ctrl = carray(ptr_of(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
-        kernel(sd, ctrl, F, I)
-        if tab[row, S_HROWS] > 0:
-            H = carray(ptr_of(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
-            qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
-            record(sd, ctrl, qpos, F, I, H, tab[row, S_DECIM])
+@njit(cache=True)
+def kernel(sd, ctrl, F, I):
+    """One MuJoCo control step: measurement from sensor data, :func:`step_y`, the controls."""
+    m, p = I[I_M], I[I_P]
+    dt = F[I[O_SCAL] + SC_DT]
+    t = sd[I[I_CLOCK]]
+    ost = I[O_STATE]
+    if F[ost] > 0.5 and t < F[ost + 1] - 0.5 * dt and F[ost + 2] < 0.0:
+        # MuJoCo reset the state (bad acceleration in the step that started at t_prev)
+        F[ost + 2] = F[ost + 1]
+    # commanded motion at this step, from the maneuver's per-step tables
+    kff = int(np.floor(t / dt + 0.5))
+    if kff > I[I_NFF] - 1:
+        kff = I[I_NFF] - 1
+    th0 = F[I[O_TH0] + kff]
+    W = F[I[O_OM0] + kff]
+    wk = I[O_WORK]
+    yf = F[wk + m: wk + m + 6 + m]
+    u = F[wk + m + 6 + m: wk + m + 6 + m + 3 + p]
+    measure_into(sd, I[I[I_OS]:I[I_OS] + 7 + m], th0, W, yf)
+    step_y(t, yf, u, F, I)
+    oact = I[I_OACT]
+    for i in range(3 + p):
+        ctrl[I[oact + i]] = u[i]
+    ctrl[I[oact + 2]] += F[I[O_FF] + kff]
+
+@cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
+def _callback(m_ptr, d_ptr):
+    tab = carray(ptr_of(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
+    key = addr_of(d_ptr)
+    row = -1
+    for r in range(MAX_SLOTS):
+        if tab[r, S_KEY] == key:
+            row = r
+            break
+    if row < 0:
+        return                               # not ours: leave the controls alone
+    F = carray(ptr_of(tab[row, S_F]), (tab[row, S_NF],), np.float64)
+    I = carray(ptr_of(tab[row, S_I]), (tab[row, S_NI],), np.int64)
+    sd = carray(ptr_of(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
+    ctrl = carray(ptr_of(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
+    kernel(sd, ctrl, F, I)
+    if tab[row, S_HROWS] > 0:
+        H = carray(ptr_of(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
+        qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
+        record(sd, ctrl, qpos, F, I, H, tab[row, S_DECIM])
+
+
+def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
+    """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order):
+    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, K_E, A_EE, K_t, b, g0, g1, pred,
+    u_e, C_E eta - y, and the previous step's K_E, A_EE."""
+    return (m + (6 + m) + (3 + p) + p * n_C + n_E * m + n_E * n_E + 8 + 4 * n_E + p + m
+            + n_E * m + n_E * n_E)
+
+
+def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
+    """The float (F) and int (I) tables of a runtime: gains, state, scratch, per-step tables.
+
+    Every offset lives in I (slots ``O_*`` for the float arrays of ``F_NAMES``, ``I_*`` for
+    sizes, flags and index arrays), so the compiled code and the Python side read one layout.
+    ``ff``, ``theta0``, ``omega0`` [N m, rad, rad/s] have one entry per physics step.
+    Returns (F, I, offsets of the F arrays).
+    """
+    s = rt.sched
+    if not (len(theta0) == len(omega0) == len(ff)):
+        raise ValueError("theta0, omega0 and ff must have one entry per physics step")
+    arrays = {
+        "t": s.t, "KC": s.K_C_stack, "KE": s.K_E_stack, "AEE": s.A_EE_stack, "Kt": s.K_t_stack,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar, "AEEb": s.A_EE_bar, "Ktb": s.K_t_bar,
+        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E, "E3": rt.E3,
+        "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
+        "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
+        "ff": ff,
+        "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
+        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E)),
+        "th0": theta0, "om0": omega0,
+    }
+    offs, chunks, pos = {}, [], 0
+    for name in F_NAMES:
+        a = np.ascontiguousarray(arrays[name], dtype=np.float64).reshape(-1)
+        offs[name] = pos
+        chunks.append(a)
+        pos += a.size
+    F = np.concatenate(chunks)
+    head = np.zeros(_IO + len(F_NAMES), dtype=np.int64)
+    head[[I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF]] = [
+        len(s.t), rt.p, rt.n_C, rt.n_O, rt.n_f, rt.n_E, rt.m, rt.m2, rt.n_est, len(ff)]
+    head[[I_ACC, I_RIG, I_HOLD, I_FRESET]] = [int(rt.accommodation), int(rt.rigid), int(rt.hold_compensation),
+                                              int(rt.disturbance_reset)]
+    head[I_CLOCK] = int(clock)
+    for i, name in enumerate(F_NAMES):
+        head[_IO + i] = offs[name]
+    tail = [rt.ipos, rt.irate, np.asarray(act_ids), np.asarray(sensor_idx)]
+    pos = len(head)
+    for slot, arr in zip((I_OIP, I_OIR, I_OACT, I_OS), tail):
+        head[slot] = pos
+        pos += len(arr)
+    I = np.concatenate([head] + [np.asarray(a, dtype=np.int64) for a in tail])
+    return F, I, offs
 
 
 class FastController:
-    """Packs a :class:`mjslew.control.runtime.Runtime`'s data for the compiled callback of one MjData.
+    """A runtime's compensator as the compiled callback of one MjData (its own F, I tables).
 
     ``theta0``/``omega0`` [rad, rad/s] are the maneuver's commanded angle and rate at every
     physics step k dt (the length of ``ff``).  Same reporting API as the runtime.
     """
 
     def __init__(self, runtime, *, model, data, sensor_map, act_ids, ff, theta0, omega0):
-        if not _HAVE_NUMBA:  # pragma: no cover
-            raise RuntimeError("numba is not installed: use the Python callback")
-        rt = runtime
-        s = rt.sched
-        self.rt = rt
-        if not (len(theta0) == len(omega0) == len(ff)):
-            raise ValueError("theta0, omega0 and ff must have one entry per physics step")
-        arrays = {
-            "t": s.t, "KC": s.K_C_stack, "KE": s.K_E_stack, "AEE": s.A_EE_stack, "Kt": s.K_t_stack,
-            "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar, "AEEb": s.A_EE_bar, "Ktb": s.K_t_bar,
-            "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E, "E3": rt.E3,
-            "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
-            "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
-            "ff": ff,
-            "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
-            "work": np.zeros(2 * rt.m + 6 + rt.m + rt.p * rt.n_C + 2 * rt.n_E * rt.m + 2 * rt.n_E * rt.n_E + 8
-                             + 4 * rt.n_E + rt.p),
-            "th0": theta0, "om0": omega0,
-        }
-        offs, chunks, pos = {}, [], 0
-        for name in F_NAMES:
-            a = np.ascontiguousarray(arrays[name], dtype=np.float64).reshape(-1)
-            offs[name] = pos
-            chunks.append(a)
-            pos += a.size
-        self.F = np.concatenate(chunks)
-        self.offs = offs
-        sm = sensor_map
-        head = np.zeros(_IO + len(F_NAMES), dtype=np.int64)
-        head[[I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF]] = [
-            len(s.t), rt.p, rt.n_C, rt.n_O, rt.n_f, rt.n_E, rt.m, rt.m2, rt.n_est, len(ff)]
-        head[[I_ACC, I_RIG, I_HOLD, I_FRESET]] = [int(rt.accommodation), int(rt.rigid), int(rt.hold_compensation),
-                                                  int(rt.disturbance_reset)]
-        head[I_CLOCK] = int(model.sensor("clock").adr[0])
-        for i, name in enumerate(F_NAMES):
-            head[_IO + i] = offs[name]
-        tail = [rt.ipos, rt.irate, np.asarray(act_ids), sensor_index(sm)]
-        pos = len(head)
-        for slot, arr in zip((I_OIP, I_OIR, I_OACT, I_OS), tail):
-            head[slot] = pos
-            pos += len(arr)
-        self.I = np.concatenate([head] + [np.asarray(a, dtype=np.int64) for a in tail])
+        self.rt = runtime
+        self.F, self.I, self.offs = pack(runtime, ff=ff, theta0=theta0, omega0=omega0, act_ids=act_ids,
+                                         sensor_idx=sensor_index(sensor_map),
+                                         clock=model.sensor("clock").adr[0])
         self.data = data
         self._slot = None
         self.reset()

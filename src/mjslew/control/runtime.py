@@ -25,14 +25,15 @@ open; without it the stale estimate drives a transient after t_f).
 Measurement layout (both plants): y = [dx, dy, dtheta, dx', dy', dtheta', angles - theta0 (m/2),
 rates - Omega0 (m/2)], (dx, dy) the mass-centre point in the commanded frame.
 The same object closes the loop on the linear model and, through :mod:`mjslew.plants.mujoco`,
-on MuJoCo; :mod:`mjslew.control.fastcb` is a compiled twin of :meth:`Runtime.step`.
+on MuJoCo.  The arithmetic exists once, as the compiled :func:`mjslew.control.fastcb.step_y`:
+:meth:`Runtime.step` calls it from Python, the native MuJoCo callback from C.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mjslew.control.compensator import _lerp_index
+from mjslew.control.fastcb import pack, step_y
 from mjslew.plants.layout import MeasurementLayout
 
 __all__ = ["Runtime"]
@@ -72,70 +73,35 @@ class Runtime:
         self.tip_w = qm.tip_w[:k].copy()
         self.B_E, self.C_E = sch.B_E, sch.C_E
         self.layout = MeasurementLayout(self.m2)
+        # the compiled step's tables (no MuJoCo parts: one dummy entry per per-step table)
+        one = np.zeros(1)
+        self.F, self.I, offs = pack(self, ff=one, theta0=one, omega0=one, act_ids=np.arange(3 + self.p),
+                                    sensor_idx=np.zeros(7 + self.m, dtype=np.int64), clock=0)
+        self._o_eta, self._o_state = offs["eta"], offs["state"]
         self.reset()
 
     def reset(self):
         """Observer state to zero; no previous step."""
-        self.eta = np.zeros(self.n_E)             # [z_C_hat; z_O_hat; f_E_hat], eq. (31)
-        self._prev = None                         # (t, y_m, u_e) of the previous step
+        self.F[self._o_eta:self._o_eta + self.n_E] = 0.0
+        self.F[self._o_state:self._o_state + 3] = [0.0, 0.0, -1.0]
 
-    # --- gains at time t (linear interpolation of the precomputed schedule) -------------
-    def _gains(self, t):
-        s = self.sched
-        if s.t_switch[0] <= t < s.t_switch[2]:
-            k, w = _lerp_index(s.t, t)          # the schedule's own segment/weight rule
-            lerp = lambda a: (1.0 - w) * a[k] + w * a[k + 1]      # noqa: E731
-            K_D = s.K_D_stack[0 if t < s.t_switch[1] else 1]
-            return lerp(s.K_C_stack), lerp(s.K_E_stack), lerp(s.A_EE_stack), lerp(s.K_t_stack), K_D
-        return s.K_C_bar, s.K_E_bar, s.A_EE_bar, s.K_t_bar, None
+    @property
+    def eta(self) -> np.ndarray:
+        """The observer state [z_C_hat; z_O_hat; f_E_hat] of eq. (31), a live view (n_E,)."""
+        return self.F[self._o_eta:self._o_eta + self.n_E]
+
+    @eta.setter
+    def eta(self, value) -> None:
+        self.F[self._o_eta:self._o_eta + self.n_E] = value
 
     def step(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Controls u = [T1, T2, T3 (perturbation), T_e (p)] for [t, t + dt), from y at t."""
-        lay = self.layout
-        # 1. perturbed beam measurements relative to the hub, eq. (3g)
-        y_m = np.concatenate([y[lay.sen_ang] - y[lay.theta], y[lay.sen_rate] - y[lay.theta_rate]])
-        # 2. observer, eq. (31), from the previous step to t (Heun, measurement at both ends)
-        if self._prev is not None:
-            t0, y0, u0 = self._prev
-            h = t - t0
-            _, KE0, AE0, _, _ = self._gains(t0)
-            _, KE1, AE1, _, _ = self._gains(t)
-            b = self.B_E @ u0
-            eta = self.eta
-            g0 = (AE0 + KE0 @ self.C_E) @ eta + b - KE0 @ y0
-            pred = eta + h * g0
-            g1 = (AE1 + KE1 @ self.C_E) @ pred + b - KE1 @ y_m
-            self.eta = eta + (0.5 * h) * (g0 + g1)
-            if self.disturbance_reset:
-                t1, tf = self.sched.t_switch[1], self.sched.t_switch[2]
-                f = slice(self.n_C + self.n_O, self.n_E)
-                if t0 < t1 <= t:
-                    self.eta[f] = -self.eta[f]
-                if t0 < tf <= t:
-                    self.eta[f] = 0.0
-        K_C, K_E, A_EE, K_t, K_D = self._gains(t)
-        eta = self.eta
-        if self.hold_compensation and self._prev is not None:
-            # the zero-order hold applies u_k over [t_k, t_k + dt): on average it acts dt/2
-            # late, so evaluate the control law on the estimate projected to the midpoint
-            g = (A_EE + K_E @ self.C_E) @ eta + self.B_E @ self._prev[2] - K_E @ y_m
-            eta = eta + (0.5 * self.dt) * g
-        # 3. control, eq. (40)
-        u_e = K_C @ eta[:self.n_C]
-        if self.accommodation and K_D is not None:
-            u_e = u_e + K_D @ eta[self.n_C + self.n_O:]
+        """Controls u = [T1, T2, T3 (perturbation), T_e (p)] [N, N, N m, N m] for [t, t + dt) from y at t.
+
+        The arithmetic is the compiled :func:`mjslew.control.fastcb.step_y`, the same function
+        the native MuJoCo callback calls: one implementation for both plants and both paths.
+        """
         u = np.zeros(3 + self.p)
-        u[3:] = u_e
-        if self.rigid:
-            x_t = y[lay.translation] / self.e1
-            v3 = (y[lay.theta] - self.E3 @ eta[self.ipos]) / self.e2
-            v3d = (y[lay.theta_rate] - self.E3 @ eta[self.irate]) / self.e2
-            u[0:2] = K_t @ x_t
-            T_r = float((self.sched.K_r @ np.array([v3, v3d]))[0])
-            u[2] = T_r - u_e.sum()                # T3 = T_r - sum T_i
-        else:
-            u[2] = -u_e.sum()
-        self._prev = (t, y_m, u_e)
+        step_y(float(t), np.ascontiguousarray(y, dtype=np.float64), u, self.F, self.I)
         return u
 
     # --- the rest of the Controller protocol (mjslew.controllers) ------------------------
