@@ -1,1 +1,1 @@
-"""The paper's compensator: Riccati DEs, design, stability, the per-step runtime and its compiled twin."""
+"""The paper's compensator: Riccati DEs, design, stability, the per-step runtime and its compiled step."""

@@ -1,9 +1,13 @@
-"""Compiled twin of :meth:`mjslew.control.runtime.Runtime.step` as a native MuJoCo control callback.
+"""The paper's compensator step, compiled once, and its native MuJoCo control callback.
 
-A plain Python ``mjcb_control`` costs tens of microseconds of interpreter time per physics
-step, several times the physics of the 16-link plant. Here the same arithmetic runs as a
-numba ``cfunc(void(mjModel*, mjData*))`` handed to ``mujoco.set_mjcb_control`` as a ctypes
-function pointer.
+:func:`step_y` is the compensator (observer eq. 31 by Heun, control eq. 40, rigid-body
+control) from the measurement vector; it is the only implementation:
+:meth:`mjslew.control.runtime.Runtime.step` calls it from Python (the linear plant, the
+Python ``mjcb_control``), :func:`kernel` calls it after the shared
+:func:`mjslew.plants.kernels.measure_into` inside a numba ``cfunc(void(mjModel*, mjData*))``
+handed to ``mujoco.set_mjcb_control`` (a plain Python callback costs tens of microseconds of
+interpreter time per step).  All offsets and scratch sizes come from :func:`pack` and
+:func:`work_size`.
 
 How it finds its data: the callback is called with the ``mjData*`` it serves, and looks it
 up in a table of ``MAX_SLOTS`` rows keyed by that pointer; each row holds the addresses of
@@ -15,8 +19,9 @@ The table's own address is fixed for the process (a module-level array).  Time c
 the model's ``clock`` sensor; the commanded motion is read from per-step tables filled by
 the maneuver, so any :class:`mjslew.maneuvers.Maneuver` works here.
 
-The Python path stays the reference: ``tests/test_closedloop.py`` checks that both give the
-same trajectory to round-off.
+``tests/test_closedloop.py`` checks that the Python callback and the native one give the
+same trajectory to round-off (the plumbing: measurement tables, recording, resets); the
+physics of the step is checked against independent assemblies of plant and observer.
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 The design (:func:`mjslew.control.compensator.design`: Riccati DEs with alpha and beta, observer with
 disturbance states, K_D, rigid-body LQR, gain schedule) is made once; the per-step law is
-:class:`mjslew.control.runtime.Runtime` on every plant, or its compiled twin
-(:mod:`mjslew.control.fastcb`) inside MuJoCo when ``controller.compiled`` is true.
+:class:`mjslew.control.runtime.Runtime` on every plant (its step is the compiled
+:func:`mjslew.control.fastcb.step_y`), natively inside MuJoCo when ``controller.compiled`` is true.
 """
 
 from __future__ import annotations
