@@ -64,11 +64,17 @@ def _short(name=FIG6, duration=None):
 
 
 FLAGS_OFF = dict(accommodation=False, rigid=False, hold_compensation=False, disturbance_reset=False)
+_FLAG_NAMES = tuple(FLAGS_OFF)
+# three more combinations of the four flags, drawn once with a fixed seed (not all 16: each
+# case flies paper-fig6 twice)
+_RNG = np.random.default_rng(8)
+RANDOM_FLAGS = [dict(zip(_FLAG_NAMES, map(bool, _RNG.integers(0, 2, 4)))) for _ in range(3)]
 
 
 @pytest.mark.parametrize("name, duration, flags", [
     (FIG6, None, {}),
     (FIG6, None, FLAGS_OFF),
+    *[(FIG6, 2.0, f) for f in RANDOM_FLAGS],
     ("paper-fig7", 0.2, {}),          # n_O = 3, p = 1; flown before its MuJoCo loop diverges (0.23 s)
 ])
 def test_compiled_callback_equals_python_callback(name, duration, flags):
