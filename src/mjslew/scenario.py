@@ -59,6 +59,8 @@ class Maneuver:
     c: float = 0.0                   # c  [rad/s^2]   bang-bang hub acceleration (eq. 10); 0 -> from tf
     tf: float = 0.0                  # t_f [s]        maneuver time; 0 -> from c
     post_s: float = 5.0              # [s]            post-maneuver period simulated after t_f
+    shaper_modes: tuple[int, ...] = (1,)   # elastic modes (1-based) a shaped kind (zv, zvd, ei) is designed on
+    ei_tolerance: float = 0.05       # [-]            vibration tolerance V of the EI shaper
 
     @property
     def theta_f(self) -> float:
@@ -353,6 +355,12 @@ def validate(s: Scenario) -> Scenario:
         raise ScenarioError(f"maneuver.tf = {m.tf!r}: must be > 0 (or 0 to derive it from maneuver.c)")
     if (m.c > 0) == (m.tf > 0):
         raise ScenarioError(f"maneuver.c = {m.c!r}, maneuver.tf = {m.tf!r}: give exactly one of them (> 0)")
+    if not m.shaper_modes or any(not (1 <= k <= s.model.n_modes) for k in m.shaper_modes) \
+            or len(set(m.shaper_modes)) != len(m.shaper_modes):
+        raise ScenarioError(f"maneuver.shaper_modes = {list(m.shaper_modes)!r}: distinct modes in "
+                            f"1..model.n_modes = {s.model.n_modes}, at least one")
+    if not (0 < m.ei_tolerance < 1):
+        raise ScenarioError(f"maneuver.ei_tolerance = {m.ei_tolerance!r}: must lie in (0, 1)")
     if m.post_s < 0 or not math.isfinite(m.post_s):
         raise ScenarioError(f"maneuver.post_s = {m.post_s!r}: must be >= 0")
     if not (LINKS_RANGE[0] <= s.mujoco.links <= LINKS_RANGE[1]):
