@@ -6,3 +6,11 @@ from mjslew import scenario
 @pytest.fixture(scope="session")
 def paper():
     return scenario.load("paper")
+
+
+@pytest.fixture(scope="session")
+def fig6_run():
+    """The paper-fig6 closed loop on both plants (one run shared by every test module)."""
+    from mjslew.run import run
+    s = scenario.load("paper-fig6")
+    return s, run(s)
