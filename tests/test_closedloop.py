@@ -17,9 +17,8 @@ FIG6 = "paper-fig6"
 
 
 @pytest.fixture(scope="module")
-def fig6():
-    s = scenario.load(FIG6)
-    return s, run(s)
+def fig6(fig6_run):
+    return fig6_run
 
 
 def test_fig6_flies_on_mujoco_and_agrees_with_linear(fig6):
@@ -38,8 +37,18 @@ def test_fig6_flies_on_mujoco_and_agrees_with_linear(fig6):
     # the slew still happens: hub at 180 deg at t_f within 0.1 deg
     mj = res.trajectories["mujoco"]
     assert abs(np.degrees(mj.hub[mj.at(man.tf), 2]) - 180.0) < 0.1
-    # versus the uncontrolled slew (Fig. 2: ~11.5 ft peak), the peak falls by ~two orders
-    assert sm["mujoco"]["max_abs_tip_ft"] < 0.5
+    # versus the uncontrolled slew (Fig. 2: ~11.5 ft peak), the peak falls by ~two orders.
+    # Peaks inside each half-interval, not only the values at t_1 and t_f: measured (ft)
+    # first half 0.0698 linear / 0.0678 MuJoCo, second half (t_1, t_f) 0.0252 / 0.0298.
+    # Bounds are the measured values + 15 % (first half) and + 25 % (second half, where the
+    # disturbance-estimate reset acts: a reset at the wrong switch doubles this peak).
+    PEAK_FT = {"linear": (0.080, 0.032), "mujoco": (0.078, 0.037)}
+    for plant in ("linear", "mujoco"):
+        tr = res.trajectories[plant]
+        first, second = tr.t < man.t1, (tr.t > man.t1) & (tr.t < man.tf)
+        assert np.abs(tr.tip[first]).max() / FT < PEAK_FT[plant][0], plant
+        assert np.abs(tr.tip[second]).max() / FT < PEAK_FT[plant][1], plant
+        assert sm[plant]["max_abs_tip_ft"] < PEAK_FT[plant][0]
 
 
 def test_observer_tracks_the_tip_on_the_linear_plant(fig6):
@@ -123,7 +132,8 @@ def test_control_reduces_residual_vibration_by_orders_of_magnitude():
     assert rms(closed.tip) < 5e-3 * rms(open_.tip)
 
 
-def test_figures_command_writes_every_figure_and_the_claims_table(tmp_path):
+def test_figures_command_writes_every_figure_and_the_claims_table(tmp_path, fig6):
+    import json
     from mjslew.cli import main
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out), "--no-alternatives", "--no-search", "--quiet"]) == 0
@@ -133,3 +143,34 @@ def test_figures_command_writes_every_figure_and_the_claims_table(tmp_path):
     text = (out / "claims.md").read_text()
     for claim in ("Fig. 3", "Fig. 6", "Fig. 7", "Fig. 8", "0.008 ft", "0.017 ft"):
         assert claim in text
+    # the numbers, not only the strings. Fig. 6: the table's runs are the same deterministic
+    # runs as the fig6 fixture (each plant flown separately), so every number agrees to
+    # round-off (1e-9; wall-clock keys excluded)
+    claims = json.loads((out / "claims.json").read_text())
+    _, res = fig6
+    got = claims["figures"]["fig6"]["summary"]
+    for plant in ("linear", "mujoco"):
+        for k, v in res.summary[plant].items():
+            if k in ("wall_s", "steps_per_s", "real_time_factor"):
+                continue
+            if isinstance(v, dict):
+                assert got[plant][k] == pytest.approx(v, rel=1e-9), k
+            else:
+                assert np.allclose(got[plant][k], v, rtol=1e-9, atol=0), (plant, k)
+    assert got["tip_nrmse"] == pytest.approx(res.summary["tip_nrmse"], rel=1e-9)
+    # the markdown quotes the JSON's Fig. 6 tip error at t_h (README: 0.0197 ft linear)
+    th = max(abs(got["linear"]["tip_at_t1_ft"]), abs(got["linear"]["tip_at_tf_ft"]))
+    assert f"{th:.3g} ft" in text
+    # Figs. 4/5: the paper's claims on the eq. (62) demo (< 5 % at alpha = 4, < 0.5 % at
+    # alpha = 12) and a deviation falling with alpha
+    fig5 = {a: dev for a, dev, _ in claims["riccati"]["fig5"]}
+    assert fig5[4.0] < 0.05 and fig5[12.0] < 0.005
+    devs = [fig5[a] for a in sorted(fig5)]
+    assert all(x > y for x, y in zip(devs, devs[1:]))
+    # Fig. 2 (open loop): the linear model swings the tip further than the geometrically exact
+    # chain (README: 12.51 ft vs 11.51 ft) and both plants end the slew near -1.53 ft
+    f2 = claims["figures"]["fig2"]["summary"]
+    assert 10.0 < f2["mujoco"]["max_abs_tip_ft"] < f2["linear"]["max_abs_tip_ft"] < 14.0
+    assert f2["linear"]["tip_at_tf_ft"] == pytest.approx(f2["mujoco"]["tip_at_tf_ft"], rel=0.05)
+    # Fig. 7: the MuJoCo loop diverges with a time (the claim table reports it, not a number)
+    assert "at t = " in claims["figures"]["fig7"]["errors"]["mujoco"]

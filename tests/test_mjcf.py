@@ -164,5 +164,8 @@ def test_modes_json(capsys):
     for k in ("paper_hz", "continuum_hz", "mujoco_hz", "links", "total_mass_kg", "inertia_cm_kg_m2"):
         assert k in rep
     assert len(rep["mujoco_hz"]) == 7 and rep["mujoco_hz"] == sorted(rep["mujoco_hz"])
+    # the calibrated chain's frequencies equal the continuum's: Newton stops at 1e-12 in
+    # log(omega^2); measured 9e-14 relative. Tolerance 1e-10 (1000x, still 1e7x below the
+    # 0.3 % target): a calibration that stops early or matches the wrong target shows here.
     err = np.abs(np.array(rep["mujoco_hz"]) / np.array(rep["continuum_hz"]) - 1)
-    assert err.max() < 3e-3
+    assert err.max() < 1e-10

@@ -89,11 +89,17 @@ def test_fig2_both_plants(fig2):
     assert abs(np.degrees(mj.hub[mj.at(s.maneuver.duration), 2]) - 180.0) < 5.0
 
 
-@pytest.mark.parametrize("c, target", [(0.02, 0.01), (0.1, 0.02)])
-def test_linear_model_validity_targets(c, target):
-    # issue targets: tip NRMSE <= 1 % at c = 0.02 and <= 2 % at c = 0.1 rad/s^2 (180 deg)
+# Issue targets: tip NRMSE <= 1 % at c = 0.02 and <= 2 % at c = 0.1 rad/s^2 (180 deg).
+# Measured 0.103 % and 0.514 % (README validity table). The targets alone would let a
+# physics error of 5-10x the measured disagreement through, so the regression bound is the
+# measured value x 2 (0.21 %, 1.03 %): the c = 0.02 floor is the chain's mode-shape error in
+# modes 4-7, the c = 0.1 value the geometric nonlinearity (peak/L = 0.12); neither depends on
+# the BLAS build beyond ~1e-9.
+@pytest.mark.parametrize("c, target, measured", [(0.02, 0.01, 0.00103), (0.1, 0.02, 0.00514)])
+def test_linear_model_validity_targets(c, target, measured):
     res = run(scenario.load("paper", [f"maneuver.c={c}"]))
     assert res.summary["tip_nrmse"] <= target, res.summary["tip_nrmse"]
+    assert res.summary["tip_nrmse"] <= 2.0 * measured, res.summary["tip_nrmse"]
 
 
 def test_centrifugal_term_decides_the_c01_case():
