@@ -34,9 +34,17 @@ def test_fig6_flies_on_mujoco_and_agrees_with_linear(fig6):
         assert abs(sm[plant]["tip_at_t1_m"]) < 0.022 * FT
         assert sm[plant]["residual_tip_rms_m"] < 0.01 * FT
     assert sm["tip_nrmse"] <= 0.05
-    # the slew still happens: hub at 180 deg at t_f within 0.1 deg
+    # the slew still happens: hub at 180 deg at t_f (measured -0.011 deg linear, -0.016 deg
+    # MuJoCo; bound 0.04 deg, 2.5x)
+    for plant in ("linear", "mujoco"):
+        tr = res.trajectories[plant]
+        assert abs(np.degrees(tr.hub[tr.at(man.tf), 2]) - 180.0) < 0.04, plant
+    # the rigid-body loops hold the mass-centre point: on MuJoCo it is disturbed only by the
+    # geometric nonlinearity; measured max |dx|, |dy| = 1.3e-5, 4.2e-5 m (dy includes the
+    # elastic E2 part), hub-angle error 5.2e-4 rad; bounds 2.5x
     mj = res.trajectories["mujoco"]
-    assert abs(np.degrees(mj.hub[mj.at(man.tf), 2]) - 180.0) < 0.1
+    assert np.abs(mj.v_hub[:, 0]).max() < 3.5e-5 and np.abs(mj.v_hub[:, 1]).max() < 1.05e-4
+    assert np.abs(mj.v_hub[:, 2]).max() < 1.3e-3
     # versus the uncontrolled slew (Fig. 2: ~11.5 ft peak), the peak falls by ~two orders.
     # Peaks inside each half-interval, not only the values at t_1 and t_f: measured (ft)
     # first half 0.0698 linear / 0.0678 MuJoCo, second half (t_1, t_f) 0.0252 / 0.0298.

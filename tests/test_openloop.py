@@ -84,9 +84,10 @@ def test_fig2_both_plants(fig2):
     assert sm["linear"]["max_abs_tip_ft"] > 10.0
     assert 5.0 < sm["mujoco"]["max_abs_tip_ft"] < sm["linear"]["max_abs_tip_ft"]
     assert res.trajectories["mujoco"].t[-1] == pytest.approx(s.maneuver.duration + 5.0, abs=0.01)
-    # the slew is accomplished: hub within a few degrees of 180 at t_f (vibration only)
+    # the slew is accomplished: hub near 180 deg at t_f, off by the vibration only (measured
+    # 1.29 deg: the beam's reaction on the hub; bound 2.5 deg, 2x)
     mj = res.trajectories["mujoco"]
-    assert abs(np.degrees(mj.hub[mj.at(s.maneuver.duration), 2]) - 180.0) < 5.0
+    assert abs(np.degrees(mj.hub[mj.at(s.maneuver.duration), 2]) - 180.0) < 2.5
 
 
 # Issue targets: tip NRMSE <= 1 % at c = 0.02 and <= 2 % at c = 0.1 rad/s^2 (180 deg).

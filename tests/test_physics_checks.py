@@ -31,42 +31,39 @@ def fig6():
 
 
 # ------------------------------------------------------------------ translational channels
-# RK4 on the 4-state translational block is exact to round-off between the switches; the
-# steps straddling t_1 and t_f (the plant holds Omega0' piecewise) cost O(dt^2 c |x|) each:
-# measured 2.2e-4 of the peak at dt = 1 ms (scaling as dt^2), so dt = 0.25 ms here,
-# measured ~1.5e-5. Tolerance 1e-4 (~7x) is still 60x below what e1 = 1/sqrt(m_hub) instead
-# of 1/sqrt(M) changes (M / m_hub - 1 = 0.6 %) and far below a Coriolis factor or sign error.
-TRANSLATION_RTOL = 1e-4
+# RK4 on the 4-state translational block is exact to round-off between the switches; in the
+# steps straddling t_1 and t_f the plant sees Omega0' on one side of the jump at some RK
+# stages, an O(dt c |x|) velocity error per switch: measured 2.1e-4 of the peak (worst state
+# component) at dt = 0.25 ms. Tolerance 5e-4 (2.4x) is still 12x below what e1 = 1/sqrt(m_hub)
+# instead of 1/sqrt(M) changes (M / m_hub - 1 = 0.6 %), 1000x below a Coriolis factor 1.
+TRANSLATION_RTOL = 5e-4
 DT_TRANSLATION = 2.5e-4
 
 
 def test_translational_channels_are_a_point_mass_seen_from_the_rotating_frame(fig6):
-    """Eq. (3a) + the dx, dy outputs against Newton in the inertial frame: the mass centre is
+    """Eq. (3a) and the dx, dx' outputs against Newton in the inertial frame: the mass centre is
     a point mass M pushed by the hub-axis forces [T1, T2] rotated by theta0(t); seen from the
-    commanded frame, r_rot = R(theta0)^T r and r_rot' = R^T r' - Omega0 J R^T r."""
+    commanded frame, r_rot = R(theta0)^T r, r_rot' = R^T r' - Omega0 J R^T r, and the plant's
+    translational state is v_t = sqrt(M) r_rot (M from the scenario, not from qm.e1)."""
     s, qm, man, _ = fig6
     plant = lin.LinearPlant(qm, man)
-    M = s.total_mass                                      # from the scenario, not from qm.e1
+    M = s.total_mass
     F = np.array([20.0, -15.0])
     dt, T = DT_TRANSLATION, man.tf + 0.5
     n = int(round(T / dt))
     u = np.zeros(3 + plant.p)
     u[:2] = F
     x = np.zeros(plant.n)
-    ts, ys = [], []
+    ts, ys, xs = [], [], []
     for k in range(n + 1):
         if k % 200 == 0:
             ts.append(k * dt)
-            ys.append(plant.measure(x)[[0, 1, 3, 4]])
+            ys.append(plant.measure(x)[[0, 3]])          # dx, dx' (dy carries E2 v_e as well)
+            xs.append(x[:4].copy())
         x = plant.step(k * dt, x, u, dt)
-    # the T2 force also excites the elastic modes through E2; dy includes E2 v_e (the cm point
-    # moves with the hub in each mode), so compare dx, dx' exactly and dy through v_t alone
-    ys = np.array(ys)
-
-    def newton(t, z):
-        return np.concatenate([z[2:], _rot(float(man.angle(t))) @ F / M])
-    sol = solve_ivp(newton, (0, T), np.zeros(4), rtol=1e-12, atol=1e-14, dense_output=True,
-                    t_eval=ts, max_step=0.01)
+    ys, xs = np.array(ys), np.array(xs)
+    sol = solve_ivp(lambda t, z: np.concatenate([z[2:], _rot(float(man.angle(t))) @ F / M]),
+                    (0, T), np.zeros(4), rtol=1e-12, atol=1e-14, t_eval=ts, max_step=0.01)
     ref = []
     for t, z in zip(ts, sol.y.T):
         R, W = _rot(float(man.angle(t))), float(man.rate(t))
@@ -74,32 +71,11 @@ def test_translational_channels_are_a_point_mass_seen_from_the_rotating_frame(fi
         ref.append(np.concatenate([p, R.T @ z[2:] - W * J2 @ p]))
     ref = np.array(ref)
     scale = np.abs(ref).max(axis=0)
-    assert np.max(np.abs(ys[:, 0] - ref[:, 0])) < TRANSLATION_RTOL * scale[0]       # dx
-    assert np.max(np.abs(ys[:, 2] - ref[:, 2])) < TRANSLATION_RTOL * scale[2]       # dx'
-    # dy, dy' minus their elastic part: the rigid-body part is e1 v_t2 (rows 1, 4 of Cy)
-    assert scale[1] > 0.1                                                    # it did move (m)
-
-
-def test_translational_state_of_the_linear_plant_both_axes(fig6):
-    """The same point mass, both axes, from the state v_t = sqrt(M) r_rot directly."""
-    s, qm, man, _ = fig6
-    plant = lin.LinearPlant(qm, man)
-    M = s.total_mass
-    F = np.array([-8.0, 12.0])
-    dt, T = DT_TRANSLATION, man.tf + 0.3
-    n = int(round(T / dt))
-    u = np.zeros(3 + plant.p)
-    u[:2] = F
-    x = np.zeros(plant.n)
-    for k in range(n):
-        x = plant.step(k * dt, x, u, dt)
-    sol = solve_ivp(lambda t, z: np.concatenate([z[2:], _rot(float(man.angle(t))) @ F / M]),
-                    (0, n * dt), np.zeros(4), rtol=1e-12, atol=1e-14, max_step=0.01)
-    z = sol.y[:, -1]
-    R, W = _rot(float(man.angle(n * dt))), float(man.rate(n * dt))
-    p = R.T @ z[:2]
-    want = np.sqrt(M) * np.concatenate([p, R.T @ z[2:] - W * J2 @ p])
-    assert np.allclose(x[:4], want, rtol=0, atol=TRANSLATION_RTOL * np.abs(want).max())
+    assert scale[0] > 0.1 and scale[1] > 0.1                  # it did move (m)
+    err_y = np.abs(ys - ref[:, [0, 2]]).max(axis=0) / scale[[0, 2]]
+    assert np.all(err_y < TRANSLATION_RTOL), err_y
+    err_x = np.abs(xs - np.sqrt(M) * ref).max(axis=0) / (np.sqrt(M) * scale)
+    assert np.all(err_x < TRANSLATION_RTOL), err_x
 
 
 def test_rigid_body_lqr_uses_the_physical_input_matrices(fig6):
