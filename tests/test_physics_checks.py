@@ -193,11 +193,12 @@ def test_linear_plant_columns_and_rows_match_the_mujoco_chain(fig6, chain_column
 
 
 # ------------------------------------------------------------------ MuJoCo conservation laws
-# Semi-implicit Euler conserves linear and angular momentum of the free chain to O(dt) of
-# the impulse: measured 3e-6 (linear) and 4e-6 (angular) relative to the applied impulse
-# over 1 s. Tolerance 1e-4 (25x); T2 acting at the hub centre instead of the mass centre
-# adds d T2 = 0.4 N m about C (5 % of the applied torque), a wrong gear sign 200 %.
-MOMENTUM_RTOL = 1e-4
+# Semi-implicit Euler keeps the momentum balance of the free chain to O(dt) of the impulse:
+# measured 4.6e-7 (linear, the momentum Jacobian changes within a step) and 3.3e-9 (angular)
+# relative to the applied impulse over 1 s. Tolerances 2e-6 and 2e-8 (4-6x); T2 acting at
+# the hub centre instead of the mass centre adds d T2 = 0.4 N m about C (6 % of the
+# angular impulse), a wrong gear sign 100-200 %.
+MOMENTUM_RTOL = {"linear": 2e-6, "angular": 2e-8}
 
 
 def test_mujoco_momentum_equals_the_applied_impulse(fig6):
@@ -230,8 +231,8 @@ def test_mujoco_momentum_equals_the_applied_impulse(fig6):
     mujoco.mj_subtreeVel(m, d)
     P_mj = s.total_mass * d.subtree_linvel[0][:2]
     H_mj = d.subtree_angmom[0][2]
-    assert np.linalg.norm(P_mj - P) < MOMENTUM_RTOL * np.linalg.norm(P)
-    assert abs(H_mj - H) < MOMENTUM_RTOL * abs(H)
+    assert np.linalg.norm(P_mj - P) < MOMENTUM_RTOL["linear"] * np.linalg.norm(P)
+    assert abs(H_mj - H) < MOMENTUM_RTOL["angular"] * abs(H)
     assert np.all(d.warning.number == 0)
 
 
@@ -240,9 +241,9 @@ def test_mujoco_momentum_equals_the_applied_impulse(fig6):
 # frame motion, so the commanded frame here is an arbitrary smooth theta0(t) and the plant is
 # driven by smooth (sin^2-ramped) forces and torques that leave the chain's high modes quiet.
 # Central differences over 2 dt then err by dt^2 |third derivative| / 6: measured 2.8e-4 of
-# each rate's peak (worst entry: dx'). Tolerance 1e-3 (3.6x): the Coriolis term Omega0 J r in
-# the rate of the cm point is about the size of the rate itself here, and a rate without its
-# Omega0 is off by 100 %.
+# each rate's peak (worst entry: a beam-sensor rate; dx' 2.4e-4). Tolerance 1e-3 (3.6x): the
+# Coriolis term Omega0 J r in the rate of the cm point is 87 % (dx') and 35 % (dy') of the
+# rate's peak here, and a rate without its Omega0 is off by 100 %.
 RATE_RTOL = 1e-3
 
 
@@ -281,9 +282,10 @@ def test_mujoco_measured_rates_are_derivatives_of_the_measured_positions(fig6):
 # ------------------------------------------------------------------ S1_scale
 # Backward Riccati DE (19) integrated here by scipy (DOP853, rtol 1e-10) from
 # S(t_h) = S1_scale S_bar_0 with A*_CC(t) = A_CC(Omega0(t)) + alpha I, Omega0 from the
-# maneuver: measured difference 3e-8 of max |S|; tolerance 1e-6 (30x). A design that ignores
-# S1_scale = 0.85 is off by 15 % at t_h.
-RICCATI_RTOL = 1e-6
+# maneuver: measured difference 2e-10 of max |S| (both solvers at their tolerances);
+# tolerance 1e-8 (50x). A design that ignores S1_scale = 0.85 is off by 15 % at t_h, one
+# with Omega0(t) of the wrong half-interval by O(1) in the second half.
+RICCATI_RTOL = 1e-8
 
 
 @pytest.mark.parametrize("S1", [0.85])
