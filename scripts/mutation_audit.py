@@ -52,7 +52,7 @@ def load(path):
     return mod.MUTATIONS
 
 
-def run_one(work: Path, env: dict, edits, timeout: float):
+def run_one(work: Path, env: dict, edits, timeout: float, tests=()):
     originals = {}
     for f, old, new in edits:
         p = work / "src" / "mjslew" / f
@@ -64,7 +64,7 @@ def run_one(work: Path, env: dict, edits, timeout: float):
             return None, f"invalid: {cur.count(old)} matches of {old!r} in {f}"
         p.write_text(cur.replace(old, new))
     try:
-        r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"],
+        r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
                            cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
         lines = r.stdout.strip().splitlines()
         failed = [ln for ln in lines if ln.startswith(("FAILED", "ERROR"))]
@@ -83,6 +83,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="", help="comma-separated mutation ids")
     ap.add_argument("--root", default=str(ROOT), help="tree to audit (default: this repository)")
     ap.add_argument("--timeout", type=float, default=600.0, help="per-mutation pytest timeout [s]")
+    ap.add_argument("--first", default="", help="comma-separated test files to run first (same suite, "
+                    "only the order changes: with -x a caught mutation then stops sooner)")
     a = ap.parse_args(argv)
     only = set(filter(None, a.only.split(",")))
     scratch = Path(tempfile.mkdtemp(prefix="mjslew-mutation-"))
@@ -99,13 +101,16 @@ def main(argv=None) -> int:
     if not where.startswith(src):
         print(f"mjslew resolves to {where!r}, not to the copy under audit; stopping", file=sys.stderr)
         return 2
+    first = [f for f in a.first.split(",") if f]
+    tests = first + sorted(str(p.relative_to(work)) for p in (work / "tests").glob("test_*.py")
+                           if str(p.relative_to(work)) not in first) if first else []
     results = []
     try:
         for mid, desc, edits in load(a.mutations):
             if only and mid not in only:
                 continue
             t = time.perf_counter()
-            caught, how = run_one(work, env, edits, a.timeout)
+            caught, how = run_one(work, env, edits, a.timeout, tests)
             res = {"id": mid, "description": desc, "caught": caught, "by": how,
                    "seconds": round(time.perf_counter() - t, 1)}
             results.append(res)
