@@ -312,10 +312,9 @@ def test_controller_riccati_solution_independent_integration(S1):
 
 
 # ------------------------------------------------------------------ closed loop, independently
-def _independent_closed_loop(s, qm, d, x0, t_eval):
+def _independent_rhs(s, qm, d):
     """Plant (eqs. 3a-3c, from the quasimodal matrices) + observer (31) + control law (40) +
-    rigid-body LQR, as one continuous-time LTV system, integrated by scipy with the
-    disturbance-estimate reset of the known switch times (sign flip at t_1, zero at t_f).
+    rigid-body LQR as one continuous-time LTV system: its right-hand side f(t, X).
 
     State [v_t, v_t', v3, v3', v_e, v_e', eta_hat]; eta_hat in the design's partition order.
     Written from the equations, sharing nothing with mjslew.simulate.linear or
@@ -364,8 +363,16 @@ def _independent_closed_loop(s, qm, d, x0, t_eval):
         v3dd = e2 * T_r
         vdd = -D @ vd - (Lam - W * W * K22) @ v + Es @ u_e + T12[1] * E2 + T_r * E3 - Wd * qm.Psi_e
         return np.concatenate([vtd, vtdd, [v3d, v3dd], vd, vdd, deta])
+    return rhs
 
-    f = slice(6 + 2 * N + nC + nO, 6 + 2 * N + nE)
+
+def _independent_closed_loop(s, qm, d, x0, t_eval):
+    """:func:`_independent_rhs` integrated by scipy, with the disturbance-estimate reset at the
+    known switch times (sign flip at t_1, zero at t_f)."""
+    man, m = d.maneuver, d.model
+    N = qm.N
+    rhs = _independent_rhs(s, qm, d)
+    f = slice(6 + 2 * N + m.n_C + m.n_O, 6 + 2 * N + m.n_E)
     edges = [0.0, man.t1, man.tf, t_eval[-1]]
     X = np.asarray(x0, dtype=float)
     out = []
@@ -456,3 +463,55 @@ def test_linear_closed_loop_converges_to_the_independent_ltv_assembly(closed_loo
         assert e2[k] < CL_RIGID_RTOL, (k, e2)
     for k in e1:
         assert CL_ORDER[0] < e1[k] / e2[k] < CL_ORDER[1], (k, e1[k], e2[k])
+
+
+# ------------------------------------------------------------------ sampled loop vs continuous
+# After t_f the loop is time-invariant. Its continuous-time poles come from the independent
+# assembly above (Jacobian of its right-hand side); the sampled loop's from the one-step map
+# of mjslew's plant step + Runtime.step on the augmented state [x, eta, y_m(k-1), u_e(k-1)]
+# (the runtime keeps the previous measurement and beam torques), built column by column:
+# s = log(mu) / dt. The slowest pole is a lightly damped one near 218 rad/s. Measured:
+# continuous -1.704 +- 218.148j, sampled (dt = 1.04 ms) -1.712 +- 218.163j s^-1, a difference
+# of 0.008 s^-1 in the abscissa. Tolerance 0.05 s^-1 (6x): a full-step hold projection moves
+# it by 0.67 s^-1, an explicit-Euler observer update by 0.89 s^-1, and no projection at all
+# makes the sampled loop unstable (README).
+SAMPLED_ABSCISSA_TOL = 0.05
+SAMPLED_FREQ_TOL = 0.05        # rad/s, on the slowest pole's frequency (measured 0.015)
+
+
+def _continuous_poles(s, qm, d, t):
+    n = 6 + 2 * qm.N + d.model.n_E
+    rhs = _independent_rhs(s, qm, d)
+    J = np.column_stack([rhs(t, np.eye(n)[j]) for j in range(n)])
+    return np.linalg.eigvals(J)
+
+
+def _sampled_poles(s, qm, d, man, dt, t):
+    plant = lin.LinearPlant(qm, man)
+    rt = Runtime(d, dt=dt)
+    n, nE, m, p = plant.n, d.model.n_E, d.model.m, d.model.p
+    N_aug = n + nE + m + p
+
+    def one_step(z):
+        x, eta, y0, u0 = z[:n], z[n:n + nE], z[n + nE:n + nE + m], z[n + nE + m:]
+        rt.eta = eta.copy()
+        rt._prev = (t - dt, y0.copy(), u0.copy())
+        u = rt.step(t, plant.measure(x))
+        y_m, u_e = rt._prev[1], rt._prev[2]
+        return np.concatenate([plant.step(t, x, u, dt), rt.eta, y_m, u_e])
+    M = np.column_stack([one_step(np.eye(N_aug)[j]) for j in range(N_aug)])
+    mu = np.linalg.eigvals(M)
+    mu = mu[np.abs(mu) > 1e-12]                 # the delay states contribute exact zeros
+    return np.log(mu.astype(complex)) / dt
+
+
+def test_sampled_loop_poles_after_the_slew_match_the_continuous_loop(fig6):
+    s, qm, man, ch = fig6
+    d = compensator.design(s)
+    t = man.tf + 1.0
+    lam = _continuous_poles(s, qm, d, t)
+    sp = _sampled_poles(s, qm, d, man, ch.timestep, t)
+    c, q = lam[np.argmax(lam.real)], sp[np.argmax(sp.real)]
+    assert c.real < 0 and q.real < 0
+    assert abs(q.real - c.real) < SAMPLED_ABSCISSA_TOL, (c, q)
+    assert abs(abs(q.imag) - abs(c.imag)) < SAMPLED_FREQ_TOL, (c, q)
