@@ -515,3 +515,31 @@ def test_sampled_loop_poles_after_the_slew_match_the_continuous_loop(fig6):
     assert c.real < 0 and q.real < 0
     assert abs(q.real - c.real) < SAMPLED_ABSCISSA_TOL, (c, q)
     assert abs(abs(q.imag) - abs(c.imag)) < SAMPLED_FREQ_TOL, (c, q)
+
+
+LIN_RATE_RTOL = 1.5e-2
+
+
+def test_linear_trajectory_reported_rates_are_derivatives_of_its_angles(fig6):
+    """The linear plant's Trajectory (what summary.json, plots and comparisons read): hub and
+    beam-sensor rates are the time derivatives of the reported angles. Open-loop paper slew
+    recorded at every step; the perturbation (angle - theta0, rate - Omega0, theta0 in closed
+    form) is compared, so the rigid slew cannot hide an error in the elastic part.
+    Central differences at dt = 1.04 ms of signals with modes up to 212 rad/s: measured
+    4.9e-3 of each perturbation rate's peak (worst: the sensor next to the root, where the
+    perturbation is smallest; hub 4.6e-4). Tolerance LIN_RATE_RTOL = 1.5e-2 (3x): a sign
+    error in a reported perturbation is 200 %, a missing theta0 or Omega0 far more."""
+    s, qm, man, ch = fig6
+    from mjslew.simulate.common import time_grid
+    g = time_grid(man.tf + 0.5, ch.timestep, output_dt=ch.timestep)
+    tr = lin.simulate(lin.LinearPlant(qm, man), g, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset)
+    t, dt = tr.t, g.dt
+    th0, Om0 = man.angle(t), man.rate(t)
+    ang = np.column_stack([tr.hub[:, 2] - th0, tr.sensors[:, :, 0] - th0[:, None]])
+    rate = np.column_stack([tr.hub_rate[:, 2] - Om0, tr.sensors[:, :, 1] - Om0[:, None]])
+    d_ang = (ang[2:] - ang[:-2]) / (2 * dt)
+    err = np.abs(d_ang - rate[1:-1]).max(axis=0) / np.abs(rate).max(axis=0)
+    assert err.max() < LIN_RATE_RTOL, err
+    # absolute angles: the hub ends the slew at theta_f up to the open-loop vibration (1.3 deg)
+    assert abs(tr.hub[-1, 2] - man.theta_f) < np.radians(2.5)
+
