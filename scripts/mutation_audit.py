@@ -96,7 +96,7 @@ def main(argv=None) -> int:
     src = str(work / "src")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([src, str(site)]), MJSLEW_AUDIT_SRC=src,
                OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
-    where = subprocess.run([sys.executable, "-c", "import mjslew.mjcf as m; print(m.__file__)"],
+    where = subprocess.run([sys.executable, "-c", "import mjslew.model.mjcf as m; print(m.__file__)"],
                            cwd=work, env=env, capture_output=True, text=True).stdout.strip()
     if not where.startswith(src):
         print(f"mjslew resolves to {where!r}, not to the copy under audit; stopping", file=sys.stderr)

@@ -10,11 +10,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mjslew import compensator, mjcf, quasimodal, scenario
-from mjslew.controller import Runtime
-from mjslew.maneuver import BangBang
-from mjslew.simulate import linear as lin
-from mjslew.simulate import mujoco as mjsim
+from mjslew.control import compensator
+from mjslew.model import mjcf
+from mjslew.model import quasimodal
+from mjslew import scenario
+from mjslew.control.runtime import Runtime
+from mjslew.maneuvers import BangBang
+from mjslew.plants import linear as lin
+from mjslew.plants import mujoco as mjsim
 
 J2 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -248,7 +251,7 @@ RATE_RTOL = 1e-3
 
 
 def test_mujoco_measured_rates_are_derivatives_of_the_measured_positions(fig6):
-    """mjslew.simulate.mujoco.measurement: every rate entry is the time derivative of its
+    """mjslew.plants.mujoco.measurement: every rate entry is the time derivative of its
     position entry (dx, dy in the commanded frame, dtheta, beam angles minus theta0)."""
     s, qm, man, ch = fig6
     m = ch.model
@@ -317,8 +320,8 @@ def _independent_rhs(s, qm, d):
     rigid-body LQR as one continuous-time LTV system: its right-hand side f(t, X).
 
     State [v_t, v_t', v3, v3', v_e, v_e', eta_hat]; eta_hat in the design's partition order.
-    Written from the equations, sharing nothing with mjslew.simulate.linear or
-    mjslew.controller except the designed gains."""
+    Written from the equations, sharing nothing with mjslew.plants.linear or
+    mjslew.control.runtime except the designed gains."""
     man, m = d.maneuver, d.model
     N = qm.N
     nE, nC, nO = m.n_E, m.n_C, m.n_O
@@ -391,8 +394,8 @@ def _independent_closed_loop(s, qm, d, x0, t_eval):
 
 
 def _fly_linear(s, qm, d, man, dt, decim, x0, T):
-    """mjslew.simulate.linear.LinearPlant + mjslew.controller.Runtime, stepped as
-    mjslew.simulate.linear.simulate does (which has no initial-state argument)."""
+    """mjslew.plants.linear.LinearPlant + mjslew.control.runtime.Runtime, stepped as
+    mjslew.plants.linear.simulate does (which has no initial-state argument)."""
     plant = lin.LinearPlant(qm, man)
     rt = Runtime(d, dt=dt)
     n = int(round(T / dt))
@@ -495,9 +498,9 @@ def _sampled_poles(s, qm, d, man, dt, t):
     def one_step(z):
         x, eta, y0, u0 = z[:n], z[n:n + nE], z[n + nE:n + nE + m], z[n + nE + m:]
         rt.eta = eta.copy()
-        rt._prev = (t - dt, y0.copy(), u0.copy())
+        rt.previous_step = (t - dt, y0.copy(), u0.copy())
         u = rt.step(t, plant.measure(x))
-        y_m, u_e = rt._prev[1], rt._prev[2]
+        _, y_m, u_e = rt.previous_step
         return np.concatenate([plant.step(t, x, u, dt), rt.eta, y_m, u_e])
     M = np.column_stack([one_step(np.eye(N_aug)[j]) for j in range(N_aug)])
     mu = np.linalg.eigvals(M)
@@ -530,7 +533,7 @@ def test_linear_trajectory_reported_rates_are_derivatives_of_its_angles(fig6):
     perturbation is smallest; hub 4.6e-4). Tolerance LIN_RATE_RTOL = 1.5e-2 (3x): a sign
     error in a reported perturbation is 200 %, a missing theta0 or Omega0 far more."""
     s, qm, man, ch = fig6
-    from mjslew.simulate.common import time_grid
+    from mjslew.plants.common import time_grid
     g = time_grid(man.tf + 0.5, ch.timestep, output_dt=ch.timestep)
     tr = lin.simulate(lin.LinearPlant(qm, man), g, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset)
     t, dt = tr.t, g.dt

@@ -1,7 +1,7 @@
 """Every key of summary.json checked once: its unit and its definition, from the trajectories.
 
 The reference numbers are recomputed here from the raw samples with the definition the
-README gives (not by calling mjslew.compare), with the foot taken as its legal definition,
+README gives (not by calling mjslew.analysis.compare), with the foot taken as its legal definition,
 0.3048 m exactly. Physical anchors tie the SI units to something outside the code: the
 MuJoCo model is SI, and the reported hub torque must contain the commanded I_C c of the
 slew (N m), which no choice of unit for the perturbation can fake.
@@ -9,7 +9,7 @@ slew (N m), which no choice of unit for the perturbation can fake.
 import numpy as np
 import pytest
 
-from mjslew.maneuver import BangBang
+from mjslew.maneuvers import BangBang
 
 FOOT_M = 0.3048            # international foot, exact
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size"]
+__all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size", "store_previous_gains"]
 
 from numba import carray, cfunc, njit, types
 
@@ -278,6 +278,25 @@ def step_y(t, y, u, F, I):
         AEEp[i] = AEE[i]
     F[ost] = 1.0
     F[ost + 1] = t
+
+@njit(cache=True)
+def store_previous_gains(F, I, t):
+    """Set the 'previous step' K_E, A_EE that :func:`step_y` reuses to their values at t [s]."""
+    p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
+    base = I[O_WORK] + m + 6 + m + 3 + p
+    KC = F[base: base + p * nC]; base += p * nC
+    KE = F[base: base + nE * m]; base += nE * m
+    AEE = F[base: base + nE * nE]; base += nE * nE
+    Kt = F[base: base + 8]; base += 8
+    base += 4 * nE + p + m                               # b, g0, g1, pred, u_e, C_E eta - y
+    KEp = F[base: base + nE * m]; base += nE * m
+    AEEp = F[base: base + nE * nE]
+    _gains(F, I, t, KC, KE, AEE, Kt)
+    for i in range(nE * m):
+        KEp[i] = KE[i]
+    for i in range(nE * nE):
+        AEEp[i] = AEE[i]
+
 
 @njit(cache=True)
 def kernel(sd, ctrl, F, I):

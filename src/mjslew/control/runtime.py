@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjslew.control.fastcb import pack, step_y
+from mjslew.control.fastcb import pack, step_y, store_previous_gains
 from mjslew.plants.layout import MeasurementLayout
 
 __all__ = ["Runtime"]
@@ -77,6 +77,7 @@ class Runtime:
         one = np.zeros(1)
         self.F, self.I, offs = pack(self, ff=one, theta0=one, omega0=one, act_ids=np.arange(3 + self.p),
                                     sensor_idx=np.zeros(7 + self.m, dtype=np.int64), clock=0)
+        self._offs = offs
         self._o_eta, self._o_state = offs["eta"], offs["state"]
         self.reset()
 
@@ -93,6 +94,32 @@ class Runtime:
     @eta.setter
     def eta(self, value) -> None:
         self.F[self._o_eta:self._o_eta + self.n_E] = value
+
+    @property
+    def previous_step(self):
+        """(t [s], y_m (m,), u_e (p,)) the observer update starts from next, or None after a reset.
+
+        y_m are the beam measurements relative to the hub (eq. 3g) and u_e the beam torques
+        [N m] of the previous step; assigning a tuple sets them (for one-step linearisations).
+        """
+        o = self._offs
+        if self.F[self._o_state] < 0.5:
+            return None
+        return (float(self.F[self._o_state + 1]), self.F[o["yprev"]:o["yprev"] + self.m].copy(),
+                self.F[o["uprev"]:o["uprev"] + self.p].copy())
+
+    @previous_step.setter
+    def previous_step(self, value) -> None:
+        o = self._offs
+        if value is None:
+            self.F[self._o_state] = 0.0
+            return
+        t, y_m, u_e = value
+        self.F[o["yprev"]:o["yprev"] + self.m] = y_m
+        self.F[o["uprev"]:o["uprev"] + self.p] = u_e
+        self.F[self._o_state] = 1.0
+        self.F[self._o_state + 1] = t
+        store_previous_gains(self.F, self.I, float(t))    # what step_y reuses for the Heun start
 
     def step(self, t: float, y: np.ndarray) -> np.ndarray:
         """Controls u = [T1, T2, T3 (perturbation), T_e (p)] [N, N, N m, N m] for [t, t + dt) from y at t.
