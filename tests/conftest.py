@@ -14,3 +14,10 @@ def fig6_run():
     from mjslew.run import run
     s = scenario.load("paper-fig6")
     return s, run(s)
+
+
+@pytest.fixture(scope="session")
+def fig6_design():
+    """The paper-fig6 compensator design, made once per test session (designs are immutable)."""
+    from mjslew.control import compensator
+    return compensator.design(scenario.load("paper-fig6"))

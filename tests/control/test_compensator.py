@@ -18,8 +18,8 @@ RTOL_ALGEBRA = 1e-7
 
 
 @pytest.fixture(scope="module")
-def fig6():
-    return cp.design(scenario.load("paper-fig6"))
+def fig6(fig6_design):
+    return fig6_design
 
 
 @pytest.fixture(scope="module")

@@ -194,6 +194,7 @@ def test_divergence_reported_with_time_and_no_partial_output(tmp_path):
     assert not out.exists() or not any(out.iterdir())
 
 
+@pytest.mark.slow
 def test_render_short_clip_reads_back(tmp_path):
     import imageio.v3 as iio
     out = tmp_path / "clip.mp4"
@@ -210,6 +211,7 @@ def test_render_short_clip_reads_back(tmp_path):
     assert "h264" in str(meta.get("codec", "")).lower()
 
 
+@pytest.mark.slow
 def test_linear_rk4_is_fourth_order_across_the_switches():
     # the steps straddle t_1 and t_f (neither is on any grid below): with the step split at
     # the switches the error falls 16x per halving of dt; unsplit RK4 measured 0.5x and 3.9x

@@ -11,7 +11,7 @@ from mjslew.model import mjcf
 from mjslew import scenario
 from mjslew.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -84,10 +84,11 @@ def test_condition_81_failure_makes_pi_undefined():
 
 
 @pytest.fixture(scope="module")
-def fig6():
-    return cp.design(scenario.load("paper-fig6"))
+def fig6(fig6_design):
+    return fig6_design
 
 
+@pytest.mark.slow
 def test_design_first_half_interval_decays_within_pi(fig6):
     h = fig6.intervals[0]
     A = lambda t: fig6.A_tilde(t, interval=0)

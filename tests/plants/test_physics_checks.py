@@ -81,11 +81,11 @@ def test_translational_channels_are_a_point_mass_seen_from_the_rotating_frame(fi
     assert np.all(err_x < TRANSLATION_RTOL), err_x
 
 
-def test_rigid_body_lqr_uses_the_physical_input_matrices(fig6):
+def test_rigid_body_lqr_uses_the_physical_input_matrices(fig6, fig6_design):
     """K_t, K_r are the LQR gains of eqs. (3a)-(3b) with B = [0; I / sqrt(M)], [0; 1 / sqrt(I_C)]
     built here from the scenario's mass and inertia (control.lqr as the oracle)."""
     s, *_ = fig6
-    d = compensator.design(s)
+    d = fig6_design
     c = s.compensator
     a = c.rigid_alpha
     A_t = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]]) + a * np.eye(4)
@@ -508,9 +508,9 @@ def _sampled_poles(s, qm, d, man, dt, t):
     return np.log(mu.astype(complex)) / dt
 
 
-def test_sampled_loop_poles_after_the_slew_match_the_continuous_loop(fig6):
+def test_sampled_loop_poles_after_the_slew_match_the_continuous_loop(fig6, fig6_design):
     s, qm, man, ch = fig6
-    d = compensator.design(s)
+    d = fig6_design
     t = man.tf + 1.0
     lam = _continuous_poles(s, qm, d, t)
     sp = _sampled_poles(s, qm, d, man, ch.timestep, t)

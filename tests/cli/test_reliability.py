@@ -221,6 +221,7 @@ def test_two_real_runs_into_one_folder(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how,rc", [("kill", -signal.SIGKILL), ("term", 143)])
 def test_killed_during_write_leaves_nothing_half_done(tmp_path, how, rc):
     d = tmp_path / "D"

@@ -56,6 +56,7 @@ def test_same_slew_same_peak_torque(kind):
                                                        float(man.accel(0.3 * man.tf))))
 
 
+@pytest.mark.slow
 def test_shaped_slews_cancel_the_residual_vibration_on_the_linear_plant():
     # one elastic mode, a slow slew (c = 0.005: Omega0^2 detunes mode 1 by ~0.1 %): the residual
     # tip RMS after t_f relative to the unshaped slew; measured ZV 1.1 %, ZVD 0.03 %, EI 4.8 %
@@ -69,6 +70,7 @@ def test_shaped_slews_cancel_the_residual_vibration_on_the_linear_plant():
     assert rel["zv"] < 0.03 and rel["zvd"] < 1e-3 and 0.02 < rel["ei"] < 0.08, rel
 
 
+@pytest.mark.slow
 def test_shaped_slew_on_both_plants_through_run():
     s = scenario.load("paper-fig2", ["maneuver.kind=zvd", "maneuver.c=0.05", "maneuver.post_s=2"])
     r = run(s)

@@ -150,6 +150,7 @@ def test_control_reduces_residual_vibration_by_orders_of_magnitude():
     assert rms(closed.tip) < 5e-3 * rms(open_.tip)
 
 
+@pytest.mark.slow
 def test_figures_command_writes_every_figure_and_the_claims_table(tmp_path, fig6):
     import json
     from mjslew.cli import main

@@ -215,7 +215,7 @@ def test_bad_controller_kind_is_one_line(tmp_path, capsys, kind, needle):
 
 def test_example_controller_in_the_repository(tmp_path, monkeypatch):
     from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     monkeypatch.chdir(root)
     assert main(["run", "examples/hub_pd.toml", "--set", "maneuver.post_s=1.0", "--out", str(tmp_path / "o"),
                  "--quiet", "--require", "mujoco.max_abs_tip_ft < 12"]) == 0
