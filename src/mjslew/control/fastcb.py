@@ -32,7 +32,7 @@ __all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size
 
 from numba import carray, cfunc, njit, types
 
-from mjslew.plants.kernels import addr_of, measure_into, ptr_of, sensor_index
+from mjslew.plants.kernels import addr_of, claim_row, find_row, measure_into, ptr_of, sensor_index
 
 
 # One row per served MjData: [mjData* key, F addr, F len, I addr, I len, sensordata addr, len,
@@ -327,12 +327,7 @@ def kernel(sd, ctrl, F, I):
 @cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
 def _callback(m_ptr, d_ptr):
     tab = carray(ptr_of(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
-    key = addr_of(d_ptr)
-    row = -1
-    for r in range(MAX_SLOTS):
-        if tab[r, S_KEY] == key:
-            row = r
-            break
+    row = find_row(tab, addr_of(d_ptr))
     if row < 0:
         return                               # not ours: leave the controls alone
     F = carray(ptr_of(tab[row, S_F]), (tab[row, S_NF],), np.float64)
@@ -436,18 +431,10 @@ class FastController:
         d = self.data
         H = history if history is not None else np.zeros((0, 1))
         self._history = H                         # keep alive while installed
-        key = d._address
-        rows = np.flatnonzero(_TABLE[:, S_KEY] == key)
-        if len(rows) == 0:
-            rows = np.flatnonzero(_TABLE[:, S_KEY] == 0)
-            if len(rows) == 0:
-                raise RuntimeError(f"more than {MAX_SLOTS} MjData served by compiled controllers at once")
-        r = int(rows[0])
-        _TABLE[r, 1:] = [self.F.ctypes.data, self.F.size, self.I.ctypes.data, self.I.size,
-                         d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
-                         H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size]
-        _TABLE[r, S_KEY] = key                    # last: the row is complete before it matches
-        self._slot = r
+        self._slot = claim_row(_TABLE, d._address, [
+            self.F.ctypes.data, self.F.size, self.I.ctypes.data, self.I.size,
+            d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
+            H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size])
         return _callback.ctypes
 
     def release(self) -> None:

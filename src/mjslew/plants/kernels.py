@@ -23,7 +23,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["measure_into", "sensor_index", "compiled_callback", "CompiledController", "MAX_SLOTS",
-           "ptr_of", "addr_of"]
+           "ptr_of", "addr_of", "find_row", "claim_row"]
 
 MAX_SLOTS = 64
 
@@ -46,6 +46,29 @@ def addr_of(typingctx, ptr):
     def codegen(context, builder, signature, args):
         return builder.ptrtoint(args[0], cgutils.intp_t)
     return sig, codegen
+
+
+@njit(cache=True)
+def find_row(tab, key) -> int:
+    """Row of ``tab`` whose column 0 is ``key`` (an mjData address), or -1: not ours."""
+    for r in range(tab.shape[0]):
+        if tab[r, 0] == key:
+            return r
+    return -1
+
+
+def claim_row(table: np.ndarray, key: int, values) -> int:
+    """Fill a row of a callback table for the MjData at address ``key`` (its own row if it has
+    one, else a free one); column 0 (the key) is written last, so a half-filled row never matches."""
+    rows = np.flatnonzero(table[:, 0] == key)
+    if len(rows) == 0:
+        rows = np.flatnonzero(table[:, 0] == 0)
+        if len(rows) == 0:
+            raise RuntimeError(f"more than {table.shape[0]} MjData served by compiled controllers at once")
+    r = int(rows[0])
+    table[r, 1:] = values
+    table[r, 0] = key
+    return r
 
 
 # S (int64): [cm_x, cm_y, cm_vx, cm_vy, hub_theta, hub_theta_rate, m2, sen_ang (m2), sen_rate (m2)],
@@ -103,14 +126,9 @@ def compiled_callback(step):
     @cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
     def _cb(m_ptr, d_ptr):
         tab = carray(ptr_of(_GTABLE_ADDR), (MAX_SLOTS, _NT), np.int64)
-        key = addr_of(d_ptr)
-        row = -1
-        for r in range(MAX_SLOTS):
-            if tab[r, T_KEY] == key:
-                row = r
-                break
+        row = find_row(tab, addr_of(d_ptr))
         if row < 0:
-            return
+            return                                 # not ours: leave the controls alone
         G = carray(ptr_of(tab[row, T_G]), (tab[row, T_NG],), np.float64)
         S = carray(ptr_of(tab[row, T_S]), (tab[row, T_NS],), np.int64)
         P = carray(ptr_of(tab[row, T_P]), (tab[row, T_NP],), np.float64)
@@ -185,19 +203,11 @@ class CompiledController:
         d = self.data
         H = history if history is not None else np.zeros((0, 1))
         self._keep = (H,)
-        key = d._address
-        rows = np.flatnonzero(_GTABLE[:, T_KEY] == key)
-        if len(rows) == 0:
-            rows = np.flatnonzero(_GTABLE[:, T_KEY] == 0)
-            if len(rows) == 0:
-                raise RuntimeError(f"more than {MAX_SLOTS} MjData served by compiled controllers at once")
-        r = int(rows[0])
-        _GTABLE[r, 1:] = [self.G.ctypes.data, self.G.size, self.S.ctypes.data, self.S.size,
-                          self.P.ctypes.data, self.P.size, d.sensordata.ctypes.data, d.sensordata.size,
-                          d.ctrl.ctypes.data, len(self.acts), H.ctypes.data, H.shape[0], H.shape[1], decim,
-                          d.qpos.ctypes.data, d.qpos.size, self.acts.ctypes.data]
-        _GTABLE[r, T_KEY] = key
-        self._slot = r
+        self._slot = claim_row(_GTABLE, d._address, [
+            self.G.ctypes.data, self.G.size, self.S.ctypes.data, self.S.size,
+            self.P.ctypes.data, self.P.size, d.sensordata.ctypes.data, d.sensordata.size,
+            d.ctrl.ctypes.data, len(self.acts), H.ctypes.data, H.shape[0], H.shape[1], decim,
+            d.qpos.ctypes.data, d.qpos.size, self.acts.ctypes.data])
         return self.cb.ctypes
 
     def release(self) -> None:
