@@ -1,3 +1,4 @@
+# Historical: file paths of the flat layout before the package restructure (run at fbca34a: 51/55 caught).
 # Fresh mutation list for the "after" audit, written before running it (different from before.py).
 MUTATIONS = [
  ("aQ1", "K_bar = Phi^T (M + K_c) Phi", [("quasimodal.py", "K_bar = Phi.T @ (fe.M - Kc) @ Phi", "K_bar = Phi.T @ (fe.M + Kc) @ Phi")]),

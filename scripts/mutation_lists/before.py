@@ -1,3 +1,4 @@
+# Historical: file paths of the flat layout before the package restructure (31/48 caught).
 # Mutation list of the "before" audit (run on the suite as of 2c88de0), see scripts/mutation_audit.py.
 # (id, description, [(file under src/mjslew, old, new), ...])
 MUTATIONS = [
