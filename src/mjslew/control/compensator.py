@@ -437,6 +437,8 @@ def _rigid_lqr(qm, c) -> RigidLQR:
 
 
 def _lerp_index(t_grid: np.ndarray, t: float):
+    """(segment k, weight w in [0, 1]) of t [s] on an ascending grid: the one interpolation rule
+    (``searchsorted(side="right") - 1``, clamped) that the compiled ``_gains`` mirrors."""
     k = int(np.searchsorted(t_grid, t, side="right")) - 1
     k = min(max(k, 0), len(t_grid) - 2)
     w = (t - t_grid[k]) / (t_grid[k + 1] - t_grid[k])

@@ -99,13 +99,6 @@ class RiccatiSolution:
             return None
         return float(np.max(relative_deviation(self.X[sel], self.X_bar)))
 
-    def at(self, t: float) -> np.ndarray:
-        """X(t) by linear interpolation between samples (clamped at the ends)."""
-        k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
-        w = (t - self.t[k]) / (self.t[k + 1] - self.t[k])
-        w = min(max(w, 0.0), 1.0)
-        return (1.0 - w) * self.X[k] + w * self.X[k + 1]
-
 
 def relative_deviation(X: np.ndarray, X_bar: np.ndarray) -> np.ndarray:
     r"""Worst entry of the deviation of X from X_bar, scaled entry by entry (Figs. 4-5).
