@@ -100,6 +100,9 @@ def write_json(path, obj) -> None:
 # --------------------------------------------------------------------------------------
 
 MANIFEST = "manifest.json"      # written last inside every run folder: what the run wrote
+# what run/validity/figures folders held before manifests: such a folder is replaced like a run
+_LEGACY_RUN_FILES = ("summary.json", "trajectory_*.npz", "tip.png", "hub.png", "validity.json", "validity.png",
+                     "claims.md", "claims.json", "fig*.png")
 
 
 
@@ -194,7 +197,11 @@ def _previous_run(path: Path, opt: str) -> bool:
         if not foreign:
             return True
     else:
-        foreign = entries
+        # a run folder written before manifests existed (mjslew < 0.2): only its own file names
+        import fnmatch
+        foreign = [e for e in entries if not any(fnmatch.fnmatch(e, pat) for pat in _LEGACY_RUN_FILES)]
+        if not foreign:
+            return True
     shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
     raise OutputError(f"{opt} {str(path)!r}: holds files that are not one mjslew run's ({shown}); "
                       "choose a new or empty folder")

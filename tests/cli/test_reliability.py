@@ -295,3 +295,19 @@ def test_symlinked_out_writes_through(tmp_path):
     link.symlink_to(target)
     assert main(["run", "paper-fig2", "--plant", "linear", "--out", str(link), "--quiet"]) == 0
     assert link.is_symlink() and (target / "summary.json").exists()
+
+
+def test_a_pre_manifest_run_folder_is_replaced_but_not_a_look_alike(tmp_path, capsys):
+    # mjslew < 0.2 wrote run folders without manifest.json: recognised by their file names only
+    old = tmp_path / "old"
+    old.mkdir()
+    for n in ("summary.json", "tip.png", "hub.png", "trajectory_mujoco.npz"):
+        (old / n).write_text("x")
+    assert main(["run", "paper-fig2", "--plant", "linear", "--set", "maneuver.post_s=0.5",
+                 "--out", str(old), "--quiet"]) == 0
+    assert not (old / "trajectory_mujoco.npz").exists() and (old / "manifest.json").exists()
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    (mixed / "summary.json").write_text("x")
+    (mixed / "notes.txt").write_text("mine")
+    _one_line_error(capsys, ["run", "paper-fig2", "--out", str(mixed)], "notes.txt")
