@@ -57,3 +57,12 @@ def test_mode_shape_slope_is_derivative_of_displacement(hb):
     h = 1e-6
     fd = (ms.w(s + h) - ms.w(s - h)) / (2 * h)
     assert np.allclose(fd, ms.slope(s), rtol=1e-6, atol=1e-8)
+
+
+def test_modes_are_cached_by_their_inputs_and_read_only(paper):
+    hb = beam.HubBeam.from_scenario(paper)
+    a, b = beam.modes(hb, 7, 40), beam.modes(beam.HubBeam.from_scenario(paper), 7, 40)
+    assert a is b                                   # equal frozen inputs -> the same solution
+    assert beam.modes(hb, 6, 40) is not a
+    with pytest.raises(ValueError):
+        a.Phi[0, 0] = 1.0                           # shared: nobody may write into it

@@ -22,6 +22,7 @@ independent exact solver (:func:`exact_frequencies`) solves the transcendental p
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -260,7 +261,23 @@ class ModeSet:
 
 
 def modes(hb: HubBeam, n_modes: int = 7, n_el: int = 40) -> ModeSet:
-    """Free-free eigen-solution: three rigid modes (built exactly) and ``n_modes`` elastic ones."""
+    """Free-free eigen-solution: three rigid modes (built exactly) and ``n_modes`` elastic ones.
+
+    Cached by its inputs (``hb`` is a frozen dataclass): a sweep that varies only the
+    controller or the devices reuses the eigen-solution.  The cached arrays are read-only.
+    """
+    return _modes_cached(hb, int(n_modes), int(n_el))
+
+
+@functools.lru_cache(maxsize=8)            # <= 8 x 23 MB at the 400-element limit
+def _modes_cached(hb: HubBeam, n_modes: int, n_el: int) -> ModeSet:
+    ms = _modes(hb, n_modes, n_el)
+    for a in (ms.omega, ms.Phi, ms.Phi_rigid, ms.fe.M, ms.fe.K):
+        a.setflags(write=False)
+    return ms
+
+
+def _modes(hb: HubBeam, n_modes: int, n_el: int) -> ModeSet:
     fe = assemble(hb, n_el)
     n = fe.n
     # Rigid modes, written down rather than extracted from a degenerate eigenspace.
