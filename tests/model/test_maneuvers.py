@@ -24,6 +24,10 @@ def test_shaper_closed_forms(kind):
         A0, t0 = shaper("ei", w, 0.0, 0.05)
         assert _residual(A0, t0, w, 0.0) == pytest.approx(0.05, rel=1e-12)
         assert V < 0.06
+        # ...and the residual falls on both sides (the EI hump: zeros near +-14 %), which is what
+        # widens its insensitivity; 10 % off: 0.0243 (amplitudes with V's sign flipped: 0.0732)
+        for f in (0.9, 1.1):
+            assert _residual(A0, t0, f * w, 0.0) == pytest.approx(0.0243, abs=1e-3)
     else:
         assert V < 1e-14                                          # zero vibration at the design mode
     if kind == "zvd":                                             # ...and zero derivative: 1 % off -> ~1e-4
