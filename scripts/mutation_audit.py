@@ -63,15 +63,21 @@ def run_one(work: Path, env: dict, edits, timeout: float, tests=()):
                 q.write_text(txt)
             return None, f"invalid: {cur.count(old)} matches of {old!r} in {f}"
         p.write_text(cur.replace(old, new))
+    # a fresh numba cache per mutation: numba invalidates a cached function only when its own
+    # file changes, so a kernel that calls a mutated function in another file (fastcb.kernel ->
+    # plants.kernels.measure_into) would otherwise keep the unmutated copy
+    cache = tempfile.mkdtemp(prefix="numba-cache-")
     try:
         r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
-                           cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
+                           cwd=work, env=dict(env, NUMBA_CACHE_DIR=cache), capture_output=True, text=True,
+                           timeout=timeout)
         lines = r.stdout.strip().splitlines()
         failed = [ln for ln in lines if ln.startswith(("FAILED", "ERROR"))]
         return r.returncode != 0, (failed[0] if failed else lines[-1] if lines else r.stderr[-300:])
     except subprocess.TimeoutExpired:
         return True, "timeout"
     finally:
+        shutil.rmtree(cache, ignore_errors=True)
         for q, txt in originals.items():
             q.write_text(txt)
 

@@ -1,3 +1,5 @@
+# Fresh blind audit of the package layout (tree of 98a6e50, 260 tests): 38/40 caught (95.0 %);
+# escaped fQ1 (tension offset sign, a ~0.1 % stiffness change) and fS3 (EI amplitudes, now caught).
 # Fresh single-point physics mutations for the new package layout (written before running the audit).
 MUTATIONS = [
  # --- model/quasimodal.py (6)

@@ -89,6 +89,10 @@ def measure_into(sd, S, th0, W, y):
     th0 [rad], W [rad/s]: commanded angle and rate.  Mass-centre point and its rate in the
     commanded frame (R^T r, R^T v - W J R^T r) [m, m/s]; hub angle and rate minus the command;
     section angles minus th0 [rad] and rates minus W [rad/s].
+
+    Editing this function: numba's disk cache of :func:`mjslew.control.fastcb.kernel` (another
+    file) does not notice; delete ``src/mjslew/control/__pycache__/fastcb.*.nb[ci]`` or set a
+    fresh ``NUMBA_CACHE_DIR``.
     """
     cs, sn = np.cos(th0), np.sin(th0)
     px, py = sd[S[S_CM0]], sd[S[S_CM1]]
