@@ -298,6 +298,31 @@ def store_previous_gains(F, I, t):
         AEEp[i] = AEE[i]
 
 
+def _drop_stale_kernel_cache() -> None:
+    """Delete this module's cached ``kernel`` when ``plants/kernels.py`` is newer than it.
+
+    numba invalidates a cached function only when its own file changes, and ``kernel`` calls
+    :func:`mjslew.plants.kernels.measure_into` from another file: after an edit there (a git
+    pull in an editable install) the cache would keep the old formula.
+    """
+    import os
+    from pathlib import Path
+
+    from mjslew.plants import kernels as _k
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return                                  # a separate cache dir: the caller manages it
+    try:
+        dep = Path(_k.__file__).stat().st_mtime
+        for f in (Path(__file__).parent / "__pycache__").glob("fastcb.kernel-*.nb[ci]"):
+            if f.stat().st_mtime < dep:
+                f.unlink()
+    except OSError:
+        pass                                    # read-only install: nothing stale to drop
+
+
+_drop_stale_kernel_cache()
+
+
 @njit(cache=True)
 def kernel(sd, ctrl, F, I):
     """One MuJoCo control step: measurement from sensor data, :func:`step_y`, the controls."""
