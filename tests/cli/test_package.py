@@ -88,8 +88,8 @@ def test_every_public_entry_point_has_a_docstring(name):
     assert (mod.__doc__ or "").strip(), f"module {name} has no docstring"
     missing = []
     for qual, obj in _public(mod):
-        f = obj.fget if isinstance(obj, property) else getattr(obj, "__func__", obj)
-        if not (inspect.getdoc(f) or "").strip():
+        doc = obj.__doc__ if isinstance(obj, property) else inspect.getdoc(getattr(obj, "__func__", obj))
+        if not (doc or "").strip():
             missing.append(qual)
     assert not missing, f"{name}: no docstring on {', '.join(missing)}"
 

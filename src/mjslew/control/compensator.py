@@ -667,6 +667,11 @@ class GainSchedule:
 # the design
 # --------------------------------------------------------------------------------------
 
+def _model_matrix(name: str, doc: str) -> property:
+    """A read-only property of :class:`Design` that returns ``self.model.<name>``."""
+    return property(lambda self: getattr(self.model, name), doc=doc)
+
+
 @dataclass(frozen=True, eq=False)
 class Design:
     """Everything of Secs. V-VI for one scenario (partition order throughout)."""
@@ -685,36 +690,13 @@ class Design:
     schedule: GainSchedule
     design_wall_s: float
 
-    # paper names for the constant matrices
-    @property
-    def B_C(self):
-        """Eq. (11a): B_C  (n_C, p) [kg^-1/2 m^-1] (see :attr:`ReducedModel.B_C`)."""
-        return self.model.B_C
-
-    @property
-    def B_E(self):
-        """Eq. (28): B_E = [B_C; B_O; 0]  (n_E, p) [kg^-1/2 m^-1]."""
-        return self.model.B_E
-
-    @property
-    def C_E(self):
-        """Eq. (30): C_E = [C_C | C_O | 0]  (m, n_E) [kg^-1/2 m^-1]."""
-        return self.model.C_E
-
-    @property
-    def C_R(self):
-        """Eq. (30): C_R  (m, n_R) [kg^-1/2 m^-1]."""
-        return self.model.C_R
-
-    @property
-    def H_E(self):
-        """Eq. (25b): H_E  (n_C + n_O, n_W/2), zeros and ones, dimensionless."""
-        return self.model.H_E
-
-    @property
-    def I_E_star(self):
-        """Eq. (28): I_E* = [0; 0; I_E]  (n_E, n_W/2), dimensionless."""
-        return self.model.I_E_star
+    # paper names for the constant matrices of the reduced model
+    B_C = _model_matrix("B_C", "Eq. (11a): B_C  (n_C, p) [kg^-1/2 m^-1] (see :attr:`ReducedModel.B_C`).")
+    B_E = _model_matrix("B_E", "Eq. (28): B_E = [B_C; B_O; 0]  (n_E, p) [kg^-1/2 m^-1].")
+    C_E = _model_matrix("C_E", "Eq. (30): C_E = [C_C | C_O | 0]  (m, n_E) [kg^-1/2 m^-1].")
+    C_R = _model_matrix("C_R", "Eq. (30): C_R  (m, n_R) [kg^-1/2 m^-1].")
+    H_E = _model_matrix("H_E", "Eq. (25b): H_E  (n_C + n_O, n_W/2), zeros and ones, dimensionless.")
+    I_E_star = _model_matrix("I_E_star", "Eq. (28): I_E* = [0; 0; I_E]  (n_E, n_W/2), dimensionless.")
 
     @property
     def K_D(self) -> np.ndarray:
