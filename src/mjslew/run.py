@@ -59,7 +59,8 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         ctx = PlantContext(scenario=s, maneuver=man, dt=grid.dt,
                            layout=MeasurementLayout(len(s.sensors.positions)),
                            inputs=InputLayout(len(s.actuators.positions)), I_C=I_C)
-        with phase("design", f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)", quiet=quiet):
+        what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
+        with phase("design", what, quiet=quiet):
             ctl = make_controller(s, ctx)
         if "mujoco" in plants and s.controller.compiled and callable(getattr(ctl, "compiled_mujoco", None)):
             with phase("mujoco", "compiling the control callback (numba; cached on disk afterwards)",
