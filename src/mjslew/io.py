@@ -25,9 +25,7 @@ def atomic_path(path, suffix=""):
     os.close(fd)
     try:
         yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)           # mkstemp creates 0600; give the usual mode
+        os.chmod(tmp, 0o666 & ~_umask())           # mkstemp creates 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -105,8 +103,6 @@ _LEGACY_RUN_FILES = ("summary.json", "trajectory_*.npz", "tip.png", "hub.png", "
                      "claims.md", "claims.json", "fig*.png")
 
 
-
-
 def _check_parent_writable(path: Path, opt: str) -> None:
     """Refuse before any work when ``path`` cannot be created or written."""
     for anc in [path, *path.parents]:
@@ -168,13 +164,16 @@ def _clean_orphans(path: Path) -> list[str]:
     """Remove temporaries that a killed run left beside ``path`` (we hold the lock, so none is live)."""
     import shutil
     gone = []
-    for p in path.parent.glob(f".{path.name}.*"):
+    for p in path.parent.glob(f".{path.name}.*"):          # files: atomic_path temporaries
         if p.name == f".{path.name}.lock":
             continue
-        if p.name.startswith((f".{path.name}.tmp-", f".{path.name}.old-", f".{path.name}.probe-")) or \
-                (p.is_file() and p.name.startswith(f".{path.name}.")):
-            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
-            gone.append(p.name)
+        if p.is_file():
+            p.unlink(missing_ok=True)
+        elif p.name.startswith((f".{path.name}.tmp-", f".{path.name}.old-")):
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            continue
+        gone.append(p.name)
     return gone
 
 

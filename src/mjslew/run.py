@@ -62,10 +62,6 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
         with phase("design", what, quiet=quiet):
             ctl = make_controller(s, ctx)
-        if "mujoco" in plants and s.controller.compiled and callable(getattr(ctl, "compiled_mujoco", None)):
-            with phase("mujoco", "compiling the control callback (numba; cached on disk afterwards)",
-                       quiet=quiet):
-                from mjslew.control import fastcb  # noqa: F401 - compiles (or loads) the kernels once per process
     for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
         plant = PLANT_TYPES[name](s, chain)
         pr = Progress(name, grid.t[-1], quiet=quiet)

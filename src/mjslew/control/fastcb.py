@@ -32,7 +32,7 @@ __all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size
 
 from numba import carray, cfunc, njit, types
 
-from mjslew.plants.kernels import addr_of, claim_row, find_row, measure_into, ptr_of, sensor_index
+from mjslew.plants.kernels import addr_of, claim_row, find_row, measure_into, ptr_of
 
 
 # One row per served MjData: [mjData* key, F addr, F len, I addr, I len, sensordata addr, len,
@@ -430,7 +430,7 @@ class FastController:
     def __init__(self, runtime, *, model, data, sensor_map, act_ids, ff, theta0, omega0):
         self.rt = runtime
         self.F, self.I, self.offs = pack(runtime, ff=ff, theta0=theta0, omega0=omega0, act_ids=act_ids,
-                                         sensor_idx=sensor_index(sensor_map),
+                                         sensor_idx=sensor_map.index,
                                          clock=model.sensor("clock").adr[0])
         self.data = data
         self._slot = None

@@ -22,7 +22,7 @@ from numba import carray, cfunc, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["measure_into", "sensor_index", "compiled_callback", "CompiledController", "MAX_SLOTS",
+__all__ = ["measure_into", "compiled_callback", "CompiledController", "MAX_SLOTS",
            "ptr_of", "addr_of", "find_row", "claim_row"]
 
 MAX_SLOTS = 64
@@ -72,14 +72,8 @@ def claim_row(table: np.ndarray, key: int, values) -> int:
 
 
 # S (int64): [cm_x, cm_y, cm_vx, cm_vy, hub_theta, hub_theta_rate, m2, sen_ang (m2), sen_rate (m2)],
-# indices into d.sensordata
+# indices into d.sensordata (built by mjslew.plants.mujoco.SensorMap.index)
 S_CM0, S_CM1, S_CMV0, S_CMV1, S_HTH, S_HTHR, S_M2, S_SEN = range(8)
-
-
-def sensor_index(sm) -> np.ndarray:
-    """The int64 index array S of :func:`measure_into` for a :class:`mjslew.plants.mujoco.SensorMap`."""
-    return np.concatenate([[sm.cm[0], sm.cm[1], sm.cm_vel[0], sm.cm_vel[1], sm.hub[2], sm.hub_rate[2],
-                            len(sm.sen_ang)], sm.sen_ang, sm.sen_rate]).astype(np.int64)
 
 
 @njit(cache=True)
@@ -191,7 +185,7 @@ class CompiledController:
     def __init__(self, controller, *, model, data, sensor_map, act_ids, ff, theta0, omega0):
         self.cb = compiled_callback(controller.compiled_step)
         self.P = np.ascontiguousarray(controller.compiled_params(), dtype=np.float64)
-        self.S = sensor_index(sensor_map)
+        self.S = sensor_map.index
         nu = len(act_ids)
         ny = 6 + 2 * len(sensor_map.sen_ang)
         n = len(ff)

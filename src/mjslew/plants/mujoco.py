@@ -53,6 +53,10 @@ class SensorMap:
         self.tip_ang, self.tip_rate = one("tip_ang"), one("tip_rate")
         self.sen_ang = np.array([one(f"{s}_ang") for s in sen_names], dtype=int)
         self.sen_rate = np.array([one(f"{s}_rate") for s in sen_names], dtype=int)
+        # the index array S of mjslew.plants.kernels.measure_into (layout: kernels.S_*)
+        self.index = np.concatenate([[self.cm[0], self.cm[1], self.cm_vel[0], self.cm_vel[1], self.hub[2],
+                                      self.hub_rate[2], len(self.sen_ang)], self.sen_ang,
+                                     self.sen_rate]).astype(np.int64)
 
 
 def feedforward(man, I_C: float, n_steps: int, dt: float) -> np.ndarray:
@@ -204,11 +208,8 @@ def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> 
     native callback.
     """
     from mjslew.plants.kernels import measure_into
-    if getattr(sm, "_S", None) is None:
-        from mjslew.plants.kernels import sensor_index
-        sm._S = sensor_index(sm)
     y = np.empty(MeasurementLayout(len(sm.sen_ang)).size)
-    measure_into(np.ascontiguousarray(sd, dtype=np.float64), sm._S, float(theta0), float(Omega0), y)
+    measure_into(np.ascontiguousarray(sd, dtype=np.float64), sm.index, float(theta0), float(Omega0), y)
     return y
 
 
