@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from mjslew import budget, maneuvers
 from mjslew.analysis.compare import summary
+from mjslew.errors import SimulationError
 from mjslew.controllers import PlantContext, make as make_controller, resolve as resolve_controller
 from mjslew.model import mjcf
 from mjslew.plants import PLANTS as PLANT_TYPES
@@ -27,16 +28,24 @@ class RunResult:
     qpos: object = None         # MuJoCo joint positions per sample (when asked for)
     design: object = None       # compensator Design of a closed-loop scenario
     controller: object = None   # the Controller that flew the plants (closed loop)
+    failures: dict = None       # plant name -> SimulationError, when run(..., failures="record")
 
 
 def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
-        output_dt: float = 0.005, force: bool = False) -> RunResult:
+        output_dt: float = 0.005, force: bool = False, failures: str = "raise") -> RunResult:
     """Simulate scenario ``s`` on the requested plants, on one shared time grid.
 
     Before any simulation or design the cost is estimated (:mod:`mjslew.budget`) and a run
     over a limit is refused with :class:`mjslew.budget.ResourceError`; ``force`` lifts the
     soft limits (steps, gain-schedule points, memory up to most of the machine).
+
+    ``failures="record"`` keeps going when a plant fails numerically: its
+    :class:`~mjslew.errors.SimulationError` (with the time of the failing step) is stored in
+    ``RunResult.failures`` and the summary holds the plants that finished (a sweep row then
+    says which plant diverged and when, with the other plant's metrics intact).
     """
+    if failures not in ("raise", "record"):
+        raise ValueError(f"failures = {failures!r}: must be 'raise' or 'record'")
     for p in plants:
         if p not in PLANTS:
             raise ValueError(f"plant = {p!r}: must be one of {', '.join(PLANTS)}")
@@ -62,15 +71,23 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
         with phase("design", what, quiet=quiet):
             ctl = make_controller(s, ctx)
+    failed = {}
     for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
         plant = PLANT_TYPES[name](s, chain)
         pr = Progress(name, grid.t[-1], quiet=quiet)
-        trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
-                                   compiled=bool(s.controller is not None and s.controller.compiled))
-        pr.close()
+        try:
+            trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
+                                       compiled=bool(s.controller is not None and s.controller.compiled))
+        except SimulationError as e:
+            if failures == "raise":
+                raise
+            failed[name] = e
+            continue
+        finally:
+            pr.close()
         qpos = q if q is not None else qpos
     sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None))
     if ctl is not None and callable(getattr(ctl, "summary", None)):
         sm["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
     return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
-                     design=getattr(ctl, "design", None), controller=ctl)
+                     design=getattr(ctl, "design", None), controller=ctl, failures=failed)

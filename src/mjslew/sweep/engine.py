@@ -1,0 +1,283 @@
+"""Run a sweep: resolve every point, skip the finished ones, execute the rest, record each row.
+
+Executors (no home-made scheduler):
+
+* ``ProcessPool`` — :class:`concurrent.futures.ProcessPoolExecutor` with ``spawn`` workers
+  (default; ``workers`` = cores);
+* ``DaskCluster`` — :class:`dask.distributed.Client` on a running scheduler (``--scheduler
+  tcp://host:8786``) or on a :class:`~dask.distributed.LocalCluster` of N one-thread worker
+  processes (``--dask-local N``).
+
+Either way a worker only runs :func:`mjslew.sweep.worker.run_point` and returns the row; the
+client (this process) appends it to ``DIR/results.jsonl`` as it arrives, so machines need no
+shared disk and a killed sweep keeps every row that finished.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mjslew.errors import OutputError, ScenarioError
+from mjslew.sweep import spec as specmod
+from mjslew.sweep.results import ResultsFile, write_table
+from mjslew.sweep.worker import pin_blas, run_point
+
+__all__ = ["ProcessPool", "DaskCluster", "Outcome", "plan", "run_sweep", "SWEEP_FILES"]
+
+SWEEP_FILES = ("sweep.toml", "results.jsonl")
+
+
+class ProcessPool:
+    """Local process pool of ``workers`` spawned processes, BLAS pinned to one thread each."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = int(workers or os.cpu_count() or 1)
+        if self.workers < 1:
+            raise ScenarioError(f"--workers = {workers!r}: must be >= 1")
+        self.name = f"process pool, {self.workers} worker(s)"
+
+    def map(self, tasks):
+        """Yield rows as points finish (any order)."""
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        env = pin_blas()
+        saved = {k: os.environ.get(k) for k in env}
+        os.environ.update(env)                  # spawned children inherit it before numpy loads
+        ex = ProcessPoolExecutor(max_workers=min(self.workers, max(len(tasks), 1)),
+                                 mp_context=mp.get_context("spawn"))
+        try:
+            from concurrent.futures.process import BrokenProcessPool
+            futs = {ex.submit(run_point, t): t for t in tasks}
+            for f in as_completed(futs):
+                try:
+                    row = f.result()
+                except BrokenProcessPool:
+                    raise OutputError("sweep: a worker process died (killed, or out of memory); every "
+                                      "finished row is kept in results.jsonl: run the same command to "
+                                      "resume") from None
+                yield row
+        finally:
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in procs:                      # interrupted: do not wait for running points
+                if p.is_alive():
+                    p.terminate()
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+
+class DaskCluster:
+    """Dask distributed: a scheduler ``address`` or a ``LocalCluster`` of ``local`` workers."""
+
+    def __init__(self, address: str | None = None, local: int | None = None):
+        if (address is None) == (local is None):
+            raise ValueError("give exactly one of address, local")
+        if local is not None and int(local) < 1:
+            raise ScenarioError(f"--dask-local = {local!r}: must be >= 1 worker")
+        self.address, self.local = address, local
+        self.name = f"Dask scheduler {address}" if address else f"Dask LocalCluster, {local} worker(s)"
+
+    def _client(self):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise ScenarioError("Dask executor: dask.distributed is not installed "
+                                "(pip install 'mjslew[dist]')") from None
+        import logging
+        if self.address:
+            try:
+                return Client(self.address, timeout="10s"), None
+            except (OSError, TimeoutError) as e:
+                raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({e})".splitlines()[0]) from None
+        cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
+                               dashboard_address=None, env=pin_blas(), silence_logs=logging.ERROR)
+        return Client(cluster), cluster
+
+    def map(self, tasks):
+        """Yield rows as points finish (any order); a task that raised becomes an error row."""
+        from dask.distributed import as_completed
+        client, cluster = self._client()
+        futs = []
+        try:
+            futs = client.map(run_point, tasks, pure=False)
+            owner = {f.key: t for f, t in zip(futs, tasks)}
+            for f in as_completed(futs):
+                if f.status == "error":
+                    t = owner[f.key]
+                    exc = f.exception()
+                    yield {"point": t["index"], **t["values"], "hash": t["hash"], "status": "error",
+                           "message": f"worker: {type(exc).__name__}: {exc}", "wall_s": None}
+                else:
+                    yield f.result()
+        finally:
+            try:
+                if futs:
+                    client.cancel(futs)
+                client.close()
+            finally:
+                if cluster is not None:
+                    cluster.close()
+
+
+@dataclass
+class Outcome:
+    """What a sweep invocation did: counts, rows of the current points, the files written."""
+    total: int
+    skipped: int
+    ran: int
+    not_ok: int
+    rows: list
+    wall_s: float
+    runs_per_min: float
+    table_path: Path | None = None
+    report_path: Path | None = None
+
+
+def plan(sp, out, *, retry_failed: bool = False):
+    """Points of ``sp`` and which of them still need running given ``out/results.jsonl``.
+
+    Returns
+    -------
+    (points, todo, latest)
+        Every :class:`~mjslew.sweep.spec.Point`; the points to run (one per distinct scenario
+        hash, finished ones skipped, non-ok ones rerun with ``retry_failed``); hash -> last row.
+    """
+    pts = specmod.points(sp)
+    path = Path(out) / "results.jsonl"
+    latest = ResultsFile(path).latest() if path.exists() else {}
+    todo, seen = [], set()
+    for p in pts:
+        if p.hash in seen:
+            continue
+        seen.add(p.hash)
+        r = latest.get(p.hash)
+        if r is None or (retry_failed and r.get("status") != "ok"):
+            todo.append(p)
+    return pts, todo, latest
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {str(out)!r}: is a file, not a directory")
+    if out.is_dir():
+        names = {p.name for p in out.iterdir()}
+        if names and not (names & set(SWEEP_FILES)):
+            raise OutputError(f"--out {str(out)!r}: holds other files and no sweep; a sweep folder "
+                              "holds sweep.toml and results.jsonl (choose a new or empty folder)")
+
+
+class _Progress:
+    def __init__(self, total, before, quiet, every_s=5.0):
+        self.total, self.before, self.quiet, self.every_s = total, before, quiet, every_s
+        self.done = self.bad = 0
+        self.t0 = time.perf_counter()
+        self.last = -1e300
+
+    def rate(self):
+        el = time.perf_counter() - self.t0
+        return 60.0 * self.done / el if el > 0 else float("nan")
+
+    def update(self, row, force=False):
+        self.done += row is not None
+        self.bad += row is not None and row.get("status") != "ok"
+        now = time.perf_counter()
+        if self.quiet or (not force and now - self.last < self.every_s and self.done < self.total) \
+                or getattr(self, "_shown", None) == self.done:
+            return
+        self.last, self._shown = now, self.done
+        from mjslew.progress import format_s
+        rem = (self.total - self.done) / (self.rate() / 60.0) if self.done else float("nan")
+        extra = f" (+{self.before} done before)" if self.before else ""
+        print(f"sweep: {self.done}/{self.total} points{extra}, {self.bad} not ok, "
+              f"{self.rate():.1f} runs/min, elapsed {format_s(now - self.t0)}, ETA {format_s(rem)}",
+              file=sys.stderr, flush=True)
+
+
+def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int | None = None,
+              quiet: bool = False, keep_trajectories: bool = False, diagnostics: bool = True,
+              report: bool = True) -> Outcome:
+    """Run the unfinished points of sweep ``sp`` into folder ``out``.
+
+    Parameters
+    ----------
+    sp : SweepSpec
+        From :func:`mjslew.sweep.spec.load`.
+    out : str or os.PathLike
+        Sweep folder: ``sweep.toml`` (the file as given), ``results.jsonl`` (a row per finished
+        point, appended durably), ``results.parquet`` (or ``.csv``) and the report at the end,
+        ``trajectories/point-NNNN.npz`` with ``keep_trajectories``.
+    executor : ProcessPool or DaskCluster, optional
+        Default: a process pool with one worker per core.
+    retry_failed : bool
+        Rerun points whose last row is not ``ok``.
+    limit : int, optional
+        Run at most this many points now (the rest on the next invocation).
+    diagnostics : bool
+        Spillover diagnostics (:mod:`mjslew.analysis.spillover`) in each MuJoCo row.
+
+    Returns
+    -------
+    Outcome
+    """
+    out = Path(out)
+    pts, todo, latest = plan(sp, out, retry_failed=retry_failed)   # every point validated first
+    if limit is not None:
+        if limit < 1:
+            raise ScenarioError(f"--limit = {limit}: must be >= 1")
+        todo = todo[:limit]
+    _check_out(out)
+    from mjslew.io import _check_parent_writable, _locked, write_text
+    _check_parent_writable(out, "--out")
+    executor = executor or ProcessPool()
+    with _locked(out, "--out"):
+        out.mkdir(parents=True, exist_ok=True)
+        write_text(out / "sweep.toml", sp.source)
+        store = ResultsFile(out / "results.jsonl")
+        if store.dropped and not quiet:
+            print(f"sweep: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
+        distinct = len({p.hash for p in pts})
+        running = {p.hash for p in todo}
+        before = sum(1 for h in {p.hash for p in pts} if h in latest and h not in running)
+        if not quiet:
+            print(f"sweep {sp.name}: {len(pts)} points ({distinct} distinct scenarios), "
+                  f"{len(todo)} to run on {executor.name}", file=sys.stderr)
+        prog = _Progress(len(todo), before, quiet)
+        tasks = [dict(index=p.index, values=p.values, hash=p.hash, scenario=p.scenario, plants=sp.plants,
+                      diagnostics=diagnostics, keep=keep_trajectories) for p in todo]
+        t0 = time.perf_counter()
+        if tasks:
+            for row in executor.map(tasks):
+                arrays = row.pop("_arrays", None)
+                if arrays is not None:
+                    _write_npz(out / "trajectories" / f"point-{row['point']:04d}.npz", arrays)
+                store.append(row)
+                latest[row["hash"]] = row
+                prog.update(row)
+            prog.update(None, force=True)
+        wall = time.perf_counter() - t0
+        rows = [latest[p.hash] | {"point": p.index, **p.values} for p in pts if p.hash in latest]
+        table_path = write_table(rows, out) if rows else None
+        report_path = None
+        if report and rows:
+            from mjslew.sweep.report import write_report
+            report_path = write_report(sp, rows, out)
+    n_bad = sum(1 for r in rows if r.get("status") != "ok")
+    return Outcome(total=len(pts), skipped=len(pts) - len(todo), ran=len(todo), not_ok=n_bad, rows=rows,
+                   wall_s=wall, runs_per_min=60.0 * len(todo) / wall if wall > 0 and todo else float("nan"),
+                   table_path=table_path, report_path=report_path)
+
+
+def _write_npz(path: Path, arrays: dict) -> None:
+    import numpy as np
+    from mjslew.io import atomic_path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez_compressed(tmp, **arrays)

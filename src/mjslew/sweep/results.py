@@ -1,0 +1,132 @@
+"""The sweep's durable record: ``results.jsonl``, one row per finished point.
+
+Each row is one line of JSON, appended and ``fsync``-ed as the point finishes, so a killed
+sweep loses only the points that were still running.  A torn last line (the process died in
+the middle of a write) is detected on the next open — it does not end in a newline or does
+not parse — and cut off before anything new is appended.  A point is identified by the hash
+of its resolved scenario; when a point appears more than once (``--retry-failed``), the last
+row wins.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+__all__ = ["ResultsFile", "table", "write_table"]
+
+
+class ResultsFile:
+    """Append-only JSON-lines store of sweep rows.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``DIR/results.jsonl``; created when missing.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.dropped = self._repair()
+
+    def _repair(self) -> int:
+        """Cut off a torn last line; returns how many bytes were dropped."""
+        if not self.path.exists():
+            return 0
+        data = self.path.read_bytes()
+        good = len(data)
+        if data and not data.endswith(b"\n"):
+            good = data.rfind(b"\n") + 1
+        else:                                          # a complete last line that does not parse
+            start = data.rfind(b"\n", 0, max(len(data) - 1, 0)) + 1
+            if data[start:].strip():
+                try:
+                    json.loads(data[start:])
+                except ValueError:
+                    good = start
+        if good < len(data):
+            with open(self.path, "r+b") as f:
+                f.truncate(good)
+                f.flush()
+                os.fsync(f.fileno())
+        return len(data) - good
+
+    def rows(self) -> list:
+        """Every stored row, in the order written (lines that do not parse are an error)."""
+        if not self.path.exists():
+            return []
+        out = []
+        with open(self.path, encoding="utf-8") as f:
+            for i, line in enumerate(f, 1):
+                if line.strip():
+                    try:
+                        out.append(json.loads(line))
+                    except ValueError:
+                        from mjslew.errors import OutputError
+                        raise OutputError(f"{self.path}: line {i} is not JSON; the file was edited "
+                                          "by hand? (only a torn last line is repaired)") from None
+        return out
+
+    def latest(self) -> dict:
+        """Hash -> the last row written for it."""
+        return {r["hash"]: r for r in self.rows() if "hash" in r}
+
+    def append(self, row: dict) -> None:
+        """Append one row and make it durable (flush + fsync) before returning."""
+        line = json.dumps(row, separators=(",", ":"), allow_nan=False) + "\n"
+        with open(self.path, "a", encoding="utf-8") as f:
+            f.write(line)
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def table(rows: list) -> dict:
+    """Column-oriented view of rows: key -> list (missing keys are None), columns in first-seen order."""
+    cols = []
+    seen = set()
+    for r in rows:
+        for k in r:
+            if k not in seen:
+                seen.add(k)
+                cols.append(k)
+    return {k: [r.get(k) for r in rows] for k in cols}
+
+
+def write_table(rows: list, out_dir) -> Path:
+    """Write ``results.parquet`` (pyarrow) or, without pyarrow, ``results.csv``; atomic.
+
+    List-valued columns (layouts) stay lists in Parquet and are JSON text in CSV.
+    Returns the path written.
+    """
+    from mjslew.io import atomic_path
+    out_dir = Path(out_dir)
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        pa = None
+    if pa is not None:
+        cols = table(rows)
+        arrays = {}
+        for k, v in cols.items():
+            try:
+                arrays[k] = pa.array(v)
+            except (pa.ArrowInvalid, pa.ArrowTypeError):      # mixed types: keep as JSON text
+                arrays[k] = pa.array([None if x is None else json.dumps(x) for x in v])
+        path = out_dir / "results.parquet"
+        with atomic_path(path) as tmp:
+            pq.write_table(pa.table(arrays), tmp)
+        return path
+    import csv
+    cols = table(rows)
+    path = out_dir / "results.csv"
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(list(cols))
+            for i in range(len(rows)):
+                w.writerow(["" if cols[k][i] is None else
+                            (json.dumps(cols[k][i]) if isinstance(cols[k][i], (list, dict)) else cols[k][i])
+                            for k in cols])
+    return path

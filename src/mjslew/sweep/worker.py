@@ -1,0 +1,142 @@
+"""One sweep point on a worker: resolved scenario in, one flat JSON-ready row out.
+
+:func:`run_point` never raises for anything a point can do: a numerical failure of a plant is
+``status = "diverged"`` (which plant, when, and the simulator's text), a violated design
+condition is ``status = "design_failed"`` (the condition), any other refusal or error is
+``status = "error"`` (its message).  Only the client writes files; workers return rows, so a
+sweep over several machines needs no shared disk.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+
+__all__ = ["run_point", "row_metrics", "STATUSES", "pin_blas"]
+
+STATUSES = ("ok", "diverged", "design_failed", "error")
+_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def pin_blas() -> dict:
+    """Environment for worker processes: BLAS on one thread unless the user chose a count.
+
+    Small matrices (14-80 states) lose up to 100x to BLAS threading on few cores, and a sweep
+    already uses every core with one point per worker.  Returns the variables to set.
+    """
+    return {v: os.environ.get(v, "1") for v in _BLAS_VARS}
+
+
+_PINNED = []
+
+
+def _limit_threads() -> None:
+    """Once per process: BLAS to one thread unless the user set a count (remote Dask workers)."""
+    if _PINNED or any(v in os.environ for v in _BLAS_VARS):
+        return
+    _PINNED.append(True)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:                          # pragma: no cover - a declared dependency
+        return
+    _PINNED.append(threadpool_limits(limits=1, user_api="blas"))
+
+
+def _finite(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None                                   # JSON has no NaN; None reads back as NaN in pandas
+    return x
+
+
+def row_metrics(summary: dict, plants) -> dict:
+    """Flatten a run summary into the row's metric columns (``"<plant>.<metric>"``, SI unless _ft)."""
+    out = {}
+    for p in plants:
+        m = summary.get(p)
+        if m is None:
+            continue
+        for k in ("max_abs_tip_ft", "tip_at_tf_ft", "tip_at_t1_ft", "residual_tip_rms_m",
+                  "observer_tip_error_at_t1_m", "observer_tip_error_at_tf_m",
+                  "control_energy_beam_N2m2s", "control_energy_hub_N2m2s", "wall_s"):
+            if k in m:
+                out[f"{p}.{k}"] = _finite(float(m[k]))
+        if "residual_tip_rms_m" in m:
+            out[f"{p}.residual_tip_rms_ft"] = _finite(float(m["residual_tip_rms_m"]) / 0.3048)
+        pk = m.get("peak_torque", {})
+        if pk:
+            out[f"{p}.peak_hub_torque_Nm"] = _finite(float(pk.get("T3", float("nan"))))
+            beam = [v for k, v in pk.items() if k.startswith("Te_")]
+            out[f"{p}.peak_beam_torque_Nm"] = _finite(float(max(beam))) if beam else None
+    if "tip_nrmse" in summary:
+        out["tip_nrmse"] = _finite(float(summary["tip_nrmse"]))
+    d = summary.get("design")
+    if isinstance(d, dict):
+        for k in ("alpha", "beta", "design_wall_s"):
+            if isinstance(d.get(k), (int, float)):
+                out[f"design.{k}"] = _finite(float(d[k]))
+    return out
+
+
+def _diagnostics(res) -> dict:
+    try:
+        from mjslew.analysis import spillover
+    except ImportError:                      # pragma: no cover - the module ships with mjslew
+        return {}
+    return {k: _finite(v) for k, v in spillover.diagnostics(res).items()}
+
+
+def run_point(task: dict) -> dict:
+    """Fly one point and return its row (plus ``"_arrays"`` when trajectories are kept).
+
+    Parameters
+    ----------
+    task : dict
+        ``index`` (int), ``values`` (swept dotted key -> value), ``hash`` (scenario hash),
+        ``scenario`` (:class:`~mjslew.scenario.Scenario`), ``plants`` (tuple of plant names),
+        ``diagnostics`` (bool: spillover diagnostics on the truth plant), ``keep`` (bool: return
+        the sampled tip and time arrays for an npz written by the client).
+
+    Returns
+    -------
+    dict
+        The row: ``point``, the swept values under their dotted keys, ``hash``, ``status``
+        (one of :data:`STATUSES`), ``message``, ``failed_plant`` and ``t_fail`` [s] (diverged),
+        ``condition`` (design_failed), the metrics of :func:`row_metrics`, the spillover
+        diagnostics, ``wall_s`` [s] and ``host``.
+    """
+    from mjslew.errors import DesignConditionError, MjslewError, SimulationError
+    from mjslew.run import run
+    _limit_threads()
+    t0 = time.perf_counter()
+    row = {"point": task["index"], **task["values"], "hash": task["hash"], "status": "ok",
+           "message": "", "failed_plant": None, "t_fail": None, "condition": None}
+    plants = tuple(task["plants"])
+    arrays = None
+    try:
+        res = run(task["scenario"], plants, quiet=True, failures="record",
+                  keep_qpos=bool(task.get("diagnostics", True)) and "mujoco" in plants)
+        row.update(row_metrics(res.summary, plants))
+        if res.failures:
+            name, err = next(iter(res.failures.items()))
+            row.update(status="diverged", failed_plant=name, t_fail=float(err.t), message=str(err))
+        if task.get("diagnostics", True) and "mujoco" in res.trajectories:
+            row.update(_diagnostics(res))
+        if task.get("keep"):
+            arrays = {}
+            for name, tr in res.trajectories.items():
+                arrays[f"{name}_t"], arrays[f"{name}_tip_m"] = tr.t, tr.tip
+    except DesignConditionError as e:
+        row.update(status="design_failed", condition=e.condition, message=str(e))
+    except SimulationError as e:                     # a failure outside the plants' own loop
+        row.update(status="diverged", t_fail=float(e.t), message=str(e))
+    except MjslewError as e:
+        row.update(status="error", message=str(e))
+    except Exception as e:                            # noqa: BLE001 - a sweep row, never a crash
+        row.update(status="error", message=f"{type(e).__name__}: {e}")
+    row["wall_s"] = time.perf_counter() - t0
+    row["host"] = f"{socket.gethostname()}:{os.getpid()}"
+    if arrays is not None:
+        row["_arrays"] = arrays
+    return row
