@@ -239,7 +239,7 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
     executor = executor or ProcessPool()
     with _locked(out, "--out"):
         out.mkdir(parents=True, exist_ok=True)
-        write_text(out / "sweep.toml", sp.source)
+        write_text(out / "sweep.toml", sp.to_toml())
         store = ResultsFile(out / "results.jsonl")
         if store.dropped and not quiet:
             print(f"sweep: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)

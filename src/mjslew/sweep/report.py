@@ -120,6 +120,20 @@ def _uniq(rows, key) -> list:
     return out
 
 
+def _numeric_axis(key: str, xs: list):
+    """Numeric positions of an axis's values, and its label: numbers as they are; layouts
+    (lists of equal length) that differ in one element only by that element (``key[i]``)."""
+    vals = [json.loads(x) for x in xs]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        return [float(v) for v in vals], key
+    if all(isinstance(v, list) for v in vals) and len({len(v) for v in vals}) == 1 and vals[0]:
+        varying = [i for i in range(len(vals[0])) if len({json.dumps(v[i]) for v in vals}) > 1]
+        if len(varying) == 1 and all(isinstance(v[varying[0]], (int, float)) for v in vals):
+            i = varying[0]
+            return [float(v[i]) for v in vals], f"{key}[{i}]"
+    return None, key
+
+
 def _plot_maps(sp, rows, out: Path, metric: str) -> list:
     import matplotlib
     matplotlib.use("Agg")
@@ -147,16 +161,22 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
     elif len(keys) == 1:
         k = keys[0]
         xs = _uniq(rows, k)
-        numeric = all(_num(json.loads(x)) == _num(json.loads(x)) for x in xs)
-        fig, ax = plt.subplots(figsize=(6.4, 4.0))
-        pos = {x: (_num(json.loads(x)) if numeric else i) for i, x in enumerate(xs)}
+        nums, xlabel = _numeric_axis(k, xs)
+        numeric = nums is not None
+        div = [r for r in rows if r.get("status") == "diverged" and r.get("t_fail") is not None]
+        if div:
+            fig, (ax, axd) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True,
+                                          gridspec_kw={"height_ratios": [2, 1]})
+        else:
+            fig, ax = plt.subplots(figsize=(6.4, 4.0))
+        pos = {x: (nums[i] if numeric else i) for i, x in enumerate(xs)}
         for plant, key in pm:
             pts = sorted((pos[json.dumps(r.get(k))], _num(r.get(key)), r.get("status")) for r in rows)
             X = [p[0] for p in pts]
             ax.semilogy(X, [p[1] for p in pts], "o-", label=plant or key)
             for x_, y_, st in pts:
                 if st != "ok":
-                    ax.axvline(x_, color="r", alpha=0.3, lw=6)
+                    ax.axvline(x_, color="r", alpha=0.25, lw=2)
                     ax.annotate(_TAG.get(st, st), (x_, ax.get_ylim()[1]), ha="center", va="top", fontsize=8,
                                 color="r")
         rho = sorted((pos[json.dumps(r.get(k))], _num(r.get("spectral_radius_post"))) for r in rows)
@@ -168,7 +188,15 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
             ax2.legend(loc="lower right", fontsize=7)
         if not numeric:
             ax.set_xticks(range(len(xs)), [_label(json.loads(x)) for x in xs], rotation=30, ha="right", fontsize=7)
-        ax.set_xlabel(k)
+        if div:
+            pts = sorted((pos[json.dumps(r.get(k))], r["t_fail"], r.get("failed_plant") or "?") for r in div)
+            axd.plot([p[0] for p in pts], [p[1] for p in pts], "rv", label="diverged: time of failure")
+            axd.set_ylabel("t of divergence [s]")
+            axd.set_ylim(bottom=0)
+            axd.legend(fontsize=7)
+            axd.set_xlabel(xlabel)
+        else:
+            ax.set_xlabel(xlabel)
         ax.set_ylabel(metric.split(".", 1)[-1])
         ax.legend(fontsize=8, loc="upper left")
         ax.set_title(f"sweep {sp.name}", fontsize=9)

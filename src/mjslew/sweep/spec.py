@@ -93,6 +93,21 @@ class SweepSpec:
     description: str = ""
     source: str = ""
 
+    def to_toml(self) -> str:
+        """The spec as a self-contained sweep file (name and resolved base path included)."""
+        import tomli_w
+        d = {"name": self.name, "description": self.description, "base": self.base,
+             "plants": list(self.plants), "mode": self.mode}
+        if self.metric:
+            d["metric"] = self.metric
+        if self.fixed:
+            d["set"] = {k: _thaw(v) for k, v in self.fixed}
+        if self.axes:
+            d["axes"] = {k: [_thaw(x) for x in v] for k, v in self.axes}
+        if self.mode == "random":
+            d["random"] = {"n": self.n, "seed": self.seed, "ranges": {k: list(r) for k, r in self.ranges}}
+        return tomli_w.dumps(d)
+
     @property
     def keys(self) -> tuple:
         """The swept dotted keys: the axes, then the random ranges."""
