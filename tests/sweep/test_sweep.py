@@ -50,7 +50,8 @@ def _write(tmp_path, text, name="s.toml"):
 
 
 def _strip(rows):
-    return {r["hash"]: {k: v for k, v in r.items() if not k.endswith("wall_s") and k != "host"} for r in rows}
+    return {r["hash"]: {k: v for k, v in r.items()
+                        if not k.endswith("wall_s") and k not in ("host", "worker_peak_rss_MiB")} for r in rows}
 
 
 # -- spec: bad files are one line, exit 2, before any work ------------------------------------

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import socket
+import sys
 import time
 
 __all__ = ["run_point", "row_metrics", "STATUSES", "pin_blas"]
@@ -87,6 +88,16 @@ def _diagnostics(res) -> dict:
     return {k: _finite(v) for k, v in spillover.diagnostics(res).items()}
 
 
+def _peak_rss_mib():
+    """Peak resident memory of this worker process so far [MiB] (None where unknown)."""
+    try:
+        import resource
+    except ImportError:                              # pragma: no cover - not POSIX
+        return None
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return kb / (1024.0 * 1024.0) if sys.platform == "darwin" else kb / 1024.0
+
+
 def run_point(task: dict) -> dict:
     """Fly one point and return its row (plus ``"_arrays"`` when trajectories are kept).
 
@@ -104,7 +115,7 @@ def run_point(task: dict) -> dict:
         The row: ``point``, the swept values under their dotted keys, ``hash``, ``status``
         (one of :data:`STATUSES`), ``message``, ``failed_plant`` and ``t_fail`` [s] (diverged),
         ``condition`` (design_failed), the metrics of :func:`row_metrics`, the spillover
-        diagnostics, ``wall_s`` [s] and ``host``.
+        diagnostics, ``wall_s`` [s], ``host`` (host:pid) and ``worker_peak_rss_MiB``.
     """
     from mjslew.errors import DesignConditionError, MjslewError, SimulationError
     from mjslew.run import run
@@ -137,6 +148,7 @@ def run_point(task: dict) -> dict:
         row.update(status="error", message=f"{type(e).__name__}: {e}")
     row["wall_s"] = time.perf_counter() - t0
     row["host"] = f"{socket.gethostname()}:{os.getpid()}"
+    row["worker_peak_rss_MiB"] = _peak_rss_mib()
     if arrays is not None:
         row["_arrays"] = arrays
     return row
