@@ -5,13 +5,11 @@ BLAS pinned to one thread in every worker, so any difference is nondeterminism (
 round-off.  Wall times and the worker's host:pid are excluded (they are measurements).
 """
 
-import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest

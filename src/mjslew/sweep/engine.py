@@ -15,7 +15,6 @@ shared disk and a killed sweep keeps every row that finished.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time

@@ -33,7 +33,7 @@ import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import get_type_hints
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -224,7 +224,7 @@ def load(source: str) -> SweepSpec:
     if mode == "zip":
         lens = {k: len(v) for k, v in axes.items()}
         if len(set(lens.values())) > 1:
-            raise ScenarioError(f"axes: mode = 'zip' needs equal-length axes, got "
+            raise ScenarioError("axes: mode = 'zip' needs equal-length axes, got "
                                 + ", ".join(f"{k}: {n_}" for k, n_ in lens.items()))
     dup = set(axes) & set(ranges)
     if dup:
