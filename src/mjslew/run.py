@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from mjslew import budget, maneuvers
 from mjslew.analysis.compare import summary
+from mjslew.controllers import loop as loop_effects
 from mjslew.errors import SimulationError
 from mjslew.controllers import PlantContext, make as make_controller, resolve as resolve_controller
 from mjslew.model import mjcf
@@ -14,7 +15,7 @@ from mjslew.plants.common import time_grid
 from mjslew.plants.layout import InputLayout, MeasurementLayout
 from mjslew.progress import Progress, phase
 
-__all__ = ["RunResult", "run", "PLANTS"]
+__all__ = ["RunResult", "run", "truth_chain", "PLANTS"]
 
 PLANTS = tuple(PLANT_TYPES)              # ("linear", "mujoco")
 
@@ -29,6 +30,27 @@ class RunResult:
     design: object = None       # compensator Design of a closed-loop scenario
     controller: object = None   # the Controller that flew the plants (closed loop)
     failures: dict = None       # plant name -> SimulationError, when run(..., failures="record")
+
+
+def truth_chain(s):
+    """The MuJoCo chain of scenario ``s``: nominal, or with the ``[truth]`` scales applied.
+
+    A perturbed chain (model error for robustness studies) is built from the scaled beam.EI,
+    beam.rho, beam.zeta and hub.inertia on the *nominal* chain's timestep, so both plants and
+    the design share one time grid; everything else (design, feedforward, linear model) keeps
+    the nominal parameters.
+    """
+    import dataclasses
+    nominal = mjcf.build(s)
+    tr = s.truth
+    if tr is None or all(getattr(tr, k) == 1.0 for k in ("EI_scale", "rho_scale", "zeta_scale",
+                                                         "hub_inertia_scale")):
+        return nominal
+    beam = dataclasses.replace(s.beam, EI=s.beam.EI * tr.EI_scale, rho=s.beam.rho * tr.rho_scale,
+                               zeta=s.beam.zeta * tr.zeta_scale)
+    hub = dataclasses.replace(s.hub, inertia=s.hub.inertia * tr.hub_inertia_scale)
+    mj = dataclasses.replace(s.mujoco, timestep=nominal.timestep)
+    return mjcf.build(s.replace(beam=beam, hub=hub, mujoco=mj, truth=None))
 
 
 def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
@@ -53,7 +75,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     ctl_kind = s.controller.kind if s.controller is not None else None
     if ctl_kind is not None:
         resolve_controller(ctl_kind)                    # a bad kind or file fails before any work
-    chain = mjcf.build(s)
+    chain = truth_chain(s)
     m = chain.model
     est = budget.estimate_run(s, chain.timestep, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
                               n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt)
@@ -65,12 +87,15 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     trajs, qpos = {}, None
     ctl = None
     if s.controller is not None:
-        ctx = PlantContext(scenario=s, maneuver=man, dt=grid.dt,
+        k = loop_effects.sample_steps(s.loop, grid.dt)          # sampled-data: designed for k dt
+        ctx = PlantContext(scenario=s, maneuver=man, dt=k * grid.dt,
                            layout=MeasurementLayout(len(s.sensors.positions)),
                            inputs=InputLayout(len(s.actuators.positions)), I_C=I_C)
         what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
         with phase("design", what, quiet=quiet):
             ctl = make_controller(s, ctx)
+        if loop_effects.active(s.loop):
+            ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt)
     failed = {}
     for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
         plant = PLANT_TYPES[name](s, chain)

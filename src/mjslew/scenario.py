@@ -29,7 +29,7 @@ import tomli_w
 
 __all__ = [
     "ScenarioError", "Hub", "Beam", "Maneuver", "MujocoSettings", "ModelSettings",
-    "Placement", "Reference", "Compensator", "Controller", "RiccatiDemo", "Scenario",
+    "Placement", "Reference", "Compensator", "Controller", "RiccatiDemo", "Truth", "Loop", "Scenario",
     "builtin_names", "load", "parse_override", "validate",
 ]
 
@@ -151,6 +151,40 @@ class Controller:
 
 
 @dataclass(frozen=True)
+class Truth:
+    """Model error: the truth plant (MuJoCo chain) built from scaled parameters (robustness).
+
+    The design, the feedforward and the linear model keep the nominal values; only the MuJoCo
+    chain is built from beam.EI x EI_scale, beam.rho x rho_scale, beam.zeta x zeta_scale and
+    hub.inertia x hub_inertia_scale, on the nominal chain's timestep.
+    """
+    EI_scale: float = 1.0                    # [-]
+    rho_scale: float = 1.0                   # [-]
+    zeta_scale: float = 1.0                  # [-]
+    hub_inertia_scale: float = 1.0           # [-]
+
+
+@dataclass(frozen=True)
+class Loop:
+    """What lies between the plant and the controller (robustness studies); defaults: ideal.
+
+    Sensor noise is white, per channel group, seeded; the delay holds the measurement back by
+    whole physics steps; the roll-off low-pass filters the beam sensor channels; the controller
+    may run at a lower rate than the physics with a zero-order hold; beam torques saturate.
+    """
+    noise_angle: float = 0.0                 # [rad]   sigma on hub-angle and beam-angle channels
+    noise_rate: float = 0.0                  # [rad/s] sigma on hub-rate and beam-rate channels
+    noise_position: float = 0.0              # [m]     sigma on the mass-centre position channels
+    noise_velocity: float = 0.0              # [m/s]   sigma on the mass-centre velocity channels
+    seed: int = 0                            # seed of the noise (numpy default_rng)
+    delay_steps: int = 0                     # measurement delay [physics steps]
+    rolloff_hz: float = 0.0                  # [Hz] low-pass corner on the beam sensor channels; 0: none
+    rolloff_order: int = 1                   # 1 or 2 (2: critically damped pair)
+    sample_hz: float = 0.0                   # [Hz] controller rate with zero-order hold; 0: every physics step
+    beam_torque_limit: float = 0.0           # [N m] |T_e| limit per beam actuator; 0: none
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     hub: Hub
@@ -165,6 +199,8 @@ class Scenario:
     compensator: Compensator = field(default_factory=Compensator)
     controller: Optional[Controller] = None
     riccati_demo: Optional[RiccatiDemo] = None
+    truth: Optional[Truth] = None
+    loop: Optional[Loop] = None
 
     # -- derived rigid-body properties (SI) ---------------------------------
     @property
@@ -431,11 +467,40 @@ def validate(s: Scenario) -> Scenario:
             raise ScenarioError(f"reference.{key} = {v!r}: must be a finite number >= 0 (0: not given)")
     if s.riccati_demo is not None:
         _validate_demo(s.riccati_demo)
+    if s.truth is not None:
+        for key in ("EI_scale", "rho_scale", "hub_inertia_scale"):
+            v = getattr(s.truth, key)
+            if not (0.1 <= v <= 10.0):
+                raise ScenarioError(f"truth.{key} = {v!r}: must lie in [0.1, 10] (a scale on the nominal value)")
+        if not (0.0 <= s.truth.zeta_scale and s.beam.zeta * s.truth.zeta_scale < 1.0):
+            raise ScenarioError(f"truth.zeta_scale = {s.truth.zeta_scale!r}: must be >= 0 with "
+                                f"beam.zeta x scale < 1 (beam.zeta = {s.beam.zeta!r})")
+    if s.loop is not None:
+        _validate_loop(s)
     if s.controller is not None:
         if not s.controller.kind.strip():
             raise ScenarioError("controller.kind = '': must name a registered controller, FILE.py:Name "
                                 "or module:Name (resolved when the run starts)")
     return s
+
+
+def _validate_loop(s: "Scenario") -> None:
+    lp = s.loop
+    for key in ("noise_angle", "noise_rate", "noise_position", "noise_velocity", "rolloff_hz", "sample_hz",
+                "beam_torque_limit"):
+        v = getattr(lp, key)
+        if not (v >= 0 and math.isfinite(v)):
+            raise ScenarioError(f"loop.{key} = {v!r}: must be a finite number >= 0 (0: off)")
+    if lp.seed < 0:
+        raise ScenarioError(f"loop.seed = {lp.seed!r}: must be a non-negative integer")
+    if not (0 <= lp.delay_steps <= 10_000):
+        raise ScenarioError(f"loop.delay_steps = {lp.delay_steps!r}: must lie in 0..10000 physics steps")
+    if lp.rolloff_order not in (1, 2):
+        raise ScenarioError(f"loop.rolloff_order = {lp.rolloff_order!r}: must be 1 or 2")
+    if s.controller is None and any(getattr(lp, k) for k in ("noise_angle", "noise_rate", "noise_position",
+                                                               "noise_velocity", "delay_steps", "rolloff_hz",
+                                                               "sample_hz", "beam_torque_limit")):
+        raise ScenarioError("loop: acts between plant and controller; add a [controller] table (closed loop)")
 
 
 def _validate_demo(d: "RiccatiDemo") -> None:
