@@ -20,7 +20,7 @@ PLANT_KEYS = {
     "tip_at_tf_m": "m", "tip_at_tf_ft": "ft",
     "tip_at_t1_m": "m", "tip_at_t1_ft": "ft",
     "tip_at_th_m": "m", "tip_at_th_ft": "ft",
-    "residual_tip_rms_m": "m",
+    "residual_tip_rms_m": "m", "settling_time_s": "s",
     "sim_time_s": "s", "wall_s": "s",
     "peak_torque": "N or N m",
     "control_energy_beam_N2m2s": "N^2 m^2 s", "control_energy_hub_N2m2s": "N^2 m^2 s",
@@ -62,6 +62,9 @@ def test_tip_numbers_in_metres_and_feet(fig6, plant):
     assert sm["tip_at_th_m"] == pytest.approx([tip[i1], tip[i_f]], rel=1e-12)
     post = t >= man.tf - 1e-12
     assert sm["residual_tip_rms_m"] == pytest.approx(np.sqrt(np.mean(tip[post] ** 2)), rel=1e-12)
+    # settling: the sample after the last one with |tip| >= 0.01 ft (README), in seconds
+    last_out = max(i for i in range(len(t)) if abs(tip[i]) >= 0.01 * FOOT_M)
+    assert last_out < len(t) - 1 and sm["settling_time_s"] == t[last_out + 1]
     # every *_ft is the *_m value in international feet
     for k in ("max_abs_tip", "tip_at_t1", "tip_at_tf"):
         assert sm[k + "_ft"] == pytest.approx(sm[k + "_m"] / FOOT_M, rel=1e-12), k

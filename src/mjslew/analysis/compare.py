@@ -7,7 +7,23 @@ import numpy as np
 from mjslew.trajectory import Trajectory
 from mjslew.units import m_to_ft
 
-__all__ = ["metrics", "tip_nrmse", "summary"]
+__all__ = ["metrics", "tip_nrmse", "summary", "settling_time", "SETTLE_TOL_M"]
+
+SETTLE_TOL_M = 0.01 * 0.3048     # [m] settling band of the tip: 0.01 ft (issue-12 comparisons)
+
+
+def settling_time(t, tip, tol: float = SETTLE_TOL_M) -> float:
+    """First time [s] after which |tip| [m] stays within ``tol`` [m] to the end; NaN if it never does.
+
+    The answer is a sample time: the sample after the last one outside the band (t[0] if
+    the tip never leaves it).  A run whose last sample is outside has not settled (NaN).
+    """
+    out = np.flatnonzero(np.abs(np.asarray(tip)) >= tol)
+    if out.size == 0:
+        return float(t[0])
+    if out[-1] == len(t) - 1:
+        return float("nan")
+    return float(t[out[-1] + 1])
 
 
 def _rms(x) -> float:
@@ -25,6 +41,7 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
         "tip_at_tf_m": float(tr.tip[i_tf]),
         "tip_at_tf_ft": float(m_to_ft(tr.tip[i_tf])),
         "residual_tip_rms_m": _rms(tr.tip[post]),
+        "settling_time_s": settling_time(tr.t, tr.tip),
         "sim_time_s": tr.duration,
         "wall_s": float(tr.meta.get("wall_s", float("nan"))),
     }

@@ -7,13 +7,13 @@ import signal
 import sys
 
 from mjslew import scenario as scn
-from mjslew.cli import design, figures, model, modes, render, run, scenarios, sweep, validity
+from mjslew.cli import compare, design, figures, model, modes, render, run, scenarios, sweep, validity
 from mjslew.cli.common import UserError
 from mjslew.errors import MjslewError
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = (scenarios, modes, model, run, render, validity, figures, design, sweep)
+_COMMANDS = (scenarios, modes, model, run, render, validity, figures, design, sweep, compare)
 
 
 def build_parser() -> argparse.ArgumentParser:

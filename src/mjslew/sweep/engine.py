@@ -26,9 +26,9 @@ from mjslew.sweep import spec as specmod
 from mjslew.sweep.results import ResultsFile, write_table
 from mjslew.sweep.worker import pin_blas, run_point
 
-__all__ = ["ProcessPool", "DaskCluster", "Outcome", "plan", "run_sweep", "SWEEP_FILES"]
+__all__ = ["ProcessPool", "DaskCluster", "Outcome", "plan", "run_sweep", "execute", "SWEEP_FILES"]
 
-SWEEP_FILES = ("sweep.toml", "results.jsonl")
+SWEEP_FILES = ("sweep.toml", "compare.toml", "results.jsonl")
 
 
 class ProcessPool:
@@ -150,6 +150,10 @@ def plan(sp, out, *, retry_failed: bool = False):
         hash, finished ones skipped, non-ok ones rerun with ``retry_failed``); hash -> last row.
     """
     pts = specmod.points(sp)
+    return (pts, *_todo(pts, out, retry_failed))
+
+
+def _todo(pts, out, retry_failed):
     path = Path(out) / "results.jsonl"
     latest = ResultsFile(path).latest() if path.exists() else {}
     todo, seen = [], set()
@@ -160,7 +164,7 @@ def plan(sp, out, *, retry_failed: bool = False):
         r = latest.get(p.hash)
         if r is None or (retry_failed and r.get("status") != "ok"):
             todo.append(p)
-    return pts, todo, latest
+    return todo, latest
 
 
 def _check_out(out: Path) -> None:
@@ -174,8 +178,8 @@ def _check_out(out: Path) -> None:
 
 
 class _Progress:
-    def __init__(self, total, before, quiet, every_s=5.0):
-        self.total, self.before, self.quiet, self.every_s = total, before, quiet, every_s
+    def __init__(self, total, before, quiet, every_s=5.0, label="sweep"):
+        self.total, self.before, self.quiet, self.every_s, self.label = total, before, quiet, every_s, label
         self.done = self.bad = 0
         self.t0 = time.perf_counter()
         self.last = -1e300
@@ -195,7 +199,7 @@ class _Progress:
         from mjslew.progress import format_s
         rem = (self.total - self.done) / (self.rate() / 60.0) if self.done else float("nan")
         extra = f" (+{self.before} done before)" if self.before else ""
-        print(f"sweep: {self.done}/{self.total} points{extra}, {self.bad} not ok, "
+        print(f"{self.label}: {self.done}/{self.total} points{extra}, {self.bad} not ok, "
               f"{self.rate():.1f} runs/min, elapsed {format_s(now - self.t0)}, ETA {format_s(rem)}",
               file=sys.stderr, flush=True)
 
@@ -210,9 +214,9 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
     sp : SweepSpec
         From :func:`mjslew.sweep.spec.load`.
     out : str or os.PathLike
-        Sweep folder: ``sweep.toml`` (the file as given), ``results.jsonl`` (a row per finished
-        point, appended durably), ``results.parquet`` (or ``.csv``) and the report at the end,
-        ``trajectories/point-NNNN.npz`` with ``keep_trajectories``.
+        Sweep folder: ``sweep.toml`` (the spec, self-contained), ``results.jsonl`` (a row per
+        finished point, appended durably), ``results.parquet`` (or ``.csv``) and the report at
+        the end, ``trajectories/point-NNNN.npz`` with ``keep_trajectories``.
     executor : ProcessPool or DaskCluster, optional
         Default: a process pool with one worker per core.
     retry_failed : bool
@@ -226,8 +230,42 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
     -------
     Outcome
     """
+    pts = specmod.points(sp)                                      # every point validated first
+
+    def finish(rows, out_dir):
+        if report and rows:
+            from mjslew.sweep.report import write_report
+            return write_report(sp, rows, out_dir)
+        return None
+    return execute(pts, out, plants=sp.plants, label=f"sweep {sp.name}", files={"sweep.toml": sp.to_toml()},
+                   executor=executor, retry_failed=retry_failed, limit=limit, quiet=quiet,
+                   keep_trajectories=keep_trajectories, diagnostics=diagnostics, finish=finish)
+
+
+def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_failed: bool = False,
+            limit: int | None = None, quiet: bool = False, keep_trajectories: bool = False,
+            diagnostics: bool = True, finish=None) -> Outcome:
+    """Run resolved points into ``out``: skip finished ones, append each row as it arrives.
+
+    Parameters
+    ----------
+    pts : list of Point
+        Resolved points (:class:`mjslew.sweep.spec.Point`: index, values, scenario, hash).
+    plants : tuple of str
+        Plants flown at every point.
+    label : str
+        Name in the progress lines.
+    files : dict
+        File name -> text written into ``out`` first (the spec that regenerates the points).
+    finish : callable, optional
+        ``finish(rows, out) -> Path``: writes the report while the folder is still locked.
+
+    Returns
+    -------
+    Outcome
+    """
     out = Path(out)
-    pts, todo, latest = plan(sp, out, retry_failed=retry_failed)   # every point validated first
+    todo, latest = _todo(pts, out, retry_failed)
     if limit is not None:
         if limit < 1:
             raise ScenarioError(f"--limit = {limit}: must be >= 1")
@@ -238,18 +276,19 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
     executor = executor or ProcessPool()
     with _locked(out, "--out"):
         out.mkdir(parents=True, exist_ok=True)
-        write_text(out / "sweep.toml", sp.to_toml())
+        for name, text in files.items():
+            write_text(out / name, text)
         store = ResultsFile(out / "results.jsonl")
         if store.dropped and not quiet:
-            print(f"sweep: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
+            print(f"{label}: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
         distinct = len({p.hash for p in pts})
         running = {p.hash for p in todo}
         before = sum(1 for h in {p.hash for p in pts} if h in latest and h not in running)
         if not quiet:
-            print(f"sweep {sp.name}: {len(pts)} points ({distinct} distinct scenarios), "
+            print(f"{label}: {len(pts)} points ({distinct} distinct scenarios), "
                   f"{len(todo)} to run on {executor.name}", file=sys.stderr)
-        prog = _Progress(len(todo), before, quiet)
-        tasks = [dict(index=p.index, values=p.values, hash=p.hash, scenario=p.scenario, plants=sp.plants,
+        prog = _Progress(len(todo), before, quiet, label=label.split()[0])
+        tasks = [dict(index=p.index, values=p.values, hash=p.hash, scenario=p.scenario, plants=tuple(plants),
                       diagnostics=diagnostics, keep=keep_trajectories) for p in todo]
         t0 = time.perf_counter()
         if tasks:
@@ -264,10 +303,7 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
         wall = time.perf_counter() - t0
         rows = [latest[p.hash] | {"point": p.index, **p.values} for p in pts if p.hash in latest]
         table_path = write_table(rows, out) if rows else None
-        report_path = None
-        if report and rows:
-            from mjslew.sweep.report import write_report
-            report_path = write_report(sp, rows, out)
+        report_path = finish(rows, out) if finish is not None else None
     n_bad = sum(1 for r in rows if r.get("status") != "ok")
     return Outcome(total=len(pts), skipped=len(pts) - len(todo), ran=len(todo), not_ok=n_bad, rows=rows,
                    wall_s=wall, runs_per_min=60.0 * len(todo) / wall if wall > 0 and todo else float("nan"),

@@ -59,7 +59,7 @@ def row_metrics(summary: dict, plants) -> dict:
         if m is None:
             continue
         for k in ("max_abs_tip_ft", "tip_at_tf_ft", "tip_at_t1_ft", "residual_tip_rms_m",
-                  "observer_tip_error_at_t1_m", "observer_tip_error_at_tf_m",
+                  "observer_tip_error_at_t1_m", "observer_tip_error_at_tf_m", "settling_time_s",
                   "control_energy_beam_N2m2s", "control_energy_hub_N2m2s", "wall_s"):
             if k in m:
                 out[f"{p}.{k}"] = _finite(float(m[k]))

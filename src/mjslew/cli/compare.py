@@ -1,0 +1,54 @@
+"""``mjslew compare``: baselines and the paper's compensator on both plants, one table and a figure."""
+
+from __future__ import annotations
+
+
+def cmd_compare(args):
+    """Fly every method (or ``--methods``) on both plants and write ``DIR/compare.md`` (``mjslew compare``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``scenario``, ``set``, ``out``, ``methods`` (comma list or None: all registered),
+        ``band`` (relative EI error of the robustness band, 0: off), executor options, ``quiet``.
+
+    Returns
+    -------
+    int
+        0 (methods that diverge or fail are rows with their status in the table).
+    """
+    from mjslew.cli.common import UserError
+    from mjslew.cli.sweep import _executor
+    from mjslew.sweep import compare
+    if args.list:
+        for m in compare.METHODS:
+            print(f"{m:22s} {'available' if m in compare.available_methods() else 'not registered here'}")
+        return 0
+    if not args.out:
+        raise UserError("compare: --out DIR is required")
+    methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
+    compare.points(args.scenario, args.set or [], methods, args.band)        # every point checked first
+    o = compare.run_compare(args.scenario, args.out, overrides=args.set or [], methods=methods, band=args.band,
+                            executor=_executor(args), quiet=args.quiet)
+    if not args.quiet:
+        print(f"compare: {o.total} runs ({o.ran} now, {o.skipped} done before, {o.not_ok} not ok); "
+              f"wrote {args.out}/compare.md, compare.png, results.jsonl")
+    return 0
+
+
+def add_parser(sub):
+    """Add ``compare`` to an argparse subparsers object."""
+    from mjslew.cli.common import add_scenario_args
+    q = sub.add_parser("compare", help="baselines vs the paper's compensator on both plants (table + figure)")
+    add_scenario_args(q)
+    q.add_argument("--out", help="folder for compare.md, compare.png and the rows (resumable)")
+    q.add_argument("--methods", help="comma-separated subset (see --list)")
+    q.add_argument("--list", action="store_true", help="list the methods and exit")
+    q.add_argument("--band", type=float, default=0.1,
+                   help="robustness band: truth beam.EI x (1 -+ BAND), 0 to skip (default 0.1)")
+    q.add_argument("--workers", type=int, help="local process pool size (default: one per core)")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address")
+    q.add_argument("--dask-local", type=int, metavar="N", help="Dask LocalCluster with N workers")
+    q.add_argument("--quiet", action="store_true", help="no progress output")
+    q.set_defaults(func=cmd_compare)
+    return q
