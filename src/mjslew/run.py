@@ -95,7 +95,8 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         with phase("design", what, quiet=quiet):
             ctl = make_controller(s, ctx)
         if loop_effects.active(s.loop):
-            ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt)
+            ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt,
+                                           Cy=ctx.linear_plant.Cy if s.loop.modal_filter_modes else None)
     failed = {}
     for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
         plant = PLANT_TYPES[name](s, chain)

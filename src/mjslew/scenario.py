@@ -182,6 +182,7 @@ class Loop:
     rolloff_order: int = 1                   # 1 or 2 (2: critically damped pair)
     sample_hz: float = 0.0                   # [Hz] controller rate with zero-order hold; 0: every physics step
     beam_torque_limit: float = 0.0           # [N m] |T_e| limit per beam actuator; 0: none
+    modal_filter_modes: int = 0              # fit beam sensor channels on rigid + this many modes' shapes; 0: off
 
 
 @dataclass(frozen=True)
@@ -497,9 +498,16 @@ def _validate_loop(s: "Scenario") -> None:
         raise ScenarioError(f"loop.delay_steps = {lp.delay_steps!r}: must lie in 0..10000 physics steps")
     if lp.rolloff_order not in (1, 2):
         raise ScenarioError(f"loop.rolloff_order = {lp.rolloff_order!r}: must be 1 or 2")
+    if not (0 <= lp.modal_filter_modes <= s.model.n_modes):
+        raise ScenarioError(f"loop.modal_filter_modes = {lp.modal_filter_modes!r}: must lie in 0..model.n_modes "
+                            f"= {s.model.n_modes} (0: off)")
+    if lp.modal_filter_modes and len(s.sensors.positions) <= lp.modal_filter_modes + 1:
+        raise ScenarioError(f"loop.modal_filter_modes = {lp.modal_filter_modes}: needs more sensor pairs than "
+                            f"modes + 1 = {lp.modal_filter_modes + 1} (got {len(s.sensors.positions)}); with fewer "
+                            "the fit keeps everything")
     if s.controller is None and any(getattr(lp, k) for k in ("noise_angle", "noise_rate", "noise_position",
                                                                "noise_velocity", "delay_steps", "rolloff_hz",
-                                                               "sample_hz", "beam_torque_limit")):
+                                                               "sample_hz", "beam_torque_limit", "modal_filter_modes")):
         raise ScenarioError("loop: acts between plant and controller; add a [controller] table (closed loop)")
 
 

@@ -129,3 +129,31 @@ def test_loop_and_truth_runs_are_reproducible_and_bad_values_refused():
             scenario.load("paper-fig6", [bad])
     with pytest.raises(scenario.ScenarioError, match="controller"):
         scenario.load("paper-fig2", ["loop.noise_angle=1e-3"])      # open loop: nothing to disturb
+
+
+def test_modal_filter_keeps_modeled_shapes_and_removes_the_rest():
+    from mjslew.controllers import PlantContext
+    from mjslew.maneuvers import from_scenario
+    s = scenario.load("paper-fig6", ["loop.modal_filter_modes=7"])
+    lay, inp = MeasurementLayout(len(s.sensors.positions)), InputLayout(len(s.actuators.positions))
+    ctx = PlantContext(scenario=s, maneuver=from_scenario(s), dt=1e-3, layout=lay, inputs=inp, I_C=s.inertia_cm)
+    Cy = ctx.linear_plant.Cy
+    rec = Recorder(inp.size)
+    w = LoopEffects(rec, s.loop, lay, inp, 1e-3, Cy=Cy)
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(Cy.shape[1])
+    y_model = Cy @ x                                   # what the 7-mode model can produce
+    w.step(0.0, y_model)
+    # a projector leaves its range alone: round-off of a 16 x 8 pinv (cond ~1e2), so 1e-10
+    assert np.allclose(rec.seen[-1][1], y_model, rtol=0, atol=1e-10 * np.abs(y_model).max())
+    # a residual pattern orthogonal to every modeled slope shape is removed entirely
+    Cm = Cy[np.arange(lay.size)[lay.sen_ang]][:, np.any(Cy[np.arange(lay.size)[lay.sen_ang]] != 0, axis=0)]
+    q, _ = np.linalg.qr(Cm, mode="complete")
+    resid = q[:, Cm.shape[1]]                          # a unit vector orthogonal to span(C_M)
+    y = y_model.copy()
+    y[lay.sen_ang] += resid
+    y[lay.sen_rate] += 2 * resid
+    w.step(1e-3, y)
+    assert np.allclose(rec.seen[-1][1], y_model, atol=1e-10)
+    with pytest.raises(scenario.ScenarioError, match="modal_filter_modes"):
+        scenario.load("paper-fig7", ["loop.modal_filter_modes=4"])     # 4 pairs <= 4 + 1

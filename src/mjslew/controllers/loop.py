@@ -11,7 +11,12 @@ The ``[loop]`` table of a scenario (:class:`mjslew.scenario.Loop`) wraps any con
 3. a delay of ``delay_steps`` physics steps (the controller sees y(t - k dt); zeros before);
 4. sampled-data control: the controller runs every ``k = round(1 / (sample_hz dt))`` steps,
    designed for that period (the run builds it with ``ctx.dt = k dt``), its u held meanwhile;
-5. beam-torque saturation: each T_e clipped to +-``beam_torque_limit``.
+5. beam-torque saturation: each T_e clipped to +-``beam_torque_limit``;
+
+and, with ``modal_filter_modes = n``, before everything the beam sensor angles (and rates)
+are replaced by their least-squares fit on the rigid rotation and the first n elastic modes'
+slope shapes (the sensor rows of the model's C_y, eq. 1), which removes what the other modes
+put into a dense array (a modal filter; it needs more sensor pairs than n + 1).
 
 The wrapper has no compiled form, so on MuJoCo the loop runs the Python callback (the paper's
 compensator step inside it is still the compiled one).
@@ -30,7 +35,7 @@ def active(lp) -> bool:
     """True when a ``[loop]`` table changes anything (an all-default table is the ideal loop)."""
     return lp is not None and any(getattr(lp, k) for k in (
         "noise_angle", "noise_rate", "noise_position", "noise_velocity", "delay_steps", "rolloff_hz",
-        "sample_hz", "beam_torque_limit"))
+        "sample_hz", "beam_torque_limit", "modal_filter_modes"))
 
 
 def sample_steps(lp, dt: float) -> int:
@@ -53,10 +58,21 @@ class LoopEffects:
         Named slices of y and u (:mod:`mjslew.plants.layout`).
     dt : float
         Physics step [s].
+    Cy : np.ndarray, optional
+        The model's measurement matrix (:attr:`mjslew.plants.linear.LinearPlant.Cy`), for
+        ``modal_filter_modes``.
     """
 
-    def __init__(self, inner, loop, layout, inputs, dt: float):
+    def __init__(self, inner, loop, layout, inputs, dt: float, Cy=None):
         self.inner, self.loop, self.dt = inner, loop, float(dt)
+        self.P = None
+        if loop.modal_filter_modes:
+            if Cy is None:
+                raise ValueError("modal_filter_modes needs the model's C_y")
+            rows = np.arange(layout.size)[layout.sen_ang]
+            cols = np.flatnonzero(np.any(Cy[rows] != 0.0, axis=0))     # v3, then v_e (modes 1..N)
+            Cm = Cy[np.ix_(rows, cols[:1 + loop.modal_filter_modes])]
+            self.P = Cm @ np.linalg.pinv(Cm)                          # orthogonal projector on span(C_M)
         self.k = sample_steps(loop, dt)
         n = layout.size
         sigma = np.zeros(n)
@@ -71,6 +87,7 @@ class LoopEffects:
         self.beam_rows = np.r_[np.arange(n)[layout.sen_ang], np.arange(n)[layout.sen_rate]]
         self.a = 1.0 - math.exp(-2.0 * math.pi * loop.rolloff_hz * dt) if loop.rolloff_hz > 0 else 0.0
         self.beam_u = inputs.beam
+        self.ang, self.rate = layout.sen_ang, layout.sen_rate
         self.n_y = n
         self.reset()
 
@@ -87,6 +104,9 @@ class LoopEffects:
     def step(self, t: float, y: np.ndarray) -> np.ndarray:
         """u at physics time t [s] from the true measurement y (layout units: m, rad, m/s, rad/s)."""
         y = np.array(y, dtype=float)
+        if self.P is not None:
+            y[self.ang] = self.P @ y[self.ang]
+            y[self.rate] = self.P @ y[self.rate]
         if self.sigma.any():
             y += self.sigma * self.rng.standard_normal(self.n_y)
         if self.a:
