@@ -60,7 +60,7 @@ from mjslew.model import mjcf
 __all__ = ["SpilloverModes", "spillover_modes", "modeled_order", "modal_coordinates", "modal_energy",
            "energy_fractions", "qvel_from_qpos", "actuator_columns", "sensor_rows", "spillover_index",
            "observation_index", "residual_flexibility", "rigid_nominal", "linearise_truth",
-           "measurement_jacobian", "rotating_frame", "compensator_maps", "closed_loop_matrix",
+           "measurement_jacobian", "rotating_frame", "truth_maps", "compensator_maps", "closed_loop_matrix",
            "predicted_stability", "stability", "diagnostics", "scenario_diagnostics", "ROW_KEYS"]
 
 # the row keys of diagnostics(), always all present (NaN where not applicable)
@@ -459,13 +459,21 @@ def _radius(Mcl) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(Mcl))))
 
 
-def predicted_stability(chain, controller, maneuver, t: float, *, I_C: float) -> float:
-    """Spectral radius of the sampled closed loop frozen at time t [s] (dimensionless).
+def truth_maps(chain, maneuver, t: float, *, I_C: float):
+    """The truth plant's physics step from t to t + dt [s], linearised, in the commanded frame.
 
-    The plant is linearised about the rigid commanded motion at t (:func:`rigid_nominal`,
-    feedforward I_C Omega0'(t) [N m] on T3) in the commanded frame (:func:`rotating_frame`
-    at t and t + dt); the compensator's step from t to t + dt (:func:`compensator_maps`).
-    For t >= t_f this is the exact small-motion stability of the loop at rest.
+    Linearised about the rigid commanded motion at t (:func:`rigid_nominal`, feedforward
+    I_C Omega0'(t) [N m] on T3) by :func:`linearise_truth`, then expressed in the commanded
+    frame, xi = T^-1 delta x (:func:`rotating_frame` at t and at t + dt):
+        xi_{k+1} = A_r xi_k + B_r u_k,   y_k = C_y xi_k,
+        A_r = T(t + dt)^-1 A T(t),  B_r = T(t + dt)^-1 B,  C_y = L_s(t) C_s T(t),
+    u = [T1, T2, T3, T_e] (the compensator's inputs) and y the measurement
+    (:func:`measurement_jacobian`).  For a uniformly turning nominal these do not depend on
+    theta0.  ``I_C``: inertia about the mass centre [kg m^2].
+
+    Returns
+    -------
+    A_r (2nv, 2nv), B_r (2nv, 3 + p) [per N, N m], C_y (ny, 2nv).
     """
     m = chain.model
     dt = m.opt.timestep
@@ -478,8 +486,18 @@ def predicted_stability(chain, controller, maneuver, t: float, *, I_C: float) ->
     A, B, Cs, _ = linearise_truth(chain, q, v, ctrl)
     T0, T1 = rotating_frame(chain, th0, W), rotating_frame(chain, th1, W1)
     T1inv = np.linalg.inv(T1)
-    Ar, Br = T1inv @ A @ T0, T1inv @ B[:, acts]
-    Cy = measurement_jacobian(chain, th0, W) @ Cs @ T0
+    return T1inv @ A @ T0, T1inv @ B[:, acts], measurement_jacobian(chain, th0, W) @ Cs @ T0
+
+
+def predicted_stability(chain, controller, maneuver, t: float, *, I_C: float) -> float:
+    """Spectral radius of the sampled closed loop frozen at time t [s] (dimensionless).
+
+    The plant's step from t to t + dt (:func:`truth_maps`) closed by the compensator's step
+    from t to t + dt (:func:`compensator_maps`) as in :func:`closed_loop_matrix`.  For
+    t > t_f this is the exact small-motion stability of the loop at rest.
+    """
+    dt = chain.model.opt.timestep
+    Ar, Br, Cy = truth_maps(chain, maneuver, t, I_C=I_C)
     F, G, H, J = compensator_maps(controller, t, t + dt)
     return _radius(closed_loop_matrix(Ar, Br, Cy, F, G, H, J))
 
