@@ -356,3 +356,37 @@ def test_diagnostics_row_of_a_short_closed_loop_run():
     again = sp.scenario_diagnostics(s, chain=res.chain, controller=res.controller)
     for k in ("spectral_radius_post", "spectral_radius_t1", "control_spillover", "observation_spillover"):
         assert row[k] == again[k]
+
+
+def test_fig3_predicted_post_instability_is_what_mujoco_does():
+    """paper-fig3 (4 modeled = 4 controlled modes, 12 residual) is predicted unstable after t_f
+    by one pole pair: measured +1.69 1/s at 73.4 Hz.  Flown on MuJoCo 1.8 s past t_f, the beam
+    torques grow at that frequency (measured 73.2-73.3 Hz, 1.48-1.56 1/s on the four
+    actuators), before a large-amplitude limit cycle (~130 N m) takes over after ~7 s."""
+    from mjslew.run import run
+    s = scenario.load("paper-fig3", ["maneuver.post_s=1.8"])
+    ch = mjcf.build(s)
+    dt = ch.timestep
+    man = maneuvers.from_scenario(s)
+    rt = Runtime(design(s), dt=dt)
+    t = man.tf + dt
+    Mcl = sp.closed_loop_matrix(*sp.truth_maps(ch, man, t, I_C=s.inertia_cm), *sp.compensator_maps(rt, t, t + dt))
+    ev = np.linalg.eigvals(Mcl)
+    top = ev[np.argmax(np.abs(ev))]
+    rate, hz = math.log(abs(top)) / dt, abs(np.angle(top)) / (2 * math.pi * dt)
+    assert rate > 0.5
+    tr = run(s, ("mujoco",), output_dt=dt).trajectories["mujoco"]
+    win = (tr.t > 6.0) & (tr.t < 6.8)                      # growing, before the limit cycle
+    starts = np.arange(5.8, 6.61, 0.2)
+    for j in range(3, tr.controls.shape[1]):
+        u = tr.controls[:, j]
+        x = (u[win] - u[win].mean()) * np.hanning(win.sum())
+        f = np.fft.rfftfreq(8 * len(x), dt)
+        f_obs = f[np.argmax(np.abs(np.fft.rfft(x, 8 * len(x))))]
+        # 0.8 s window: 1.25 Hz resolution, the Hann peak is located to a fraction of it; 1 Hz
+        assert f_obs == pytest.approx(hz, abs=1.0), j
+        env = [np.abs(u[(tr.t >= a) & (tr.t < a + 0.2)]).max() for a in starts]
+        g_obs = np.polyfit(starts, np.log(env), 1)[0]
+        # the window maxima still carry the decaying rest of the post-t_f transient, which
+        # biases the fit low (measured 8-12 %); 25 %
+        assert g_obs == pytest.approx(rate, rel=0.25), j

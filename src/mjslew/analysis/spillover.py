@@ -71,10 +71,10 @@ ROW_KEYS = ("n_modeled_modes", "n_residual_modes", "residual_energy_peak_frac", 
             "growth_rate_post_per_s", "growth_rate_t1_per_s", "growth_rate_t0_per_s",
             "predicted_stable_post", "diagnostics_wall_s")
 
-# Finite-difference step of mjd_transitionFD (centred): the state is O(1) (angles in rad,
-# positions in m), so 1e-6 keeps the truncation error (~eps^2 * third derivative ~ 1e-12)
-# and the round-off (~1e-16 / 1e-6 = 1e-10) both far below any eigenvalue distance that
-# matters (the closed-loop radius is compared with 1 at ~1e-6).
+# Finite-difference step of mjd_transitionFD (centred), on an O(1) state (rad, m).  Measured
+# on paper-fig6: the closed-loop radius moves by < 2e-10 between 1e-5 and 1e-7, and the
+# propagated closed loop follows MuJoCo flown by the compensator to 4e-6 over 500 steps
+# (1e-4: truncation, 9e-5; 1e-8: round-off, 6e-5).
 FD_EPS = 1e-6
 
 
