@@ -150,6 +150,7 @@ def test_pool_and_dask_give_identical_rows_and_resume_skips(tmp_path):
     b = _strip(ResultsFile(tmp_path / "dask" / "results.jsonl").rows())
     assert a == b
     row = next(iter(a.values()))
+    assert row["spectral_radius_post"] < 1.0 and 0.0 < row["residual_energy_peak_frac"] < 1.0
     for key in ("compensator.alpha", "status", "mujoco.tip_at_tf_ft", "linear.tip_at_tf_ft", "tip_nrmse",
                 "mujoco.peak_hub_torque_Nm", "mujoco.control_energy_beam_N2m2s"):
         assert key in row, key
@@ -171,6 +172,8 @@ def test_failures_are_rows_and_retry(tmp_path):
     # and damping form to move it, while a row that lost its time (None, 0, t_end) fails
     assert 0.1 < div["t_fail"] < 0.5
     assert "MuJoCo" in div["message"] and div["linear.tip_at_tf_ft"] is not None   # linear metrics kept
+    # the linearised truth loop predicted it (analysis/spillover: rho = 1.067 for paper-fig7)
+    assert div["spectral_radius_post"] > 1.0 and div["predicted_stable_post"] is False
     assert dsg["status"] == "design_failed" and "52" in dsg["condition"]
     assert o.not_ok == 2
     report = (tmp_path / "o" / "report.md").read_text()

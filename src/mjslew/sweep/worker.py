@@ -81,11 +81,23 @@ def row_metrics(summary: dict, plants) -> dict:
 
 
 def _diagnostics(res) -> dict:
+    """Spillover diagnostics of the truth plant (:mod:`mjslew.analysis.spillover`), JSON-ready.
+
+    A run whose MuJoCo plant diverged still gets the run-independent keys (the predicted
+    spectral radii, the spillover indices) from its chain and controller, so a row can show
+    "predicted unstable, and it diverged".  A failure inside the diagnostics is recorded in
+    ``diagnostics_error``; it never turns the row into an error.
+    """
+    from mjslew.analysis import spillover
     try:
-        from mjslew.analysis import spillover
-    except ImportError:                      # pragma: no cover - the module ships with mjslew
-        return {}
-    return {k: _finite(v) for k, v in spillover.diagnostics(res).items()}
+        if "mujoco" in res.trajectories:
+            d = spillover.diagnostics(res)
+        else:
+            d = spillover.scenario_diagnostics(res.scenario, chain=res.chain, controller=res.controller)
+    except Exception as e:                        # noqa: BLE001 - diagnostics are extra columns
+        return {"diagnostics_error": f"{type(e).__name__}: {e}"}
+    return {k: (_finite(float(v)) if isinstance(v, (float, int)) and not isinstance(v, bool) else v)
+            for k, v in d.items()}
 
 
 def _peak_rss_mib():
@@ -132,7 +144,7 @@ def run_point(task: dict) -> dict:
         if res.failures:
             name, err = next(iter(res.failures.items()))
             row.update(status="diverged", failed_plant=name, t_fail=float(err.t), message=str(err))
-        if task.get("diagnostics", True) and "mujoco" in res.trajectories:
+        if task.get("diagnostics", True) and "mujoco" in plants:
             row.update(_diagnostics(res))
         if task.get("keep"):
             arrays = {}
