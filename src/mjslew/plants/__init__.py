@@ -36,11 +36,17 @@ class LinearModel:
         self.qm = quasimodal.from_scenario(scenario)
 
     def fly(self, maneuver, grid, *, controller=None, compiled=False, progress=None, keep_qpos=False):
-        """RK4 at the grid's dt (``compiled`` and ``keep_qpos`` do not apply: qpos is None)."""
+        """RK4 at the grid's dt, compiled (:mod:`mjslew.plants.linear_kernels`) where it can be.
+
+        Open loop always runs the compiled loop; in closed loop ``compiled`` selects it (with
+        the controller's compiled step inside), else the NumPy reference with the Python
+        ``step``.  ``keep_qpos`` does not apply: qpos is None.
+        """
         from mjslew.plants import linear
         s = self.scenario
         tr = linear.simulate(linear.LinearPlant(self.qm, maneuver), grid, scenario=s.name, I_C=s.inertia_cm,
-                             d=s.cm_offset, progress=progress, controller=controller)
+                             d=s.cm_offset, progress=progress, controller=controller,
+                             compiled=controller is None or bool(compiled))
         return tr, None
 
 

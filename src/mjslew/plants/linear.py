@@ -16,6 +16,14 @@ the maneuver's switch times so the jumps of Omega0' keep it fourth order.
 Measurements (same layout as the MuJoCo plant, :class:`mjslew.plants.layout.MeasurementLayout`):
     [dx, dy, dtheta, dx', dy', dtheta', beam angles - theta0 (m/2), beam rates - Omega0 (m/2)]
 with (dx, dy) the mass-centre point in the commanded frame and dtheta the hub-angle error.
+
+Two implementations of the same integrator: the compiled loops of
+:mod:`mjslew.plants.linear_kernels` (block structure, the default of :func:`simulate`) and
+the NumPy reference :meth:`LinearPlant.step` (dense A(t) = A0 + Omega0 A1 + Omega0' A3 +
+Omega0^2 A2, ``simulate(..., compiled=False)``); they agree to round-off.  The compiled
+form needs the maneuver's Omega0' piecewise constant between its switch times
+(:func:`accel_table`) and, in closed loop, a controller with a compiled step; otherwise the
+reference runs and ``meta["compiled_fallback"]`` says why.
 """
 
 from __future__ import annotations
@@ -29,13 +37,57 @@ from mjslew.model.quasimodal import Quasimodal
 from mjslew.trajectory import Trajectory
 from mjslew.plants.common import SimulationError, TimeGrid
 
-__all__ = ["LinearPlant", "simulate"]
+__all__ = ["LinearPlant", "simulate", "accel_table"]
 
 P2 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
+# Piecewise-constant check of a maneuver (accel_table): Omega0' sampled inside each segment
+# must equal its midpoint value to ACCEL_RTOL of the peak (the maneuvers' own formulas agree to
+# ~1e-16; a smooth acceleration differs at first order), and Omega0 must equal the table's
+# piecewise-linear value to RATE_RTOL of its scale (cumulative round-off of the formulas).
+ACCEL_RTOL = 1e-12
+RATE_RTOL = 1e-9
+_FRACTIONS = (1e-6, 0.25, 0.5, 0.75, 1.0 - 1e-6)
+
+
+def accel_table(man):
+    """Breakpoint table of a maneuver whose Omega0' is piecewise constant, or the reason it is not.
+
+    Returns ``((tb, Wb, acc), None)`` with tb (K,) the switch times [s] (ascending, distinct),
+    Wb (K,) Omega0 at them [rad/s] and acc (K + 1,) the constant Omega0' [rad/s^2] of each
+    segment (acc[j] on [tb[j-1], tb[j]), open at both ends), so that on segment j
+    Omega0(t) = Wb[j-1] + acc[j] (t - tb[j-1]) exactly (Wb[0], tb[0] for j = 0); or
+    ``(None, reason)`` (one line) when the maneuver is not of that form.  Checked by sampling
+    ``accel`` and ``rate`` inside every segment.
+    """
+    kind = getattr(man, "kind", type(man).__name__)
+    tb = np.unique(np.asarray(man.switch_times, dtype=float))
+    if tb.size == 0:
+        return None, f"maneuver {kind!r}: no switch times, so no piecewise-constant acceleration table"
+    span = max(float(tb[-1] - tb[0]), 1.0)
+    edges = np.concatenate([[tb[0] - span], tb, [tb[-1] + 2.0 * span]])   # outer segments sampled too
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    acc = np.asarray(man.accel(mids), dtype=float)
+    Wb = np.asarray(man.rate(tb), dtype=float)
+    a_scale = max(float(np.max(np.abs(acc))), 1e-300)
+    w_scale = float(np.max(np.abs(Wb))) + a_scale * span
+    for j in range(len(acc)):
+        lo, hi = edges[j], edges[j + 1]
+        ts = lo + (hi - lo) * np.array(_FRACTIONS)
+        ta, Wa = (tb[0], Wb[0]) if j == 0 else (tb[j - 1], Wb[j - 1])
+        da = np.abs(np.asarray(man.accel(ts), dtype=float) - acc[j])
+        dw = np.abs(np.asarray(man.rate(ts), dtype=float) - (Wa + acc[j] * (ts - ta)))
+        bad = np.flatnonzero((da > ACCEL_RTOL * a_scale) | (dw > RATE_RTOL * w_scale))
+        if bad.size:
+            return None, (f"maneuver {kind!r}: Omega0' is not constant between its switch times "
+                          f"(at t = {ts[bad[0]]:.6g} s); the compiled plant needs a piecewise-constant "
+                          "acceleration")
+    return (tb, Wb, acc), None
+
+
 class LinearPlant:
-    """Eqs. (3a)-(3c) for a quasimodal model and a bang-bang slew."""
+    """Eqs. (3a)-(3c) for a quasimodal model and a maneuver."""
 
     def __init__(self, qm: Quasimodal, man):
         self.qm, self.man = qm, man
@@ -92,6 +144,13 @@ class LinearPlant:
         self.Cy = Cy
         self.tip_row = np.zeros(n); self.tip_row[ie] = qm.tip_w
         self.tip_ang_row = np.zeros(n); self.tip_ang_row[4] = qm.e2; self.tip_ang_row[ie] = qm.E3 + qm.tip_slope
+        # the block form the compiled loops use: Lambda_e, D_e diagonal (eq. 1a), K_22 dense
+        self.lam, self.dmp = np.diag(qm.Lambda_e).copy(), np.diag(qm.D_e).copy()
+        self.K22 = np.ascontiguousarray(qm.K22, dtype=float)
+        self.r_e = np.ascontiguousarray(-qm.Psi_e, dtype=float)
+        self.table, self.compiled_reason = accel_table(man)
+        if not (np.array_equal(qm.Lambda_e, np.diag(self.lam)) and np.array_equal(qm.D_e, np.diag(self.dmp))):
+            self.table, self.compiled_reason = None, "Lambda_e or D_e is not diagonal"
 
     def step(self, t, x, u, dt) -> np.ndarray:
         """One step of classical RK4 from t to t + dt [s] with u held, split exactly at switches.
@@ -126,6 +185,25 @@ class LinearPlant:
         W = self.man.scalars(t)[0]
         return self.A0 + W * self.A1 + Wd * self.A3 + (W * W) * self.A2, Wd * self.r
 
+    def propagate(self, t, x, u, dt, n_steps: int = 1, *, compiled: bool = True) -> np.ndarray:
+        """``n_steps`` steps of dt [s] from t [s] with u = [T1, T2, T3, T_e] [N, N, N m, N m] held.
+
+        The state after them, (6 + 2N,) (``x`` is not modified): the compiled kernel
+        (:func:`mjslew.plants.linear_kernels.propagate`) or, with ``compiled=False`` or no
+        acceleration table, :meth:`step` repeated.
+        """
+        x = np.array(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        if compiled and self.table is not None:
+            from mjslew.plants import linear_kernels as lk
+            tb, Wb, acc = self.table
+            lk.propagate(float(t), float(dt), int(n_steps), x, self.Bu @ u, tb, Wb, acc, self.N,
+                         self.lam, self.dmp, self.K22, self.r_e)
+            return x
+        for i in range(n_steps):
+            x = self.step(t + i * dt, x, u, dt)
+        return x
+
     def measure(self, x) -> np.ndarray:
         """The measurement vector of a state.
 
@@ -144,8 +222,12 @@ class LinearPlant:
         return self.Cy @ x
 
 
+# The compiled loops run this many steps between progress reports (a whole number of samples).
+CHUNK_STEPS = 20000
+
+
 def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d: float,
-             controller=None, progress=None) -> Trajectory:
+             controller=None, compiled: bool = True, progress=None) -> Trajectory:
     """Step the linear plant from rest over ``grid``.
 
     ``controller`` (:class:`mjslew.controllers.Controller`, optional) is reset, then its
@@ -153,16 +235,75 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     (layout :class:`mjslew.plants.layout.MeasurementLayout`); its ``estimates()`` (``tip_est`` [m],
     ``f_est``) are recorded at the samples, after the update with y(t).  ``I_C`` [kg m^2]
     gives the reported feedforward torque, ``d`` [m] the hub-centre to mass-centre distance.
+
+    ``compiled`` (default) runs the numba loops of :mod:`mjslew.plants.linear_kernels`: the
+    open loop, or the closed loop with the controller's compiled step inside it (the paper's
+    :class:`mjslew.control.runtime.Runtime` through :func:`mjslew.control.fastcb.step_y`, any
+    other controller through its ``compiled_step``/``compiled_params``; such a generic
+    controller's estimates are not recorded, as on MuJoCo).  Without a compiled form, or with
+    ``compiled=False``, the NumPy reference loop runs; ``meta["compiled"]`` says which ran and
+    ``meta["compiled_fallback"]`` why the reference ran when the compiled loop was asked for.
+    A non-finite state raises :class:`SimulationError` with the time of the sample it shows in.
     """
-    from mjslew.plants.mujoco import stack_estimates
+    if controller is not None:
+        controller.reset()
+    kind, reason = _compiled_form(plant, controller) if compiled else (None, None)
+    if kind is None:
+        X, U, est, wall = _run_numpy(plant, grid, controller, progress)
+    else:
+        X, U, est, wall = _run_compiled(plant, grid, controller, kind, progress)
+    meta_extra = {"compiled": kind is not None}
+    if reason is not None:
+        meta_extra["compiled_fallback"] = reason
+    TE, FE = est.get("tip_est"), est.get("f_est")
     man, dt = plant.man, grid.dt
+    tt = grid.t
+    theta0, Om0 = man.angle(tt), man.rate(tt)
+    Y = X @ plant.Cy.T
+    dx, dy, dth = Y[:, 0], Y[:, 1], Y[:, 2]
+    # hub centre: mass-centre point minus R(dtheta)(d, 0), then into the world frame
+    hx_r, hy_r = dx - d * np.cos(dth), dy - d * np.sin(dth)
+    c, s = np.cos(theta0), np.sin(theta0)
+    hub = np.column_stack([c * hx_r - s * hy_r, s * hx_r + c * hy_r, theta0 + dth])
+    hub_rate = np.gradient(hub, tt, axis=0)
+    hub_rate[:, 2] = Om0 + Y[:, 5]
+    m2 = plant.m2
+    sensors = np.stack([theta0[:, None] + Y[:, 6:6 + m2], Om0[:, None] + Y[:, 6 + m2:]], axis=2)
+    controls = U.copy()
+    # report the actual hub torque: perturbation + commanded I_C Omega0' (exact step average)
+    controls[:, 2] += I_C * _step_average_accel(man, tt, dt)
+    return Trajectory(plant="linear", scenario=scenario, t=tt, hub=hub, hub_rate=hub_rate,
+                      v_hub=Y[:, :3].copy(), tip=X @ plant.tip_row, tip_angle=theta0 + X @ plant.tip_ang_row,
+                      sensors=sensors, controls=controls, theta0=theta0, tip_est=TE, f_est=FE,
+                      meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
+                            "closed_loop": controller is not None, **meta_extra})
+
+
+def _compiled_form(plant: LinearPlant, controller):
+    """("open" | "paper" | "generic", None) or (None, why the NumPy reference must run)."""
+    from mjslew.control.runtime import Runtime
+    if plant.table is None:
+        return None, plant.compiled_reason
+    if controller is None:
+        return "open", None
+    if isinstance(controller, Runtime):
+        if type(controller).step is not Runtime.step:
+            return None, f"controller {type(controller).__name__} overrides Runtime.step (no compiled form of it)"
+        return "paper", None
+    if callable(getattr(controller, "compiled_step", None)) and callable(getattr(controller, "compiled_params", None)):
+        return "generic", None
+    return None, f"controller {type(controller).__name__} has no compiled step (compiled_step, compiled_params)"
+
+
+def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress):
+    """The NumPy reference loop: (X, U, estimates, wall [s])."""
+    from mjslew.plants.mujoco import stack_estimates
+    dt = grid.dt
     x = np.zeros(plant.n)
     ns = grid.n_samples
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
     u = np.zeros(3 + plant.p)
-    if controller is not None:
-        controller.reset()
     est = controller is not None and callable(getattr(controller, "estimates", None))
     rows = []
     wall = time.perf_counter()
@@ -184,28 +325,51 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
             break
         x = plant.step(t, x, u, dt)
     wall = time.perf_counter() - wall
-    ests = stack_estimates(rows)
-    TE, FE = ests.get("tip_est"), ests.get("f_est")
-    tt = grid.t
-    theta0, Om0 = man.angle(tt), man.rate(tt)
-    Y = X @ plant.Cy.T
-    dx, dy, dth = Y[:, 0], Y[:, 1], Y[:, 2]
-    # hub centre: mass-centre point minus R(dtheta)(d, 0), then into the world frame
-    hx_r, hy_r = dx - d * np.cos(dth), dy - d * np.sin(dth)
-    c, s = np.cos(theta0), np.sin(theta0)
-    hub = np.column_stack([c * hx_r - s * hy_r, s * hx_r + c * hy_r, theta0 + dth])
-    hub_rate = np.gradient(hub, tt, axis=0)
-    hub_rate[:, 2] = Om0 + Y[:, 5]
-    m2 = plant.m2
-    sensors = np.stack([theta0[:, None] + Y[:, 6:6 + m2], Om0[:, None] + Y[:, 6 + m2:]], axis=2)
-    controls = U.copy()
-    # report the actual hub torque: perturbation + commanded I_C Omega0' (exact step average)
-    controls[:, 2] += I_C * _step_average_accel(man, tt, dt)
-    return Trajectory(plant="linear", scenario=scenario, t=tt, hub=hub, hub_rate=hub_rate,
-                      v_hub=Y[:, :3].copy(), tip=X @ plant.tip_row, tip_angle=theta0 + X @ plant.tip_ang_row,
-                      sensors=sensors, controls=controls, theta0=theta0, tip_est=TE, f_est=FE,
-                      meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
-                            "closed_loop": controller is not None})
+    return X, U, stack_estimates(rows), wall
+
+
+def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, progress):
+    """The compiled loop of ``kind`` ("open", "paper", "generic"), in chunks: (X, U, estimates, wall [s])."""
+    from mjslew.plants import linear_kernels as lk
+    dt, decim, n_steps = grid.dt, grid.decim, grid.n_steps
+    tb, Wb, acc = plant.table
+    tabs = (tb, Wb, acc, plant.N, plant.lam, plant.dmp, plant.K22, plant.r_e)
+    x = np.zeros(plant.n)
+    ns = grid.n_samples
+    X = np.zeros((ns, plant.n))
+    U = np.zeros((ns, 3 + plant.p))
+    Cy, Bu = np.ascontiguousarray(plant.Cy), np.ascontiguousarray(plant.Bu)
+    if kind == "paper":
+        rt = controller
+        E = np.zeros((ns, rt.n_E))
+
+        def run(i0, i1):
+            return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, x, X, U, E, Cy, Bu, rt.F, rt.I, *tabs)
+    elif kind == "generic":
+        fn = lk.generic_closed_loop(controller.compiled_step)
+        P = np.ascontiguousarray(controller.compiled_params(), dtype=np.float64)
+
+        def run(i0, i1):
+            return fn(i0, i1, n_steps, dt, decim, x, X, U, P, Cy, Bu, *tabs)
+    else:
+        def run(i0, i1):
+            return lk.open_loop(i0, i1, n_steps, dt, decim, x, X, *tabs)
+    chunk = decim * max(1, CHUNK_STEPS // decim)
+    wall = time.perf_counter()
+    i0 = 0
+    while i0 <= n_steps:
+        i1 = min(i0 + chunk, n_steps + 1)
+        bad = run(i0, i1)
+        if bad >= 0:
+            raise SimulationError("linear model: non-finite state", bad * decim * dt)
+        if progress is not None:
+            progress.update((i1 - 1) // decim * decim * dt)
+        i0 = i1
+    wall = time.perf_counter() - wall
+    est = {}
+    if kind == "paper":
+        est = {"tip_est": E[:, rt.ipos] @ rt.tip_w, "f_est": E[:, rt.n_C + rt.n_O:].copy()}
+    return X, U, est, wall
 
 
 def _step_average_accel(man, t, dt):
