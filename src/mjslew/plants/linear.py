@@ -338,7 +338,7 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
     ns = grid.n_samples
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
-    Cy, Bu = np.ascontiguousarray(plant.Cy), np.ascontiguousarray(plant.Bu)
+    Cy, Bu = _csr(plant.Cy), _csr(plant.Bu)
     if kind == "paper":
         rt = controller
         E = np.zeros((ns, rt.n_E))
@@ -370,6 +370,15 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
     if kind == "paper":
         est = {"tip_est": E[:, rt.ipos] @ rt.tip_w, "f_est": E[:, rt.n_C + rt.n_O:].copy()}
     return X, U, est, wall
+
+
+def _csr(A: np.ndarray) -> tuple:
+    """Compressed rows (ptr, idx, val) of a dense matrix: its exact nonzeros, row by row."""
+    A = np.asarray(A, dtype=float)
+    rows, cols = np.nonzero(A)
+    ptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
+    np.add.at(ptr, rows + 1, 1)
+    return np.cumsum(ptr), cols.astype(np.int64), np.ascontiguousarray(A[rows, cols])
 
 
 def _step_average_accel(man, t, dt):

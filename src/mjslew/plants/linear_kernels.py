@@ -117,11 +117,12 @@ def _finite(x) -> bool:
 
 
 @njit(cache=True)
-def _matvec(A, x, out):
-    for i in range(A.shape[0]):
+def _spmv(ptr, idx, val, x, out):
+    """out = A x for A in compressed-row form (ptr, idx, val): C_y and B_u are mostly zeros."""
+    for i in range(ptr.shape[0] - 1):
         s = 0.0
-        for j in range(A.shape[1]):
-            s += A[i, j] * x[j]
+        for q in range(ptr[i], ptr[i + 1]):
+            s += val[q] * x[idx[q]]
         out[i] = s
 
 
@@ -161,19 +162,20 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, x, X, U, E, Cy, Bu, F, I, tb, 
     """Steps i0 <= i < i1 under the paper's compensator (:func:`mjslew.control.fastcb.step_y`).
 
     Each step: y = C_y x at t = i dt, u = step_y(t, y) with the runtime's tables F, I (its
-    observer state advances in F, as with ``Runtime.step``), then RK4 with u held.  Every
+    observer state advances in F, as with ``Runtime.step``), then RK4 with u held.  Cy and Bu
+    are (ptr, idx, val) compressed rows of :attr:`LinearPlant.Cy`, :attr:`LinearPlant.Bu`.  Every
     decim steps X, U and E (the observer state eta, (n_E,)) are recorded.  Returns -1 or
     the first sample index whose state is not finite.
     """
     n = x.shape[0]
     wk = np.empty((5, n))
-    y = np.empty(Cy.shape[0])
-    u = np.empty(Bu.shape[1])
+    y = np.empty(Cy[0].shape[0] - 1)
+    u = np.empty(U.shape[1])
     bu = np.empty(n)
     oeta, nE = I[O_ETA], I[I_NE]
     for i in range(i0, i1):
         t = i * dt
-        _matvec(Cy, x, y)
+        _spmv(Cy[0], Cy[1], Cy[2], x, y)
         u[:] = 0.0
         step_y(t, y, u, F, I)
         if i % decim == 0:
@@ -186,7 +188,7 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, x, X, U, E, Cy, Bu, F, I, tb, 
                 return k
         if i == n_steps:
             break
-        _matvec(Bu, u, bu)
+        _spmv(Bu[0], Bu[1], Bu[2], u, bu)
         _step(t, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk)
     return -1
 
@@ -208,12 +210,12 @@ def generic_closed_loop(step):
     def run(i0, i1, n_steps, dt, decim, x, X, U, P, Cy, Bu, tb, Wb, acc, N, lam, dmp, K22, r):
         n = x.shape[0]
         wk = np.empty((5, n))
-        y = np.empty(Cy.shape[0])
-        u = np.empty(Bu.shape[1])
+        y = np.empty(Cy[0].shape[0] - 1)
+        u = np.empty(U.shape[1])
         bu = np.empty(n)
         for i in range(i0, i1):
             t = i * dt
-            _matvec(Cy, x, y)
+            _spmv(Cy[0], Cy[1], Cy[2], x, y)
             u[:] = 0.0
             step(t, y, u, P)
             if i % decim == 0:
@@ -224,7 +226,7 @@ def generic_closed_loop(step):
                     return k
             if i == n_steps:
                 break
-            _matvec(Bu, u, bu)
+            _spmv(Bu[0], Bu[1], Bu[2], u, bu)
             _step(t, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk)
         return -1
 
