@@ -196,9 +196,8 @@ class LinearPlant:
         u = np.asarray(u, dtype=float)
         if compiled and self.table is not None:
             from mjslew.plants import linear_kernels as lk
-            tb, Wb, acc = self.table
-            lk.propagate(float(t), float(dt), int(n_steps), x, self.Bu @ u, tb, Wb, acc, self.N,
-                         self.lam, self.dmp, self.K22, self.r_e)
+            T, M = lk.tables(self)
+            lk.propagate(float(t), float(dt), int(n_steps), x, self.Bu @ u, T, self.N, M)
             return x
         for i in range(n_steps):
             x = self.step(t + i * dt, x, u, dt)
@@ -332,9 +331,9 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
     """The compiled loop of ``kind`` ("open", "paper", "generic"), in chunks: (X, U, estimates, wall [s])."""
     from mjslew.plants import linear_kernels as lk
     dt, decim, n_steps = grid.dt, grid.decim, grid.n_steps
-    tb, Wb, acc = plant.table
-    tabs = (tb, Wb, acc, plant.N, plant.lam, plant.dmp, plant.K22, plant.r_e)
-    x = np.zeros(plant.n)
+    T, M = lk.tables(plant)
+    tabs = (T, plant.N, M)
+    Z = np.zeros((6, plant.n))                   # row 0: the state, from rest
     ns = grid.n_samples
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
@@ -344,16 +343,16 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
         E = np.zeros((ns, rt.n_E))
 
         def run(i0, i1):
-            return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, x, X, U, E, Cy, Bu, rt.F, rt.I, *tabs)
+            return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, rt.F, rt.I, *tabs)
     elif kind == "generic":
         fn = lk.generic_closed_loop(controller.compiled_step)
         P = np.ascontiguousarray(controller.compiled_params(), dtype=np.float64)
 
         def run(i0, i1):
-            return fn(i0, i1, n_steps, dt, decim, x, X, U, P, Cy, Bu, *tabs)
+            return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs)
     else:
         def run(i0, i1):
-            return lk.open_loop(i0, i1, n_steps, dt, decim, x, X, *tabs)
+            return lk.open_loop(i0, i1, n_steps, dt, decim, Z, X, *tabs)
     chunk = decim * max(1, CHUNK_STEPS // decim)
     wall = time.perf_counter()
     i0 = 0

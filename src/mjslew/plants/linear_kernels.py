@@ -31,81 +31,103 @@ from numba import njit
 
 from mjslew.control.fastcb import I_NE, O_ETA, step_y
 
-__all__ = ["propagate", "open_loop", "paper_closed_loop", "generic_closed_loop"]
+__all__ = ["tables", "propagate", "open_loop", "paper_closed_loop", "generic_closed_loop"]
 
 # A switch closer than this fraction of dt to the end of a step is not split off (the NumPy
 # reference's rule: a piece of 1e-12 dt would only add round-off).
 CUT_EPS = 1e-12
 
 
+# Work array Z (6, n): row 0 the state x, rows 1-4 the RK4 slopes k1..k4, row 5 the stage
+# point.  One 2-D array and the packed tables below keep the calls cheap: every array argument
+# of a compiled call costs reference counting, measured ~2x on the whole step with separate arrays.
+ZX, ZK1, ZK2, ZK3, ZK4, ZT = range(6)
+
+
 @njit(cache=True)
-def _deriv(x, W, Wd, bu, N, lam, dmp, K22, r, out):
-    """out = dx/dt of eqs. (3a)-(3c) at Omega0 = W [rad/s], Omega0' = Wd [rad/s^2], input term bu."""
+def _deriv(Z, src, W, Wd, bu, N, M, dst):
+    """Z[dst] = dx/dt of eqs. (3a)-(3c) at Z[src], Omega0 = W [rad/s], Omega0' = Wd [rad/s^2].
+
+    M (N, N + 3) = [K_22 | diag Lambda_e | diag D_e | -Psi_e]; bu (n,) the held input term."""
     W2 = W * W
-    v0, v1, w0, w1 = x[0], x[1], x[2], x[3]
+    v0, v1, w0, w1 = Z[src, 0], Z[src, 1], Z[src, 2], Z[src, 3]
     # Eq. (3a): -2 W P v_t' - Wd P v_t + W^2 v_t, with P v = (-v[1], v[0])
-    out[0] = w0 + bu[0]
-    out[1] = w1 + bu[1]
-    out[2] = 2.0 * W * w1 + Wd * v1 + W2 * v0 + bu[2]
-    out[3] = -2.0 * W * w0 - Wd * v0 + W2 * v1 + bu[3]
+    Z[dst, 0] = w0 + bu[0]
+    Z[dst, 1] = w1 + bu[1]
+    Z[dst, 2] = 2.0 * W * w1 + Wd * v1 + W2 * v0 + bu[2]
+    Z[dst, 3] = -2.0 * W * w0 - Wd * v0 + W2 * v1 + bu[3]
     # Eq. (3b)
-    out[4] = x[5] + bu[4]
-    out[5] = bu[5]
-    # Eq. (3c): r = -Psi_e multiplies Omega0'
+    Z[dst, 4] = Z[src, 5] + bu[4]
+    Z[dst, 5] = bu[5]
+    # Eq. (3c): -D_e v_e' - (Lambda_e - W^2 K_22) v_e - Wd Psi_e
     ie, ide = 6, 6 + N
     for j in range(N):
         acc = 0.0
         for k in range(N):
-            acc += K22[j, k] * x[ie + k]
-        out[ie + j] = x[ide + j] + bu[ie + j]
-        out[ide + j] = (-lam[j] * x[ie + j] - dmp[j] * x[ide + j] + W2 * acc + Wd * r[j]
-                        + bu[ide + j])
+            acc += M[j, k] * Z[src, ie + k]
+        Z[dst, ie + j] = Z[src, ide + j] + bu[ie + j]
+        Z[dst, ide + j] = (-M[j, N] * Z[src, ie + j] - M[j, N + 1] * Z[src, ide + j] + W2 * acc
+                           + Wd * M[j, N + 2] + bu[ide + j])
 
 
 @njit(cache=True)
-def _rk4_piece(t, h, x, bu, ta, Wa, a, N, lam, dmp, K22, r, wk):
-    """One RK4 step of length h [s] from t on a segment where Omega0 = Wa + a (t - ta)."""
-    n = x.shape[0]
-    k1, k2, k3, k4, xt = wk[0], wk[1], wk[2], wk[3], wk[4]
+def _rk4_piece(t, h, Z, bu, ta, Wa, a, N, M):
+    """One RK4 step of Z[0] of length h [s] from t, on a segment where Omega0 = Wa + a (t - ta)."""
+    n = Z.shape[1]
     W0 = Wa + a * (t - ta)
     Wm = Wa + a * (t + 0.5 * h - ta)
     W1 = Wa + a * (t + h - ta)
-    _deriv(x, W0, a, bu, N, lam, dmp, K22, r, k1)
+    hh = 0.5 * h
+    _deriv(Z, ZX, W0, a, bu, N, M, ZK1)
     for i in range(n):
-        xt[i] = x[i] + 0.5 * h * k1[i]
-    _deriv(xt, Wm, a, bu, N, lam, dmp, K22, r, k2)
+        Z[ZT, i] = Z[ZX, i] + hh * Z[ZK1, i]
+    _deriv(Z, ZT, Wm, a, bu, N, M, ZK2)
     for i in range(n):
-        xt[i] = x[i] + 0.5 * h * k2[i]
-    _deriv(xt, Wm, a, bu, N, lam, dmp, K22, r, k3)
+        Z[ZT, i] = Z[ZX, i] + hh * Z[ZK2, i]
+    _deriv(Z, ZT, Wm, a, bu, N, M, ZK3)
     for i in range(n):
-        xt[i] = x[i] + h * k3[i]
-    _deriv(xt, W1, a, bu, N, lam, dmp, K22, r, k4)
+        Z[ZT, i] = Z[ZX, i] + h * Z[ZK3, i]
+    _deriv(Z, ZT, W1, a, bu, N, M, ZK4)
     c = h / 6.0
     for i in range(n):
-        x[i] = x[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        Z[ZX, i] = Z[ZX, i] + c * (Z[ZK1, i] + 2.0 * Z[ZK2, i] + 2.0 * Z[ZK3, i] + Z[ZK4, i])
 
 
 @njit(cache=True)
-def _step(t, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk):
-    """x <- x(t + dt) in place: RK4 split at every breakpoint tb inside (t, t + dt - CUT_EPS dt)."""
-    K = tb.shape[0]
+def _step(t, dt, Z, bu, T, N, M):
+    """Z[0] <- x(t + dt): RK4 split at every breakpoint inside (t, t + dt - CUT_EPS dt).
+
+    T (3, K + 1) = [tb, pad; Wb, pad; acc] (:func:`tables`)."""
+    K = T.shape[1] - 1
     j = 0
-    while j < K and tb[j] <= t:          # first breakpoint after t; a piece in segment j
+    while j < K and T[0, j] <= t:          # first breakpoint after t: the piece is in segment j
         j += 1
     t_end = t + dt
     lim = t_end - CUT_EPS * dt
     a = t
     while True:
-        b = tb[j] if (j < K and tb[j] < lim) else t_end
-        if j == 0:
-            ta, Wa = tb[0], Wb[0]
-        else:
-            ta, Wa = tb[j - 1], Wb[j - 1]
-        _rk4_piece(a, b - a, x, bu, ta, Wa, acc[j], N, lam, dmp, K22, r, wk)
+        b = T[0, j] if (j < K and T[0, j] < lim) else t_end
+        q = 0 if j == 0 else j - 1         # the segment's anchor breakpoint
+        _rk4_piece(a, b - a, Z, bu, T[0, q], T[1, q], T[2, j], N, M)
         if b == t_end:
             break
         a = b
         j += 1
+
+
+def tables(plant) -> tuple:
+    """(T, M) of a :class:`mjslew.plants.linear.LinearPlant` with an acceleration table.
+
+    T (3, K + 1): breakpoints tb [s] and Omega0 there [rad/s] (last column unused), and the
+    segments' Omega0' [rad/s^2]; M (N, N + 3) = [K_22 | diag Lambda_e [1/s^2] | diag D_e [1/s] |
+    -Psi_e [kg^1/2 m]]."""
+    tb, Wb, acc = plant.table
+    K, N = len(tb), plant.N
+    T = np.zeros((3, K + 1))
+    T[0, :K], T[1, :K], T[2, :] = tb, Wb, acc
+    M = np.zeros((N, N + 3))
+    M[:, :N], M[:, N], M[:, N + 1], M[:, N + 2] = plant.K22, plant.lam, plant.dmp, plant.r_e
+    return T, M
 
 
 @njit(cache=True)
@@ -127,69 +149,67 @@ def _spmv(ptr, idx, val, x, out):
 
 
 @njit(cache=True)
-def propagate(t, dt, n, x, bu, tb, Wb, acc, N, lam, dmp, K22, r):
-    """``n`` steps of dt [s] from t [s] with the input term ``bu`` held; x (6 + 2N,) updated in place."""
-    wk = np.empty((5, x.shape[0]))
-    for i in range(n):
-        _step(t + i * dt, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk)
+def propagate(t, dt, n_steps, x, bu, T, N, M):
+    """``n_steps`` steps of dt [s] from t [s] with the input term ``bu`` held; x (6 + 2N,) updated in place."""
+    Z = np.zeros((6, x.shape[0]))
+    Z[ZX, :] = x
+    for i in range(n_steps):
+        _step(t + i * dt, dt, Z, bu, T, N, M)
+    x[:] = Z[ZX]
 
 
 @njit(cache=True)
-def open_loop(i0, i1, n_steps, dt, decim, x, X, tb, Wb, acc, N, lam, dmp, K22, r):
+def open_loop(i0, i1, n_steps, dt, decim, Z, X, T, N, M):
     """Steps i0 <= i < i1 of the open loop (u = 0): X[i // decim] = x at t = i dt every decim steps.
 
-    x (6 + 2N,) is advanced in place.  Returns -1, or the first sample index whose state is
-    not finite (the run stops there).
+    The state Z[0] is advanced in place.  Returns -1, or the first sample index whose state
+    is not finite (the run stops there).
     """
-    wk = np.empty((5, x.shape[0]))
-    bu = np.zeros(x.shape[0])
+    bu = np.zeros(Z.shape[1])
     for i in range(i0, i1):
         t = i * dt
         if i % decim == 0:
             k = i // decim
-            X[k, :] = x
-            if not _finite(x):
+            X[k, :] = Z[ZX]
+            if not _finite(Z[ZX]):
                 return k
         if i == n_steps:
             break
-        _step(t, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk)
+        _step(t, dt, Z, bu, T, N, M)
     return -1
 
 
 @njit(cache=True)
-def paper_closed_loop(i0, i1, n_steps, dt, decim, x, X, U, E, Cy, Bu, F, I, tb, Wb, acc, N, lam, dmp,
-                      K22, r):
+def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N, M):
     """Steps i0 <= i < i1 under the paper's compensator (:func:`mjslew.control.fastcb.step_y`).
 
     Each step: y = C_y x at t = i dt, u = step_y(t, y) with the runtime's tables F, I (its
     observer state advances in F, as with ``Runtime.step``), then RK4 with u held.  Cy and Bu
-    are (ptr, idx, val) compressed rows of :attr:`LinearPlant.Cy`, :attr:`LinearPlant.Bu`.  Every
-    decim steps X, U and E (the observer state eta, (n_E,)) are recorded.  Returns -1 or
+    are (ptr, idx, val) compressed rows of :attr:`LinearPlant.Cy`, :attr:`LinearPlant.Bu`.
+    Every decim steps X, U and E (the observer state eta, (n_E,)) are recorded.  Returns -1 or
     the first sample index whose state is not finite.
     """
-    n = x.shape[0]
-    wk = np.empty((5, n))
     y = np.empty(Cy[0].shape[0] - 1)
     u = np.empty(U.shape[1])
-    bu = np.empty(n)
+    bu = np.empty(Z.shape[1])
     oeta, nE = I[O_ETA], I[I_NE]
     for i in range(i0, i1):
         t = i * dt
-        _spmv(Cy[0], Cy[1], Cy[2], x, y)
+        _spmv(Cy[0], Cy[1], Cy[2], Z[ZX], y)
         u[:] = 0.0
         step_y(t, y, u, F, I)
         if i % decim == 0:
             k = i // decim
-            X[k, :] = x
+            X[k, :] = Z[ZX]
             U[k, :] = u
             for q in range(nE):
                 E[k, q] = F[oeta + q]
-            if not _finite(x):
+            if not _finite(Z[ZX]):
                 return k
         if i == n_steps:
             break
         _spmv(Bu[0], Bu[1], Bu[2], u, bu)
-        _step(t, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk)
+        _step(t, dt, Z, bu, T, N, M)
     return -1
 
 
@@ -199,35 +219,33 @@ _GENERIC: dict = {}
 def generic_closed_loop(step):
     """The closed loop around a controller's ``compiled_step(t, y, u, P)`` (compiled once per step).
 
-    Returns ``run(i0, i1, n_steps, dt, decim, x, X, U, P, Cy, Bu, tb, Wb, acc, N, lam, dmp,
-    K22, r) -> int`` with the contract of :func:`paper_closed_loop` (no estimates recorded:
-    as for the generic MuJoCo callback).  u is zeroed before each call of ``step``.
+    Returns ``run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M) -> int`` with the
+    contract of :func:`paper_closed_loop` (no estimates recorded: as for the generic MuJoCo
+    callback).  u is zeroed before each call of ``step``.
     """
     if step in _GENERIC:
         return _GENERIC[step]
 
     @njit
-    def run(i0, i1, n_steps, dt, decim, x, X, U, P, Cy, Bu, tb, Wb, acc, N, lam, dmp, K22, r):
-        n = x.shape[0]
-        wk = np.empty((5, n))
+    def run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M):
         y = np.empty(Cy[0].shape[0] - 1)
         u = np.empty(U.shape[1])
-        bu = np.empty(n)
+        bu = np.empty(Z.shape[1])
         for i in range(i0, i1):
             t = i * dt
-            _spmv(Cy[0], Cy[1], Cy[2], x, y)
+            _spmv(Cy[0], Cy[1], Cy[2], Z[ZX], y)
             u[:] = 0.0
             step(t, y, u, P)
             if i % decim == 0:
                 k = i // decim
-                X[k, :] = x
+                X[k, :] = Z[ZX]
                 U[k, :] = u
-                if not _finite(x):
+                if not _finite(Z[ZX]):
                     return k
             if i == n_steps:
                 break
             _spmv(Bu[0], Bu[1], Bu[2], u, bu)
-            _step(t, dt, x, bu, tb, Wb, acc, N, lam, dmp, K22, r, wk)
+            _step(t, dt, Z, bu, T, N, M)
         return -1
 
     _GENERIC[step] = run
