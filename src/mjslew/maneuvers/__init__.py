@@ -14,7 +14,8 @@ registers its kinds with :func:`register`; the scenario key ``maneuver.kind`` pi
 
 Both plants use only the protocol: the feedforward torque is I_C times the step average of
 Omega0' (from ``rate``), the measurements are taken relative to ``angle`` and ``rate``, and
-the linear plant splits nothing at ``switch_times`` yet (see the speed issue).
+the linear plant splits its RK4 step at every ``switch_times`` entry (compiled, it needs Omega0'
+constant between them: :func:`mjslew.plants.linear.accel_table`).
 """
 
 from mjslew.maneuvers.base import Maneuver, register, kinds, from_scenario
