@@ -87,7 +87,11 @@ def accel_table(man):
 
 
 class LinearPlant:
-    """Eqs. (3a)-(3c) for a quasimodal model and a maneuver."""
+    """Eqs. (3a)-(3c) for a quasimodal model and a maneuver.
+
+    ``table`` is the maneuver's acceleration table (:func:`accel_table`) the compiled loops
+    need, or None with ``compiled_reason`` saying why (then only the NumPy :meth:`step` runs).
+    """
 
     def __init__(self, qm: Quasimodal, man):
         self.qm, self.man = qm, man
