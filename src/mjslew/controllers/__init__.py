@@ -9,7 +9,8 @@ before each.
 ``controller.kind`` names the factory:
 
 * a built-in registered in this package (``"paper"``: the compensator of Secs. V-VII;
-  ``"none"``: zero perturbation inputs, the open-loop slew through the closed-loop path);
+  ``"none"``: zero perturbation inputs, the open-loop slew through the closed-loop path;
+  ``"lqg"``: the time-invariant LQG on the non-rotating model, the baseline without the paper);
 * ``"path/to/file.py:Name"``: ``Name`` from a Python file of the user's (relative paths
   from the working directory);
 * ``"package.module:Name"``: ``Name`` from an installed module;
