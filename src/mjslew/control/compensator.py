@@ -32,8 +32,8 @@ import numpy as np
 
 from mjslew.model import quasimodal
 from mjslew.maneuvers import BangBang
-from mjslew.control.riccati import (RiccatiSolution, control_are, filter_are, solve_control_rde,
-                      solve_filter_rde, gain_grid)
+from mjslew.control.riccati import (RateMatrix, RiccatiSolution, control_are, filter_are,
+                                    solve_control_rde, solve_filter_rde, gain_grid)
 from mjslew.errors import DesignConditionError, ScenarioError
 
 __all__ = [
@@ -524,33 +524,37 @@ class HalfInterval:
 
 
 def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float, *, alpha, beta,
-                   S_bar0, P_bar0, P_start, rigid: RigidLQR, acc: Accommodation) -> HalfInterval:
+                   S_bar0, P_bar0, P_start, rigid: RigidLQR, acc: Accommodation,
+                   integrator: str = "auto") -> HalfInterval:
     t = gain_grid(t_i, t_h, c.grid_dt)
     Omega0_dot = float(bb.accel(0.5 * (t_i + t_h)))
-    # Eq. (10b) on this interval as a plain affine function (the RHS is called thousands of times)
+    # Eq. (10b) on this interval: Omega0 = Omega0_dot (t - t_zero), affine
     t_zero = bb.t0 if Omega0_dot * bb.sign > 0 else bb.tf       # where Omega0 = 0 on this line
-
-    def Om(s):
-        return Omega0_dot * (s - t_zero)
     n_C = model.n_C
     Q, R = c.q_weight * np.eye(n_C), c.r_weight * np.eye(model.p)
     Q_E = c.qe_weight * np.eye(model.n_E)
     c0, c2 = model.A0[:n_C, :n_C], model.A2[:n_C, :n_C]
     # Eq. (19) backward from S(t_h) = S1_scale S_bar_0; A*_CC = A_CC + alpha I inside the solver
-    S = solve_control_rde(lambda s: c0 + Om(s) ** 2 * c2, model.B_C, Q, R, t_i=t_i, t_h=t_h,
-                          S_h=c.S1_scale * S_bar0, alpha=alpha, t_eval=t, S_bar=S_bar0)
+    A_CC = RateMatrix(c0, np.zeros_like(c0), c2, Omega0_dot, t_zero)          # eq. (12a)
+    S = solve_control_rde(A_CC, model.B_C, Q, R, t_i=t_i, t_h=t_h,
+                          S_h=c.S1_scale * S_bar0, alpha=alpha, t_eval=t, S_bar=S_bar0, method=integrator)
     # Eq. (18b)
     K_C = -np.einsum("ij,tjk->tik", model.B_C.T / c.r_weight, S.X)
     # Eq. (37a) forward from P(t_i) = P_start (P_bar_0 unless the observer continues across t_1)
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)
-    P = solve_filter_rde(lambda s: e0 + Om(s) ** 2 * e2, model.C_E, Q_E, t_i=t_i, t_h=t_h,
-                         P_i=P_start, beta=beta, t_eval=t, P_bar=P_bar0)
+    A_EE = RateMatrix(e0, np.zeros_like(e0), e2, Omega0_dot, t_zero)          # eq. (28)
+    P = solve_filter_rde(A_EE, model.C_E, Q_E, t_i=t_i, t_h=t_h,
+                         P_i=P_start, beta=beta, t_eval=t, P_bar=P_bar0, method=integrator)
     # Eq. (36), with the printed factor 1/2
     K_E = -0.5 * np.einsum("tij,jk->tik", P.X, model.C_E.T)
-    # Eq. (3a): finite-time LQR for v_t, end condition the algebraic solution
-    S_t = solve_control_rde(lambda s: rigid_translation_A(Om(s), Omega0_dot), rigid.B_t,
+    # Eq. (3a): finite-time LQR for v_t, end condition the algebraic solution.
+    # rigid_translation_A is affine in Omega0' and quadratic in Omega0: split into the three terms
+    r0 = rigid_translation_A(0.0, Omega0_dot)
+    r_p, r_m = rigid_translation_A(1.0, Omega0_dot), rigid_translation_A(-1.0, Omega0_dot)
+    A_t = RateMatrix(r0, 0.5 * (r_p - r_m), 0.5 * (r_p + r_m) - r0, Omega0_dot, t_zero)
+    S_t = solve_control_rde(A_t, rigid.B_t,
                             c.rigid_q * np.eye(4), c.rigid_r * np.eye(2), t_i=t_i, t_h=t_h,
-                            S_h=rigid.S_t_bar, alpha=rigid.alpha, t_eval=t)
+                            S_h=rigid.S_t_bar, alpha=rigid.alpha, t_eval=t, method=integrator)
     K_t = -np.einsum("ij,tjk->tik", rigid.B_t.T / c.rigid_r, S_t.X)
     return HalfInterval(t_i=t_i, t_h=t_h, Omega0_dot=Omega0_dot, t=t, Omega0=np.asarray(bb.rate(t), dtype=float),
                         S=S, P=P, K_C=K_C, K_E=K_E, S_t=S_t, K_t=K_t, f_E_bar=model.f_E(Omega0_dot),
@@ -802,7 +806,8 @@ def _are_or_raise(fn, what: str, keys: str, *args, **kw):
 
 
 def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = None,
-           qm: Optional[quasimodal.Quasimodal] = None, observer_start: Optional[str] = None) -> Design:
+           qm: Optional[quasimodal.Quasimodal] = None, observer_start: Optional[str] = None,
+           integrator: str = "auto") -> Design:
     """The full compensator of a scenario: both half-intervals, both Riccati DEs, K_D, rigid LQR.
 
     Parameters
@@ -815,6 +820,9 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
         At t_1 the slew rate is at its peak, so restarting at the Omega0 = 0 solution
         causes a short, fast transient of K_E(t) at the start of the second interval.
         None: ``compensator.observer_start`` if the scenario has that key, else "paper".
+    integrator : the Riccati DE integrator (DOP853 either way, same tolerances):
+        "auto"/"compiled" - :mod:`mjslew.control.dop853`; "scipy" - ``solve_ivp``, the
+        reference path (see :data:`mjslew.control.riccati.METHODS`)
 
     Raises
     ------
@@ -860,7 +868,8 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
         # of the first interval into the second instead (A_EE is continuous at t_1)
         P_start = P_bar0 if observer_start == "paper" or not halves else halves[-1].P.X[-1]
         halves.append(_half_interval(model, c, bb, t_i, t_h, alpha=alpha, beta=beta, S_bar0=S_bar0,
-                                     P_bar0=P_bar0, P_start=P_start, rigid=rigid, acc=acc))
+                                     P_bar0=P_bar0, P_start=P_start, rigid=rigid, acc=acc,
+                                     integrator=integrator))
     halves = tuple(halves)
     # A_EE depends on t only through Omega0^2: build it by the affine form instead of per sample
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)

@@ -1,8 +1,12 @@
 r"""Finite-time Riccati differential equations with convergence factors, eqs. (14)-(19), (37), (62)-(66).
 
 python-control and scipy solve only *algebraic* Riccati equations; the time-varying ones
-of the paper are integrated here with :func:`scipy.integrate.solve_ivp` on the
-``n (n + 1) / 2`` independent entries of the symmetric solution.
+of the paper are integrated here by DOP853 on the ``n (n + 1) / 2`` independent entries of
+the symmetric solution, either by :func:`scipy.integrate.solve_ivp` (``method="scipy"``,
+the reference) or by the compiled transcription of the same integrator in
+:mod:`mjslew.control.dop853` (``method="compiled"``, the default wherever A(t) is constant
+or a :class:`RateMatrix`, which every design DE is).  Same tableau, same step control,
+same ``rtol``/``atol``: the two differ by round-off (tests/control/test_design_fast.py).
 
 Controller (backward from the end condition, eq. 19)
 
@@ -37,14 +41,49 @@ from scipy.integrate import solve_ivp
 from mjslew.errors import DesignConditionError
 
 __all__ = [
-    "RiccatiSolution", "gain_grid", "control_are", "filter_are",
+    "RateMatrix", "METHODS", "RiccatiSolution", "gain_grid", "control_are", "filter_are",
     "solve_control_rde", "solve_filter_rde", "relative_deviation",
     "demo_A_star", "demo_B", "demo_solution", "demo_independent_until", "demo_deviation_table",
 ]
 
 RTOL = 1e-9     # solve_ivp relative tolerance (the brief: ~1e-9)
+METHODS = ("auto", "compiled", "scipy")   # integrator choice of the *_rde functions
 
 MatrixFunction = Callable[[float], np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
+class RateMatrix:
+    r"""A(t) quadratic in a slew rate that is affine in t: the form of every design DE.
+
+    .. math:: A(t) = A_0 + \Omega A_1 + \Omega^2 A_2, \qquad \Omega = \dot\Omega_0 (t - t_z)
+
+    On a half-interval of the bang-bang slew Omega0(t) is affine (eq. 10b); A_CC and A_EE
+    are A0 + Omega0^2 A2 (eqs. 12a, 28), the rigid translation matrix of eq. (3a) has an
+    Omega0 term as well.  Callable (t [s] -> (n, n)), so the scipy path uses the same object.
+
+    Attributes
+    ----------
+    A0, A1, A2 : (n, n) [1/s^2 and 1/s blocks; per rad/s; per (rad/s)^2]
+    Omega0_dot : slope of Omega [rad/s^2]
+    t_z : time at which Omega = 0 [s]
+    """
+    A0: np.ndarray
+    A1: np.ndarray
+    A2: np.ndarray
+    Omega0_dot: float = 0.0
+    t_z: float = 0.0
+
+    @classmethod
+    def constant(cls, A) -> "RateMatrix":
+        """A time-invariant A (A1 = A2 = 0)."""
+        A = np.asarray(A, dtype=float)
+        return cls(A, np.zeros_like(A), np.zeros_like(A))
+
+    def __call__(self, t: float) -> np.ndarray:
+        """A(t)  (n, n)."""
+        Om = self.Omega0_dot * (t - self.t_z)
+        return self.A0 + Om * self.A1 + Om * Om * self.A2
 
 
 # --------------------------------------------------------------------------------------
@@ -193,16 +232,50 @@ def _integrate(rhs, y0, t_span, t_eval, rtol, atol):
     return sol
 
 
+def _pick_method(A, method: str) -> str:
+    """'compiled' or 'scipy' for the given A and requested method."""
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r}: must be one of {METHODS}")
+    structured = isinstance(A, RateMatrix) or not callable(A)
+    if method == "compiled" and not structured:
+        raise ValueError("method = 'compiled' needs A as an array or a RateMatrix, not a general callable")
+    if method == "auto":
+        return "compiled" if structured else "scipy"
+    return method
+
+
+def _check_t_eval(t_eval, t_i, t_h):
+    if t_eval.ndim != 1 or np.any(t_eval < t_i) or np.any(t_eval > t_h) or np.any(np.diff(t_eval) <= 0):
+        raise ValueError(f"t_eval must be increasing and inside [t_i, t_h] = [{t_i:g}, {t_h:g}]")
+
+
+def _integrate_compiled(A: RateMatrix, shift: float, transpose: bool, Q, M, sigma, y0, t0, t_bound,
+                        t_eval_dir, rtol, atol):
+    """The compiled DOP853 (:mod:`mjslew.control.dop853`); returns (Y (n_eval, m), nfev)."""
+    from mjslew.control import dop853
+    n = len(Q)
+    f64 = lambda X: np.ascontiguousarray(X, dtype=np.float64)   # noqa: E731
+    G = [A.A0 + shift * np.eye(n), A.A1, A.A2]
+    G = [f64(X.T if transpose else X) for X in G]
+    Y, nfev, status, t_fail = dop853.integrate(
+        G[0], G[1], G[2], f64(Q), f64(M), float(sigma), float(A.Omega0_dot), float(A.t_z), f64(y0),
+        float(t0), float(t_bound), f64(t_eval_dir), float(rtol), float(atol))
+    if status != dop853.STATUS_OK:
+        raise DesignConditionError("riccati", f"Riccati integration failed at t = {t_fail:.6g} s: required "
+                                              f"step size is less than spacing between numbers")
+    return Y, int(nfev)
+
+
 def solve_control_rde(A, B, Q, R, *, t_i: float, t_h: float, S_h: np.ndarray, alpha: float = 0.0,
                       t_eval: Optional[np.ndarray] = None, S_bar: Optional[np.ndarray] = None,
-                      rtol: float = RTOL) -> RiccatiSolution:
+                      rtol: float = RTOL, method: str = "auto") -> RiccatiSolution:
     r"""Eq. (19): integrate the controller Riccati DE backward from S(t_h) = S_h.
 
     .. math:: \dot S = -Q - S A^* - A^{*T} S + S B R^{-1} B^T S, \quad A^* = A(t) + \alpha I
 
     Parameters
     ----------
-    A : (n, n) array or callable t -> (n, n)
+    A : (n, n) array, :class:`RateMatrix`, or callable t -> (n, n)
         A(t) *without* the convergence factor (it is added here, eq. 17).
     B : (n, p); Q : (n, n) > 0; R : (p, p) > 0
     t_i, t_h : the interval tau = [t_i, t_h) [s]
@@ -211,12 +284,16 @@ def solve_control_rde(A, B, Q, R, *, t_i: float, t_h: float, S_h: np.ndarray, al
     t_eval : increasing sample times in [t_i, t_h]; default: 201 uniform samples
     S_bar : algebraic reference stored in the result; default ``S_h``
     rtol : integrator relative tolerance
+    method : "scipy" (solve_ivp, the reference), "compiled" (:mod:`mjslew.control.dop853`,
+        A must be an array or a RateMatrix) or "auto" (compiled where it applies)
 
     Returns
     -------
     RiccatiSolution
         ``X[k]`` = S(t_eval[k]).
     """
+    method = _pick_method(A, method)
+    A_struct = A if isinstance(A, RateMatrix) else (None if callable(A) else RateMatrix.constant(A))
     A = _as_function(A)
     B = np.asarray(B, dtype=float)
     Q = np.asarray(Q, dtype=float)
@@ -233,16 +310,22 @@ def solve_control_rde(A, B, Q, R, *, t_i: float, t_h: float, S_h: np.ndarray, al
         return pk.pack(dS)
 
     t_eval = np.linspace(t_i, t_h, 201) if t_eval is None else np.asarray(t_eval, dtype=float)
+    _check_t_eval(t_eval, t_i, t_h)
     S_h = 0.5 * (S_h + S_h.T)
     atol = rtol * 1e-3 * _scale(S_h, S_bar, Q)
-    sol = _integrate(rhs, pk.pack(S_h), (t_h, t_i), t_eval[::-1], rtol, atol)
-    X = pk.unpack(sol.y[:, ::-1])
-    return RiccatiSolution(t=t_eval, X=X, X_bar=S_h if S_bar is None else S_bar, nfev=sol.nfev)
+    if method == "compiled":
+        Y, nfev = _integrate_compiled(A_struct, alpha, False, Q, BRB, -1.0, pk.pack(S_h), t_h, t_i,
+                                      t_eval[::-1], rtol, atol)
+        X = Y[::-1][:, pk.full]
+    else:
+        sol = _integrate(rhs, pk.pack(S_h), (t_h, t_i), t_eval[::-1], rtol, atol)
+        X, nfev = pk.unpack(sol.y[:, ::-1]), sol.nfev
+    return RiccatiSolution(t=t_eval, X=X, X_bar=S_h if S_bar is None else S_bar, nfev=nfev)
 
 
 def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta: float = 0.0,
                      R_E=None, t_eval: Optional[np.ndarray] = None, P_bar: Optional[np.ndarray] = None,
-                     rtol: float = RTOL) -> RiccatiSolution:
+                     rtol: float = RTOL, method: str = "auto") -> RiccatiSolution:
     r"""Eq. (37a): integrate the observer Riccati DE forward from P(t_i) = P_i.
 
     .. math:: \dot P = (A + \beta I) P + P (A + \beta I)^T - P C^T R_E^{-1} C P + Q_E
@@ -250,6 +333,8 @@ def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta
     Parameters are as in :func:`solve_control_rde` with C : (m, n), Q_E : (n, n) > 0,
     R_E : (m, m) > 0 (default I, as in the paper) and beta the observer convergence factor.
     """
+    method = _pick_method(A, method)
+    A_struct = A if isinstance(A, RateMatrix) else (None if callable(A) else RateMatrix.constant(A))
     A = _as_function(A)
     C = np.asarray(C, dtype=float)
     Q_E = np.asarray(Q_E, dtype=float)
@@ -267,11 +352,18 @@ def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta
         return pk.pack(dP)
 
     t_eval = np.linspace(t_i, t_h, 201) if t_eval is None else np.asarray(t_eval, dtype=float)
+    _check_t_eval(t_eval, t_i, t_h)
     P_i = 0.5 * (P_i + P_i.T)
     atol = rtol * 1e-3 * _scale(P_i, P_bar, Q_E)
-    sol = _integrate(rhs, pk.pack(P_i), (t_i, t_h), t_eval, rtol, atol)
-    X = pk.unpack(sol.y)
-    return RiccatiSolution(t=t_eval, X=X, X_bar=P_i if P_bar is None else P_bar, nfev=sol.nfev)
+    if method == "compiled":
+        # eq. (37a) as the shared form: G = (A + beta I)^T, so X G + G^T X = P A_b^T + A_b P
+        Y, nfev = _integrate_compiled(A_struct, beta, True, Q_E, CRC, 1.0, pk.pack(P_i), t_i, t_h,
+                                      t_eval, rtol, atol)
+        X = Y[:, pk.full]
+    else:
+        sol = _integrate(rhs, pk.pack(P_i), (t_i, t_h), t_eval, rtol, atol)
+        X, nfev = pk.unpack(sol.y), sol.nfev
+    return RiccatiSolution(t=t_eval, X=X, X_bar=P_i if P_bar is None else P_bar, nfev=nfev)
 
 
 # --------------------------------------------------------------------------------------
