@@ -539,14 +539,14 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
     S = solve_control_rde(A_CC, model.B_C, Q, R, t_i=t_i, t_h=t_h,
                           S_h=c.S1_scale * S_bar0, alpha=alpha, t_eval=t, S_bar=S_bar0, method=integrator)
     # Eq. (18b)
-    K_C = -np.einsum("ij,tjk->tik", model.B_C.T / c.r_weight, S.X)
+    K_C = -(model.B_C.T / c.r_weight) @ S.X                     # (n_t, p, n_C), stacked matmul
     # Eq. (37a) forward from P(t_i) = P_start (P_bar_0 unless the observer continues across t_1)
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)
     A_EE = RateMatrix(e0, np.zeros_like(e0), e2, Omega0_dot, t_zero)          # eq. (28)
     P = solve_filter_rde(A_EE, model.C_E, Q_E, t_i=t_i, t_h=t_h,
                          P_i=P_start, beta=beta, t_eval=t, P_bar=P_bar0, method=integrator)
     # Eq. (36), with the printed factor 1/2
-    K_E = -0.5 * np.einsum("tij,jk->tik", P.X, model.C_E.T)
+    K_E = -0.5 * (P.X @ model.C_E.T)                            # (n_t, n_E, m)
     # Eq. (3a): finite-time LQR for v_t, end condition the algebraic solution.
     # rigid_translation_A is affine in Omega0' and quadratic in Omega0: split into the three terms
     r0 = rigid_translation_A(0.0, Omega0_dot)
@@ -555,7 +555,7 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
     S_t = solve_control_rde(A_t, rigid.B_t,
                             c.rigid_q * np.eye(4), c.rigid_r * np.eye(2), t_i=t_i, t_h=t_h,
                             S_h=rigid.S_t_bar, alpha=rigid.alpha, t_eval=t, method=integrator)
-    K_t = -np.einsum("ij,tjk->tik", rigid.B_t.T / c.rigid_r, S_t.X)
+    K_t = -(rigid.B_t.T / c.rigid_r) @ S_t.X
     return HalfInterval(t_i=t_i, t_h=t_h, Omega0_dot=Omega0_dot, t=t, Omega0=np.asarray(bb.rate(t), dtype=float),
                         S=S, P=P, K_C=K_C, K_E=K_E, S_t=S_t, K_t=K_t, f_E_bar=model.f_E(Omega0_dot),
                         accommodation=acc, K_D=acc.K_D)

@@ -370,20 +370,20 @@ def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta
 # the extreme second-order case of eq. (62), Figs. 4 and 5
 # --------------------------------------------------------------------------------------
 
-def demo_A_star(demo, alpha: float) -> MatrixFunction:
+def demo_A_star(demo, alpha: float) -> RateMatrix:
     r"""Eq. (62): A*(t) = [[alpha, 1], [-phi(t) K22 - Lambda, alpha - D]], phi = phi0 t^2.
 
     The convergence factor is already inside A*; the phi K22 term has the sign printed in
     eq. (62) (with K22 > 0 it stiffens the mode, growing to phi(t_end) K22 >> omega1^2).
+    Returned as a :class:`RateMatrix` with Omega = t (Omega0_dot = 1, t_z = 0), so that
+    A*(t) = A*_0 + t^2 A_2 and the compiled integrator applies.
     """
     Lam = demo.omega1**2
     D = 2.0 * demo.zeta * demo.omega1
-
-    def A(t):
-        # Eq. (62)
-        return np.array([[alpha, 1.0], [-demo.phi0 * t * t * demo.K22 - Lam, alpha - D]])
-
-    return A
+    # Eq. (62)
+    A0 = np.array([[alpha, 1.0], [-Lam, alpha - D]])
+    A2 = np.array([[0.0, 0.0], [-demo.phi0 * demo.K22, 0.0]])
+    return RateMatrix(A0, np.zeros((2, 2)), A2, Omega0_dot=1.0, t_z=0.0)
 
 
 def demo_B() -> np.ndarray:

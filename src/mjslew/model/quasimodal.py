@@ -40,6 +40,8 @@ in each mode) and K_bar_22 = I + I_C psi psi^T - Phi_e^T K_geo Phi_e.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -308,13 +310,41 @@ def build(ms: ModeSet, *, zeta: float, act_s=(), sen_s=()) -> Quasimodal:
 
 
 def from_scenario(s, *, n_modes: int | None = None) -> Quasimodal:
-    """Quasimodal model of a scenario's spacecraft and devices."""
+    """Quasimodal model of a scenario's spacecraft and devices.
+
+    Cached by exactly the inputs it depends on - the hub-beam (``hub``, ``beam`` tables but
+    ``beam.zeta``), ``n_modes`` (default ``model.n_modes``), ``model.n_elements``,
+    ``beam.zeta`` and the device arc lengths - so a sweep over the controller
+    (``compensator.*``, ``controller.*``) or the maneuver reuses one model.  Every array of
+    the returned (shared) :class:`Quasimodal` is read-only; the derived matrices (``A0``,
+    ``B``, ``C``, ...) are fresh copies.
+
+    Parameters
+    ----------
+    s : mjslew.scenario.Scenario
+    n_modes : number of elastic modes N (default ``s.model.n_modes``)
+
+    Returns
+    -------
+    Quasimodal
+    """
     hb = HubBeam.from_scenario(s)
-    from mjslew.model.beam import modes
-    ms = modes(hb, n_modes or s.model.n_modes, s.model.n_elements)
     L = s.beam.length
-    return build(ms, zeta=s.beam.zeta, act_s=np.array(s.actuators.positions) * L,
-                 sen_s=np.array(s.sensors.positions) * L)
+    act_s = tuple(float(y) * L for y in s.actuators.positions)     # arc lengths [m]
+    sen_s = tuple(float(y) * L for y in s.sensors.positions)
+    return _from_inputs(hb, int(n_modes or s.model.n_modes), int(s.model.n_elements), float(s.beam.zeta),
+                        act_s, sen_s)
+
+
+@functools.lru_cache(maxsize=32)        # a Quasimodal is small; its ModeSet is shared via beam.modes
+def _from_inputs(hb: HubBeam, n_modes: int, n_el: int, zeta: float, act_s: tuple, sen_s: tuple) -> Quasimodal:
+    from mjslew.model.beam import modes
+    qm = build(modes(hb, n_modes, n_el), zeta=zeta, act_s=np.array(act_s), sen_s=np.array(sen_s))
+    for f in dataclasses.fields(qm):
+        v = getattr(qm, f.name)
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    return qm
 
 
 __all__.append("from_scenario")
