@@ -7,7 +7,8 @@
 * linear LTV model real-time factor;
 * closed loop (the compensator in ``mjcb_control``, scenario paper-fig6): compiled (numba)
   callback and readable Python callback, steps/s over the raw C loop of the *same* model;
-* compensator design time (both half-intervals, both Riccati DEs, K_D).
+* compensator design time (both half-intervals, both Riccati DEs, K_D), compiled and scipy
+  integrator, over the wall time of the same scenario's MuJoCo closed-loop run.
 """
 import sys
 import time
@@ -81,9 +82,54 @@ def closed_loop(name="paper-fig6"):
     print(f"  ratio compiled / raw         {fast_b / raw_b:10.3f}   (target >= 0.8)")
     print(f"  Python callback              {py:10.0f} steps/s   {py * chain.timestep:6.1f}x real time"
           f"   ratio {py / raw_b:.3f}")
-    print(f"  design (paper-fig6)          {compensator.bench_design('paper-fig6'):10.3f} s (best of 3)")
+
+
+def design(name="paper-fig6"):
+    """Design wall time (warm: plant model cached; and with the FE/quasimodal build) over the
+    wall time of one MuJoCo closed-loop run of the same scenario, interleaved, best of 3."""
+    from mjslew.control import compensator
+    from mjslew.control.runtime import Runtime
+    from mjslew.model import beam
+    s = scenario.load(name)
+    man = BangBang.from_scenario(s)
+    chain = mjcf.build(s)
+    grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep)
+    des = compensator.design(s)                       # loads the compiled integrator
+
+    def loop():
+        t = time.perf_counter()
+        mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
+                              I_C=s.inertia_cm, compiled=True)
+        return time.perf_counter() - t
+
+    def timed(**kw):
+        t = time.perf_counter()
+        compensator.design(s, **kw)
+        return time.perf_counter() - t
+
+    def rebuilt():
+        quasimodal._from_inputs.cache_clear()
+        beam._modes_cached.cache_clear()
+        return timed()
+
+    loop()                                            # warm-up
+    warm, cold_model, ref, cl = [], [], [], []
+    for _ in range(3):                                # interleaved, so load changes hit all alike
+        cl.append(loop())
+        warm.append(timed())
+        cold_model.append(rebuilt())
+        ref.append(timed(integrator="scipy"))
+    cl_b, w_b = min(cl), min(warm)
+    print(f"design, scenario {s.name} (observer order {des.model.n_E}), best of 3:")
+    print(f"  MuJoCo closed loop (compiled) {cl_b:9.3f} s wall")
+    print(f"  design                        {w_b:9.3f} s   ratio design / closed loop {w_b / cl_b:6.3f}"
+          f"   (target <= 0.25)")
+    print(f"  design + FE modes, quasimodal {min(cold_model):9.3f} s   ratio {min(cold_model) / cl_b:6.3f}")
+    print(f"  design, scipy solve_ivp path  {min(ref):9.3f} s   ratio {min(ref) / cl_b:6.3f}"
+          f"   compiled speed-up {min(ref) / w_b:5.1f}x")
 
 
 if __name__ == "__main__":
     main(*sys.argv[1:])
     closed_loop()
+    design()

@@ -525,8 +525,14 @@ class HalfInterval:
 
 def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float, *, alpha, beta,
                    S_bar0, P_bar0, P_start, rigid: RigidLQR, acc: Accommodation,
-                   integrator: str = "auto") -> HalfInterval:
+                   integrator: str = "auto", out=None) -> HalfInterval:
+    """Gains of one half-interval; ``out`` = (K_C, K_E, K_t) arrays to write them into
+    (views of the schedule's stacks, so the design copies no stack), else new arrays."""
     t = gain_grid(t_i, t_h, c.grid_dt)
+    n_t = len(t)
+    if out is None:
+        out = (np.empty((n_t, model.p, model.n_C)), np.empty((n_t, model.n_E, model.m)), np.empty((n_t, 2, 4)))
+    K_C, K_E, K_t = out
     Omega0_dot = float(bb.accel(0.5 * (t_i + t_h)))
     # Eq. (10b) on this interval: Omega0 = Omega0_dot (t - t_zero), affine
     t_zero = bb.t0 if Omega0_dot * bb.sign > 0 else bb.tf       # where Omega0 = 0 on this line
@@ -539,14 +545,15 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
     S = solve_control_rde(A_CC, model.B_C, Q, R, t_i=t_i, t_h=t_h,
                           S_h=c.S1_scale * S_bar0, alpha=alpha, t_eval=t, S_bar=S_bar0, method=integrator)
     # Eq. (18b)
-    K_C = -(model.B_C.T / c.r_weight) @ S.X                     # (n_t, p, n_C), stacked matmul
+    np.matmul(-(model.B_C.T / c.r_weight), S.X, out=K_C)        # (n_t, p, n_C)
     # Eq. (37a) forward from P(t_i) = P_start (P_bar_0 unless the observer continues across t_1)
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)
     A_EE = RateMatrix(e0, np.zeros_like(e0), e2, Omega0_dot, t_zero)          # eq. (28)
     P = solve_filter_rde(A_EE, model.C_E, Q_E, t_i=t_i, t_h=t_h,
                          P_i=P_start, beta=beta, t_eval=t, P_bar=P_bar0, method=integrator)
     # Eq. (36), with the printed factor 1/2
-    K_E = -0.5 * (P.X @ model.C_E.T)                            # (n_t, n_E, m)
+    # (n_t, n_E, m) as one 2-D product; scaling by -1/2 first is exact (a power of 2)
+    np.matmul(P.X.reshape(-1, model.n_E), -0.5 * model.C_E.T, out=K_E.reshape(-1, model.m))
     # Eq. (3a): finite-time LQR for v_t, end condition the algebraic solution.
     # rigid_translation_A is affine in Omega0' and quadratic in Omega0: split into the three terms
     r0 = rigid_translation_A(0.0, Omega0_dot)
@@ -555,7 +562,7 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
     S_t = solve_control_rde(A_t, rigid.B_t,
                             c.rigid_q * np.eye(4), c.rigid_r * np.eye(2), t_i=t_i, t_h=t_h,
                             S_h=rigid.S_t_bar, alpha=rigid.alpha, t_eval=t, method=integrator)
-    K_t = -(rigid.B_t.T / c.rigid_r) @ S_t.X
+    np.matmul(-(rigid.B_t.T / c.rigid_r), S_t.X, out=K_t)
     return HalfInterval(t_i=t_i, t_h=t_h, Omega0_dot=Omega0_dot, t=t, Omega0=np.asarray(bb.rate(t), dtype=float),
                         S=S, P=P, K_C=K_C, K_E=K_E, S_t=S_t, K_t=K_t, f_E_bar=model.f_E(Omega0_dot),
                         accommodation=acc, K_D=acc.K_D)
@@ -855,32 +862,42 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
     K_E_bar = -0.5 * P_bar0 @ model.C_E.T                   # eq. (70a)
     rigid = _rigid_lqr(model.qm, c)
     # Sec. VI first: it depends only on the quasi-constant gains, and failing conditions
-    # (52)/(58)/(61) should fail fast.  F_0 has Omega0 = 0, so K_D is the same on both
-    # half-intervals (only f_E changes sign with Omega0'); it is computed once per interval.
-    accs = [accommodation(model, K_C_bar=K_C_bar, K_E_bar=K_E_bar,
-                          context=f"alpha = {alpha:g}, beta = {beta:g}, interval [{t_i:.4g}, {t_h:.4g})")
-            for t_i, t_h in bb.half_intervals]
+    # (52)/(58)/(61) should fail fast.  F_0 has Omega0 = 0, so Sec. VI is the same on both
+    # half-intervals (only f_E changes sign with Omega0'): one Accommodation serves both.
+    (t_a, _), (_, t_c) = bb.half_intervals
+    acc = accommodation(model, K_C_bar=K_C_bar, K_E_bar=K_E_bar,
+                        context=f"alpha = {alpha:g}, beta = {beta:g}, maneuver [{t_a:.4g}, {t_c:.4g})")
     if observer_start not in ("paper", "continue"):
         raise ScenarioError(f"compensator.observer_start = {observer_start!r}: must be 'paper' or 'continue'")
+    # the schedule's stacks, filled in place by the half-intervals (t_1 is on both grids)
+    n_ts = [len(gain_grid(t_i, t_h, c.grid_dt)) for t_i, t_h in bb.half_intervals]
+    n_t = sum(n_ts)
+    K_C_stack = np.empty((n_t, model.p, n_C))
+    K_E_stack = np.empty((n_t, model.n_E, model.m))
+    K_t_stack = np.empty((n_t, 2, 4))
     halves = []
-    for (t_i, t_h), acc in zip(bb.half_intervals, accs):
+    k0 = 0
+    for (t_i, t_h), k in zip(bb.half_intervals, n_ts):
         # Eq. (37a): P(t_i) = P_bar_0 on each interval (the paper); "continue" carries P(t_1-)
         # of the first interval into the second instead (A_EE is continuous at t_1)
         P_start = P_bar0 if observer_start == "paper" or not halves else halves[-1].P.X[-1]
+        sl = slice(k0, k0 + k)
         halves.append(_half_interval(model, c, bb, t_i, t_h, alpha=alpha, beta=beta, S_bar0=S_bar0,
                                      P_bar0=P_bar0, P_start=P_start, rigid=rigid, acc=acc,
-                                     integrator=integrator))
+                                     integrator=integrator, out=(K_C_stack[sl], K_E_stack[sl], K_t_stack[sl])))
+        k0 += k
     halves = tuple(halves)
     # A_EE depends on t only through Omega0^2: build it by the affine form instead of per sample
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)
     Om2 = np.concatenate([h.Omega0**2 for h in halves])
-    A_EE_stack = e0[None] + Om2[:, None, None] * e2[None]
+    A_EE_stack = np.multiply(Om2[:, None, None], e2[None], out=np.empty((n_t,) + e2.shape))
+    A_EE_stack += e0[None]
     sched = GainSchedule(
         t=np.concatenate([h.t for h in halves]),
-        K_C_stack=np.concatenate([h.K_C for h in halves]),
-        K_E_stack=np.concatenate([h.K_E for h in halves]),
+        K_C_stack=K_C_stack,
+        K_E_stack=K_E_stack,
         A_EE_stack=A_EE_stack,
-        K_t_stack=np.concatenate([h.K_t for h in halves]),
+        K_t_stack=K_t_stack,
         K_D_stack=np.stack([h.K_D for h in halves]),
         t_switch=np.array([bb.t0, bb.t1, bb.tf]),
         K_C_bar=K_C_bar, K_E_bar=K_E_bar, A_EE_bar=model.A_EE(0.0), K_t_bar=rigid.K_t_bar, K_r=rigid.K_r,
