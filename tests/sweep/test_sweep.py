@@ -217,3 +217,30 @@ def test_cli_dry_run_report_and_sweeps(tmp_path, capsys):
     assert len(out) == 30 and all("to run" in line for line in out)
     assert main(["sweep", "report", str(tmp_path)]) == 2            # not a sweep folder
     assert "sweep.toml" in capsys.readouterr().err
+
+
+def test_compound_axis_sets_several_keys_and_labels_rows(tmp_path):
+    text = ('base = "paper-fig6"\n[axes]\nmethod = [{label = "paper", "controller.kind" = "paper"}, '
+            '{label = "ZVD", "maneuver.kind" = "zvd", "controller.kind" = "none"}]\n"truth.EI_scale" = [0.9, 1.1]\n')
+    pts = spec.points(spec.load(_write(tmp_path, text)))
+    assert [p.values["method"] for p in pts] == ["paper", "paper", "ZVD", "ZVD"]
+    z = pts[2].scenario
+    assert z.maneuver.kind == "zvd" and z.controller.kind == "none" and z.truth.EI_scale == 0.9
+    assert pts[0].scenario.maneuver.kind == "bang-bang"
+    for bad, needle in (('method = [{label = "a"}]', "at least one dotted"),
+                        ('"a.b" = [{"beam.EI" = 1.0}]', "plain name"),
+                        ('method = [{"beam.EJ" = 1.0}]', "beam.EJ"),
+                        ('method = [{"beam.EI" = 1.0}, 2.0]', "mixes")):
+        with pytest.raises(spec.ScenarioError, match=needle):
+            spec.load(_write(tmp_path, f'base = "paper-fig6"\n[axes]\n{bad}\n', "bad.toml"))
+
+
+def test_monte_carlo_rows_identical_under_the_same_seed(tmp_path):
+    text = ('base = "paper-fig6"\nplants = ["linear", "mujoco"]\nmode = "random"\n[set]\n"maneuver.post_s" = 0.3\n'
+            '[random]\nn = 2\nseed = 7\nranges = { "truth.EI_scale" = [0.9, 1.1], "truth.zeta_scale" = [0.5, 2.0] }\n')
+    sp = spec.load(_write(tmp_path, text))
+    a = engine.run_sweep(sp, tmp_path / "a", executor=engine.ProcessPool(2), quiet=True, report=False)
+    b = engine.run_sweep(sp, tmp_path / "b", executor=engine.ProcessPool(2), quiet=True, report=False)
+    assert a.ran == b.ran == 2
+    assert _strip(a.rows) == _strip(b.rows)
+    assert len({r["mujoco.tip_at_tf_ft"] for r in a.rows}) == 2          # the draws moved the truth plant

@@ -18,7 +18,7 @@ def cmd_sweeps(args):
     from mjslew.sweep import spec
     for name in spec.builtin_names():
         sp = spec.load(name)
-        print(f"{name:16s} {spec.count(sp):4d} points  {sp.description}")
+        print(f"{name:18s} {spec.count(sp):4d} points  {sp.description}")
 
 
 def _executor(args):

@@ -67,7 +67,15 @@ def load_rows(out) -> list:
     return sp, [latest[p.hash] | {"point": p.index, **p.values} for p in pts if p.hash in latest]
 
 
-def _heatmap(ax, sp, rows, key, kx, ky, xs, ys, title, log=True, limits=None):
+def _cell_status(r, plant: str) -> str:
+    """A row's status as seen on one plant's panel: a divergence of the other plant is not this one's."""
+    st = r.get("status", "ok")
+    if st == "diverged" and plant in ("linear", "mujoco") and r.get("failed_plant") not in (None, plant):
+        return "ok"
+    return st
+
+
+def _heatmap(ax, sp, rows, key, kx, ky, xs, ys, title, log=True, limits=None, plant=""):
     import matplotlib.colors as mcolors
     Z = np.full((len(ys), len(xs)), np.nan)
     status = {}
@@ -75,7 +83,7 @@ def _heatmap(ax, sp, rows, key, kx, ky, xs, ys, title, log=True, limits=None):
     for r in rows:
         i, j = ys.index(json.dumps(r.get(ky))), xs.index(json.dumps(r.get(kx)))
         Z[i, j] = _num(r.get(key))
-        status[(i, j)] = r.get("status", "ok")
+        status[(i, j)] = _cell_status(r, plant)
         rho[i, j] = _num(r.get("spectral_radius_post"))
     good = Z[np.isfinite(Z) & (Z > 0)]
     lo, hi = limits if limits is not None else ((good.min(), good.max()) if good.size else (1.0, 1.0))
@@ -152,12 +160,15 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
             title = (f"{plant}: {key.split('.', 1)[-1]}" if plant not in ("", "agreement")
                      else ("plant agreement: tip NRMSE" if plant == "agreement" else key))
             im = _heatmap(ax, sp, rows, key, kx, ky, xs, ys, title,
-                          limits=limits if plant != "agreement" else None)
+                          limits=limits if plant != "agreement" else None, plant=plant)
             fig.colorbar(im, ax=ax, shrink=0.85)
         fig.suptitle(f"sweep {sp.name}: hatched = run not ok, red frame = linearised truth plant "
                      "unstable after t_f", fontsize=9)
         fig.tight_layout()
         files.append(_save(fig, out / "map.png"))
+        curves = _curves(sp, rows, kx, ky, xs, ys, pm, metric, out)
+        if curves is not None:
+            files.append(curves)
     elif len(keys) == 1:
         k = keys[0]
         xs = _uniq(rows, k)
@@ -223,6 +234,40 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
     return files
 
 
+def _curves(sp, rows, kx, ky, xs, ys, pm, metric, out: Path):
+    """Degradation curves: the metric against the numeric axis, one line per value of the other
+    (at most 8), solid for MuJoCo and dashed for the linear model; diverged points as red x."""
+    import matplotlib.pyplot as plt
+    nx, lx = _numeric_axis(kx, xs)
+    ny, ly = _numeric_axis(ky, ys)
+    if nx is not None and len(ys) <= 8:
+        kn, kc, vals, cats, label = kx, ky, nx, ys, lx
+    elif ny is not None and len(xs) <= 8:
+        kn, kc, vals, cats, label = ky, kx, ny, xs, ly
+    else:
+        return None
+    pos = dict(zip(xs if kn == kx else ys, vals))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for ci, c in enumerate(cats):
+        color = f"C{ci}"
+        sel = sorted((pos[json.dumps(r.get(kn))], r) for r in rows if json.dumps(r.get(kc)) == c)
+        for plant, key in pm:
+            pts = [(x, _num(r.get(key))) for x, r in sel]
+            style = "-" if plant != "linear" else "--"
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], style, marker="o", ms=3, color=color,
+                    label=f"{_label(json.loads(c))} ({plant or key})")
+        bad = [x for x, r in sel if r.get("status") == "diverged"]
+        if bad:
+            ax.plot(bad, [ax.get_ylim()[1] if ax.get_ylim()[1] > 0 else 1.0] * len(bad), "x", color=color, ms=9, mew=2)
+    ax.set_yscale("log")
+    ax.set_xlabel(label)
+    ax.set_ylabel(metric.split(".", 1)[-1])
+    ax.set_title(f"sweep {sp.name}: {metric.split('.', 1)[-1]} vs {label} (x at the top: diverged)", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return _save(fig, out / "curves.png")
+
+
 def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
     from mjslew.io import atomic_path
@@ -273,15 +318,23 @@ def write_report(sp, rows: list, out) -> Path:
     findings = []
     for r in rows:
         rho = _num(r.get("spectral_radius_post"))
+        rho_m = max(_num(r.get("spectral_radius_t0")), _num(r.get("spectral_radius_t1")))
         if not math.isfinite(rho):
             continue
         diverged = r.get("status") == "diverged" and r.get("failed_plant") in (None, "mujoco")
-        if rho > 1.0 and not diverged:
-            findings.append(f"- point {r['point']} ({_where(r, keys)}): predicted unstable "
-                            f"(ρ = {rho:.6f}) but did not diverge within the simulated time")
-        elif rho <= 1.0 and diverged:
-            findings.append(f"- point {r['point']} ({_where(r, keys)}): predicted stable "
+        t_fail, tf = _num(r.get("t_fail")), _num(r.get("tf_s"))
+        during = diverged and math.isfinite(tf) and t_fail < tf
+        if diverged and during:
+            if rho_m <= 1.0:
+                findings.append(f"- point {r['point']} ({_where(r, keys)}): diverged during the maneuver "
+                                f"(t = {t_fail:.4g} s < t_f = {tf:.4g} s) although the frozen-time radius at "
+                                f"t_0 and t_1 is {rho_m:.6f} < 1: the time variation itself destabilises it")
+        elif diverged and rho <= 1.0:
+            findings.append(f"- point {r['point']} ({_where(r, keys)}): predicted stable after t_f "
                             f"(ρ = {rho:.6f}) but diverged at t = {_fmt(r.get('t_fail'))} s")
+        elif rho > 1.0 and not diverged:
+            findings.append(f"- point {r['point']} ({_where(r, keys)}): predicted unstable after t_f "
+                            f"(ρ = {rho:.6f}) but did not diverge within the simulated time")
     lines += ["## Predicted vs observed stability", ""]
     lines += findings or ["Every prediction of the linearised truth loop (spectral radius after t_f) "
                           "agrees with what the run did." if any("spectral_radius_post" in r for r in rows)

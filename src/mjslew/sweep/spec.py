@@ -15,6 +15,10 @@ A sweep is a TOML file (or a built-in name, ``mjslew sweeps``)::
     seed = 1
     ranges = { "beam.EI" = [270.0, 330.0] }
 
+An axis whose values are tables is a *compound* axis: each value sets several keys at once
+and the row carries its ``label`` (e.g. ``method = [{label = "ZVD", "maneuver.kind" = "zvd",
+"controller.kind" = "none"}, {label = "paper", "controller.kind" = "paper"}]``).
+
 ``grid`` is the full product of the axes (the first axis varies slowest), ``zip`` pairs the
 i-th values of equal-length axes, ``random`` draws ``n`` points uniformly in the ranges with
 ``numpy.random.default_rng(seed)`` (the axes, if any, are then cycled through as in ``zip``).
@@ -185,11 +189,30 @@ def load(source: str) -> SweepSpec:
     if not isinstance(axes, dict):
         raise ScenarioError(f"axes = {axes!r}: must be a table of dotted key = [values]")
     for k, v in axes.items():
-        _check_key(k, "axes")
         if not isinstance(v, list):
             raise ScenarioError(f"axes.{k!r} = {v!r}: must be a list of values")
         if not v:
             raise ScenarioError(f"axes.{k!r}: empty axis; give at least one value")
+        if all(isinstance(x, dict) for x in v):          # a compound axis: each value sets several keys
+            if "." in k:
+                raise ScenarioError(f"axes.{k!r}: a compound axis (a list of tables) needs a plain name "
+                                    "without dots, e.g. method = [{...}, {...}]")
+            for x in v:
+                if not x or set(x) == {"label"}:
+                    raise ScenarioError(f"axes.{k!r}: every table needs at least one dotted scenario key")
+                for kk, vv in x.items():
+                    if kk == "label":
+                        if not isinstance(vv, str) or not vv:
+                            raise ScenarioError(f"axes.{k!r}: label = {vv!r} must be a non-empty string")
+                    else:
+                        _check_key(kk, f"axes.{k}")
+            labels = [_compound_label(x) for x in v]
+            if len(set(labels)) != len(labels):
+                raise ScenarioError(f"axes.{k!r}: two values have the same label {labels!r}")
+        else:
+            if any(isinstance(x, dict) for x in v):
+                raise ScenarioError(f"axes.{k!r}: mixes tables and plain values")
+            _check_key(k, "axes")
     fixed = data.get("set", {})
     if not isinstance(fixed, dict):
         raise ScenarioError(f"set = {fixed!r}: must be a table of dotted key = value")
@@ -246,11 +269,22 @@ def _is_num(x) -> bool:
 
 
 def _freeze(v):
+    if isinstance(v, dict):
+        return {k: _freeze(x) for k, x in v.items()}
     return tuple(_freeze(x) for x in v) if isinstance(v, list) else v
 
 
 def _thaw(v):
+    if isinstance(v, dict):
+        return {k: _thaw(x) for k, x in v.items()}
     return [_thaw(x) for x in v] if isinstance(v, tuple) else v
+
+
+def _compound_label(d: dict) -> str:
+    """The row value of a compound axis's table: its ``label``, else ``key=value, ...``."""
+    if "label" in d:
+        return d["label"]
+    return ", ".join(f"{k}={json.dumps(_thaw(v))}" for k, v in d.items())
 
 
 def _check_key(key: str, where: str) -> None:
@@ -345,13 +379,19 @@ def points(spec: SweepSpec) -> list:
             for k, v in spec.fixed:
                 _set(data, k, v)
             for k, v in vals.items():
-                _set(data, k, v)
+                if isinstance(v, dict):
+                    for kk, vv in v.items():
+                        if kk != "label":
+                            _set(data, kk, vv)
+                else:
+                    _set(data, k, v)
             data["name"] = f"{spec.name}-{i:04d}"
             s = scn.validate(scn._from_dict(scn.Scenario, data))
         except ScenarioError as e:
             what = ", ".join(f"{k} = {_show(v)}" for k, v in vals.items())
             raise ScenarioError(f"sweep point {i} ({what}): {e}") from None
-        out.append(Point(index=i, values={k: _thaw(v) for k, v in vals.items()}, scenario=s,
+        out.append(Point(index=i, values={k: (_compound_label(v) if isinstance(v, dict) else _thaw(v))
+                                          for k, v in vals.items()}, scenario=s,
                          hash=scenario_hash(s)))
     return out
 

@@ -141,6 +141,8 @@ def run_point(task: dict) -> dict:
         res = run(task["scenario"], plants, quiet=True, failures="record",
                   keep_qpos=bool(task.get("diagnostics", True)) and "mujoco" in plants)
         row.update(row_metrics(res.summary, plants))
+        from mjslew import maneuvers
+        row["tf_s"] = float(maneuvers.from_scenario(res.scenario).tf)
         if res.failures:
             name, err = next(iter(res.failures.items()))
             row.update(status="diverged", failed_plant=name, t_fail=float(err.t), message=str(err))
