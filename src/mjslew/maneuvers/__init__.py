@@ -14,10 +14,22 @@ registers its kinds with :func:`register`; the scenario key ``maneuver.kind`` pi
 
 Both plants use only the protocol: the feedforward torque is I_C times the step average of
 Omega0' (from ``rate``), the measurements are taken relative to ``angle`` and ``rate``, and
-the linear plant splits nothing at ``switch_times`` yet (see the speed issue).
+the linear plant splits its RK4 step at ``switch_times``.
+
+Kinds: ``bang-bang`` (eq. 10), ``zv`` / ``zvd`` / ``ei`` (input-shaped, :mod:`.shaped`),
+``time-optimal`` / ``time-optimal-robust`` (bang-bang with switch times solved for the modes,
+:mod:`.timeoptimal`) and ``smooth`` (versine acceleration, :mod:`.smooth`), all with peak
+|Omega0'| = c.  Each class also says ``piecewise_constant_accel``: True when Omega0' is constant
+between ``switch_times`` (every kind but ``smooth``), which a plant that integrates each piece
+with Omega0' held may rely on; read it with ``getattr(man, "piecewise_constant_accel", False)``
+so that a maneuver that does not say is treated as the general case.
 """
 
 from mjslew.maneuvers.base import Maneuver, register, kinds, from_scenario
 from mjslew.maneuvers.bangbang import BangBang
+from mjslew.maneuvers.shaped import Shaped
+from mjslew.maneuvers.timeoptimal import TimeOptimal, TimeOptimalRobust
+from mjslew.maneuvers.smooth import Smooth
 
-__all__ = ["Maneuver", "register", "kinds", "from_scenario", "BangBang"]
+__all__ = ["Maneuver", "register", "kinds", "from_scenario", "BangBang", "Shaped", "TimeOptimal",
+           "TimeOptimalRobust", "Smooth"]

@@ -27,6 +27,8 @@ class BangBang:
     c: float                # |Omega0'| [rad/s^2]
     t0: float = 0.0         # start [s]
 
+    piecewise_constant_accel = True     # Omega0' is constant between switch_times
+
     @classmethod
     def from_scenario(cls, s) -> "BangBang":
         """From ``maneuver.angle_deg`` and ``maneuver.c`` (or ``maneuver.tf``)."""

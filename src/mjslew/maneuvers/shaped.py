@@ -62,6 +62,8 @@ class Shaped:
     times: tuple            # t_i [s], ascending, t_0 = 0
     t0: float = 0.0
 
+    piecewise_constant_accel = True     # Omega0' is constant between switch_times
+
     @classmethod
     def from_scenario(cls, s) -> "Shaped":
         """Shaper ``maneuver.kind`` on ``maneuver.shaper_modes`` of the scenario's continuum model."""
