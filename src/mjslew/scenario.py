@@ -59,7 +59,7 @@ class Maneuver:
     c: float = 0.0                   # c  [rad/s^2]   bang-bang hub acceleration (eq. 10); 0 -> from tf
     tf: float = 0.0                  # t_f [s]        maneuver time; 0 -> from c
     post_s: float = 5.0              # [s]            post-maneuver period simulated after t_f
-    shaper_modes: tuple[int, ...] = (1,)   # elastic modes (1-based) a shaped kind (zv, zvd, ei) is designed on
+    shaper_modes: tuple[int, ...] = (1,)   # elastic modes (1-based) zv, zvd, ei, time-optimal(-robust) are designed on
     ei_tolerance: float = 0.05       # [-]            vibration tolerance V of the EI shaper
 
     @property
