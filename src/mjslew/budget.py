@@ -89,16 +89,17 @@ def check_resolution(s, dt: float) -> None:
 
 
 def estimate_run(s, dt: float, plants, *, n_dofs: int, n_sensor_data: int, n_controls: int,
-                 keep_qpos: bool = False, output_dt: float = 0.005) -> Estimate:
+                 keep_qpos: bool = False, output_dt: float = 0.005, slew_s: float | None = None) -> Estimate:
     """Steps, samples and memory of :func:`mjslew.run.run` before it starts.
 
     Memory per plant: the per-step feedforward (a float and ~4 temporaries of it), and per
     sample the sensor data, controls, joint positions and the Trajectory's fields, ~3 copies
     each (recording buffer, trajectory, summary slices).  The gain schedule stores per point
     the Riccati solutions and the stacked gains, ~4 copies (solver output, stacks, views
-    made contiguous).
+    made contiguous).  ``slew_s`` [s] is the maneuver's own duration when it is not the
+    bang-bang's (shaped, time-optimal and smooth slews last longer).
     """
-    duration = s.maneuver.duration + s.maneuver.post_s
+    duration = (s.maneuver.duration if slew_s is None else slew_s) + s.maneuver.post_s
     steps = int(math.ceil(duration / dt))
     decim = max(1, int(round(output_dt / dt)))
     samples = steps // decim + 1

@@ -78,7 +78,8 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     chain = truth_chain(s)
     m = chain.model
     est = budget.estimate_run(s, chain.timestep, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
-                              n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt)
+                              n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt,
+                              slew_s=man.duration)
     budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
     if "mujoco" in plants:
         budget.check_wall(s, est, budget.measure_step_s(m), force=force, quiet=quiet)

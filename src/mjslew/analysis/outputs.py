@@ -12,16 +12,18 @@ def write_run_outputs(res, out):
     """Trajectories, summary.json and PNG plots of a run; every file written atomically."""
     from mjslew.analysis import plots
     from mjslew.io import write_json
-    from mjslew.maneuvers import BangBang
+    from mjslew.maneuvers import from_scenario
     out.mkdir(parents=True, exist_ok=True)
-    man = BangBang.from_scenario(res.scenario)
+    man = from_scenario(res.scenario)                 # the slew actually flown (any maneuver.kind)
+    t1 = getattr(man, "t1", None)
     for name, tr in res.trajectories.items():
         tr.save(out / f"trajectory_{name}.npz")
         _fault_injection("write")
-    title = f"{res.scenario.name}: {res.scenario.maneuver.angle_deg:g} deg slew, c = {man.c:.3g} rad/s^2"
-    plots.save(plots.tip_plot(res.trajectories, t1=man.t1, tf=man.tf, title=title), out / "tip.png")
-    plots.save(plots.hub_plot(res.trajectories, t1=man.t1, tf=man.tf, title=title), out / "hub.png")
-    write_json(out / "summary.json", {"scenario": res.scenario.name, "t1_s": man.t1, "tf_s": man.tf,
+    m = res.scenario.maneuver
+    title = f"{res.scenario.name}: {m.angle_deg:g} deg {m.kind} slew, c = {m.accel:.3g} rad/s^2"
+    plots.save(plots.tip_plot(res.trajectories, t1=t1, tf=man.tf, title=title), out / "tip.png")
+    plots.save(plots.hub_plot(res.trajectories, t1=t1, tf=man.tf, title=title), out / "hub.png")
+    write_json(out / "summary.json", {"scenario": res.scenario.name, "t1_s": t1, "tf_s": man.tf,
                                       **res.summary})
 
 

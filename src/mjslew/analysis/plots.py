@@ -33,6 +33,8 @@ def save(fig, path) -> None:
 
 def _marks(ax, t1, tf):
     for t, lab in ((t1, "$t_1$"), (tf, "$t_f$")):
+        if t is None:                                 # a maneuver without a single switch t_1
+            continue
         ax.axvline(t, color="0.6", lw=0.8, ls=":")
         ax.text(t, 1.0, lab, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8)
 
