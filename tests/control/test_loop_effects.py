@@ -157,3 +157,15 @@ def test_modal_filter_keeps_modeled_shapes_and_removes_the_rest():
     assert np.allclose(rec.seen[-1][1], y_model, atol=1e-10)
     with pytest.raises(scenario.ScenarioError, match="modal_filter_modes"):
         scenario.load("paper-fig7", ["loop.modal_filter_modes=4"])     # 4 pairs <= 4 + 1
+
+
+def test_linear_divergence_is_reported_with_its_time():
+    """A 2-step delay destabilises the paper's loop on the linear model (robust-sampling sweep):
+    the run must say so with a time, like MuJoCo's |tip| > 2 L rule, not report 100 ft of tip."""
+    from mjslew.errors import SimulationError
+    s = scenario.load("paper-fig6", ["loop.delay_steps=2"])
+    with pytest.raises(SimulationError, match=r"linear model: diverged \(\|tip\| > 2 L\)") as e:
+        run(s, ("linear",))
+    assert 0.0 < e.value.t <= s.maneuver.duration + s.maneuver.post_s
+    res = run(s, ("linear",), failures="record")
+    assert set(res.failures) == {"linear"} and res.failures["linear"].t == e.value.t

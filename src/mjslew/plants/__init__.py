@@ -40,14 +40,30 @@ class LinearModel:
 
         Open loop always runs the compiled loop; in closed loop ``compiled`` selects it (with
         the controller's compiled step inside), else the NumPy reference with the Python
-        ``step``.  ``keep_qpos`` does not apply: qpos is None.
+        ``step``.  ``keep_qpos`` does not apply: qpos is None.  A tip beyond 2 L (the MuJoCo
+        plant's divergence rule) raises :class:`~mjslew.errors.SimulationError` with the time
+        of the first such sample.
         """
         from mjslew.plants import linear
         s = self.scenario
         tr = linear.simulate(linear.LinearPlant(self.qm, maneuver), grid, scenario=s.name, I_C=s.inertia_cm,
                              d=s.cm_offset, progress=progress, controller=controller,
                              compiled=controller is None or bool(compiled))
+        _check_bounded(tr, s.beam.length)
         return tr, None
+
+
+def _check_bounded(tr, L: float) -> None:
+    """The linear model diverged when |tip| exceeds 2 L (the MuJoCo plant's rule): report when.
+
+    Checked on the recorded samples after the run, so the time is that of the first sample
+    beyond the bound (at most one output interval after the step that crossed it).
+    """
+    import numpy as np
+    from mjslew.errors import SimulationError
+    bad = np.flatnonzero(np.abs(tr.tip) > 2.0 * L)
+    if bad.size:
+        raise SimulationError("linear model: diverged (|tip| > 2 L)", float(tr.t[bad[0]]))
 
 
 class MujocoChain:
