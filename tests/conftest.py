@@ -1,3 +1,11 @@
+import os
+
+# In-process rendering (tests/cli/test_render.py) needs the GL backend chosen before MuJoCo is
+# first imported, as `mjslew render` does (mjslew.analysis.render.ensure_gl_backend).
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "osmesa"
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
 import pytest
 
 from mjslew import scenario

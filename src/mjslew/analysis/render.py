@@ -1,26 +1,55 @@
-"""Offscreen video of a MuJoCo run (OSMesa on a headless machine).
+"""Offscreen video of a run (OSMesa on a headless machine): MuJoCo beam, linear ghost, live plot.
 
 Choose the GL backend before MuJoCo is imported: :func:`ensure_gl_backend` sets
 ``MUJOCO_GL=osmesa`` when no backend is chosen and no display exists. The CLI calls it
 first thing in ``mjslew render``.
 
-The deflection can be magnified for visibility: the recorded hinge angles are multiplied
-by K on a separate render-only ``MjData`` (physics untouched). A time/angle overlay is drawn
-with Pillow. Frames are written as H.264 (yuv420p) through imageio-ffmpeg, atomically.
+What a frame shows (:class:`Panel`):
+
+* the MuJoCo chain, posed from the recorded ``qpos`` on a separate render-only ``MjData``
+  (physics untouched), its hinge angles multiplied by the magnification K;
+* the commanded rigid attitude theta_0(t): a thin line from the hub centre, r + L long
+  (where the undeformed beam would lie);
+* the linear model's beam (:class:`Ghost`), translucent, from the same run: hub motion of
+  the linear trajectory plus w(s, t) = sum_j w_j(s) v_j(t) (the continuum mode shapes of
+  :mod:`mjslew.model.beam` times the recorded modal coordinates), also times K;
+* a HUD (label, magnification, time, angles, tip of both plants) and a small live plot of
+  the tip deflection [ft]: MuJoCo solid, linear dashed, a cursor at the current time.
+
+``K`` is a number or chosen by :func:`auto_magnify` (a peak tip below 2 % of L is magnified
+to appear ~10 % of L, K a 1-2-5 value). :func:`compare_frames` puts two panels side by side.
+Frames are written as H.264 (yuv420p) through imageio-ffmpeg, atomically.
 """
 
 from __future__ import annotations
 
+import math
 import os
+from dataclasses import dataclass
+
+import numpy as np
 
 from mjslew.errors import GLError
 
-__all__ = ["GLError", "ensure_gl_backend", "check_gl", "render_run", "write_video", "write_frames"]
+__all__ = ["GLError", "ensure_gl_backend", "check_gl", "Ghost", "ghost_from_linear", "nice_125",
+           "auto_magnify", "peak_tip", "Panel", "render_run", "compare_frames", "write_video",
+           "write_frames", "AUTO_THRESHOLD", "AUTO_TARGET"]
 
 
 _GL_BACKENDS = ("egl", "glfw", "osmesa")
 
+# --magnify auto: a peak |tip| below AUTO_THRESHOLD L is magnified so it appears ~AUTO_TARGET L
+AUTO_THRESHOLD = 0.02
+AUTO_TARGET = 0.10
+FRAME_MARGIN = 1.3            # half the view height / (r + L + d): room for the HUD bar
+MAGNIFY_MAX = 1e4              # the largest factor accepted (explicit or automatic)
 
+# colours (RGBA, 0..1): MuJoCo beam is the chain's orange; the linear ghost, the reference line
+GHOST_RGBA = (0.35, 0.70, 1.00, 0.35)
+GHOST_RADIUS = 1.8             # ghost capsule radius / the chain's capsule radius (0.01 L)
+REF_RGBA = (0.35, 0.95, 0.45, 0.90)
+_MJ_RGB = (217, 140, 51)
+_LIN_RGB = (110, 185, 255)
 
 
 def ensure_gl_backend() -> str:
@@ -64,13 +93,91 @@ def check_gl(width: int = 64, height: int = 64) -> None:
         raise GLError(f"MUJOCO_GL = {backend!r}: cannot create an OpenGL context ({text}); {hint}") from None
 
 
+# -- magnification -------------------------------------------------------------------------
+
+def nice_125(x: float) -> float:
+    """The value of the 1-2-5 series (..., 1, 2, 5, 10, 20, ...) nearest ``x`` > 0 on a log scale."""
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"nice_125: x = {x!r} must be a finite positive number")
+    e = math.floor(math.log10(x))
+    cands = [m * 10.0 ** k for k in (e - 1, e, e + 1) for m in (1, 2, 5)]
+    return min(cands, key=lambda c: abs(math.log10(c / x)))
+
+
+def auto_magnify(peak: float, L: float, *, threshold: float = AUTO_THRESHOLD,
+                 target: float = AUTO_TARGET) -> float:
+    """Render magnification K [-] for a peak |tip deflection| ``peak`` [m] on a beam of length L [m].
+
+    K = 1 when peak >= threshold L (visible as it is) or peak = 0 (nothing to show); else
+    K = nice_125(target L / peak), so the deflection appears ~target L, capped at 1e4.
+    """
+    if not (math.isfinite(peak) and peak > 0) or peak >= threshold * L:
+        return 1.0
+    return min(nice_125(target * L / peak), MAGNIFY_MAX)
+
+
+def peak_tip(*trajectories) -> float:
+    """Largest |tip deflection| [m] over the given trajectories (None entries skipped)."""
+    return max((float(np.max(np.abs(tr.tip))) for tr in trajectories if tr is not None and len(tr.t)),
+               default=0.0)
+
+
+# -- the linear model's beam ---------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Ghost:
+    """The linear model's beam over a run, ready to draw.
+
+    ``r`` hub radius [m]; ``s`` (P,) arc lengths from the root [m]; ``hub`` (T, 3) hub centre
+    x, y [m] (world) and hub angle [rad]; ``w`` (T, P) deflection relative to the hub frame [m].
+    """
+    r: float
+    s: np.ndarray
+    hub: np.ndarray
+    w: np.ndarray
+
+    def points(self, i: int, magnify: float = 1.0) -> np.ndarray:
+        """(P, 2) world x, y [m] of the beam at sample i, the deflection times ``magnify``."""
+        x, y, th = self.hub[i]
+        c, sn = math.cos(th), math.sin(th)
+        px, py = self.r + self.s, magnify * self.w[i]
+        return np.column_stack([x + c * px - sn * py, y + sn * px + c * py])
+
+
+def ghost_from_linear(traj, modes, r: float, n_points: int = 32) -> Ghost:
+    """The :class:`Ghost` of a linear trajectory recorded with its state (``keep_state``).
+
+    Parameters
+    ----------
+    traj : mjslew.trajectory.Trajectory
+        Linear-plant trajectory with ``state`` (T, 6 + 2N).
+    modes : mjslew.model.beam.ModeSet
+        The N elastic modes of that model (``Quasimodal.modes``): w_j(s) per unit v_j [m].
+    r : float
+        Hub radius [m] (the beam root is at r in the hub frame).
+    n_points : int
+        Stations along the beam, root to tip inclusive.
+    """
+    if traj.state is None:
+        raise ValueError("ghost_from_linear: the trajectory has no state (fly the linear plant with keep_state)")
+    N = modes.N
+    if traj.state.shape[1] != 6 + 2 * N:
+        raise ValueError(f"ghost_from_linear: state has {traj.state.shape[1]} columns, "
+                         f"expected 6 + 2N = {6 + 2 * N} for N = {N} modes")
+    L = modes.fe.hb.L
+    s = np.linspace(0.0, L, n_points)
+    w = traj.state[:, 6:6 + N] @ modes.w(s).T          # w(s, t) = sum_j w_j(s) v_j(t)
+    return Ghost(r=float(r), s=s, hub=np.asarray(traj.hub, dtype=float), w=w)
+
+
+# -- frames --------------------------------------------------------------------------------
+
 def _render_model(chain, width, height):
     import mujoco
     spec = chain.spec.copy()
     R = chain.hb.r + chain.hb.L + chain.hb.d
     fovy = 45.0
-    import math
-    z = 1.12 * R / math.tan(math.radians(fovy / 2)) * max(1.0, height / width)
+    z = FRAME_MARGIN * R / math.tan(math.radians(fovy / 2)) * max(1.0, height / width)
     spec.worldbody.add_camera(name="top", pos=[0, 0, z], xyaxes=[1, 0, 0, 0, 1, 0], fovy=fovy)
     spec.worldbody.add_light(name="top", pos=[0, 0, z], dir=[0, 0, -1],
                              type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
@@ -82,52 +189,229 @@ def _render_model(chain, width, height):
     return spec.compile()
 
 
-def _overlay(frame, text):
-    from PIL import Image, ImageDraw
-    img = Image.fromarray(frame)
-    draw = ImageDraw.Draw(img)
-    draw.rectangle([0, 0, img.width, 18], fill=(0, 0, 0))
-    draw.text((6, 3), text, fill=(255, 255, 255))
-    import numpy as np
-    return np.asarray(img)
-
-
-def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0, quiet=True):
-    """Yield RGB frames (height, width, 3) of a recorded MuJoCo trajectory.
-
-    ``fps`` [1/s] frames per simulated second; ``magnify`` [-] multiplies the hinge angles
-    for display only; progress (frames done, time left) on stderr unless ``quiet``.
-    """
-    import mujoco
-    import numpy as np
-
-    from mjslew.progress import Progress
-    from mjslew.units import m_to_ft
-    model = _render_model(chain, width, height)
-    data = mujoco.MjData(model)
-    hinge_q = np.array([model.joint(f"joint_{i}").qposadr[0] for i in range(1, chain.links + 1)])
-    renderer = mujoco.Renderer(model, height=height, width=width)
+def _font(size):
+    from PIL import ImageFont
     try:
-        t_end = traj.t[-1]
-        n_frames = int(np.floor(t_end * fps)) + 1
-        pr = Progress("render", n_frames, quiet=quiet, unit="frames")
-        for k in range(n_frames):
+        return ImageFont.load_default(size=size)
+    except TypeError:                                # Pillow < 10.1: the fixed bitmap font
+        return ImageFont.load_default()
+
+
+def _add_connector(scene, kind, width, a, b, rgba) -> bool:
+    """Append one connector geom (capsule or line) to an mjvScene; False when the scene is full."""
+    import mujoco
+    if scene.ngeom >= scene.maxgeom:
+        return False
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                        np.asarray(rgba, dtype=np.float32))
+    mujoco.mjv_connector(g, kind, width, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    scene.ngeom += 1
+    return True
+
+
+class _TipPlot:
+    """The live tip plot: a static image of both curves, a cursor drawn per frame."""
+
+    def __init__(self, t, tips, width, height, font):
+        from PIL import Image, ImageDraw
+        from mjslew.units import m_to_ft
+        self.w, self.h = width, height
+        self.t0, self.t1 = float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0
+        img = Image.new("RGBA", (width, height), (16, 16, 24, 200))
+        d = ImageDraw.Draw(img)
+        series = [(m_to_ft(np.asarray(y, float)), style) for y, style in tips if y is not None]
+        ymax = max((float(np.max(np.abs(y))) for y, _ in series), default=0.0)
+        self.ymax = ymax if ymax > 0 else 1.0
+        fs = getattr(font, "size", 10)
+        th = fs + 2 if height >= 3 * (fs + 2) + 8 else 0     # text rows above and below, if room
+        pad = 2
+        self.x0, self.x1 = pad, width - 1 - pad
+        self.y0, self.y1 = pad + th, height - 1 - pad - th
+        d.line([(self.x0, self._py(0.0)), (self.x1, self._py(0.0))], fill=(90, 90, 100, 255))
+        cols = np.arange(self.x0, self.x1 + 1)
+        tc = self.t0 + (cols - self.x0) / max(self.x1 - self.x0, 1) * (self.t1 - self.t0)
+        for y, (rgb, dashed) in series:
+            yc = np.interp(tc, t, y)
+            pts = [(float(c), self._py(v)) for c, v in zip(cols, yc)]
+            if not dashed:
+                d.line(pts, fill=rgb + (255,), width=1)
+            else:
+                for j in range(len(pts) - 1):
+                    if (j // 3) % 2 == 0:
+                        d.line([pts[j], pts[j + 1]], fill=rgb + (255,), width=1)
+        if th:
+            d.text((pad + 1, pad), f"tip [ft], max |tip| {self.ymax:.3g} ft", fill=(220, 220, 220, 255), font=font)
+            xl = pad + 1
+            for y, (rgb, dashed) in series:
+                text = "linear (dashed)" if dashed else "MuJoCo"
+                d.text((xl, height - 1 - pad - fs), text, fill=rgb + (255,), font=font)
+                xl += d.textlength(text, font=font) + 8
+        self.img = img
+
+    def _py(self, v):
+        return self.y0 + (1.0 - (v / (1.1 * self.ymax) + 1.0) / 2.0) * (self.y1 - self.y0)
+
+    def draw(self, t):
+        """The plot (RGBA image) with the cursor at time t [s]."""
+        from PIL import ImageDraw
+        img = self.img.copy()
+        f = min(max((t - self.t0) / (self.t1 - self.t0), 0.0), 1.0)
+        x = self.x0 + f * (self.x1 - self.x0)
+        ImageDraw.Draw(img).line([(x, self.y0), (x, self.y1)], fill=(255, 255, 255, 230), width=1)
+        return img
+
+
+class Panel:
+    """Frames of one run: MuJoCo chain, reference line, linear ghost, HUD and tip plot.
+
+    Parameters
+    ----------
+    chain : mjslew.model.mjcf.Chain
+        The MuJoCo chain that flew (``RunResult.chain``).
+    traj : Trajectory
+        The MuJoCo trajectory; ``qpos`` its joint positions per sample.
+    width, height : int
+        Pixels.
+    magnify : float
+        Render-only deflection factor K [-] (MuJoCo hinge angles and ghost deflection).
+    ghost : Ghost, optional
+        The linear model's beam (drawn translucent when given).
+    linear : Trajectory, optional
+        The linear trajectory: its tip in the HUD and, dashed, in the plot.
+    label : str
+        First HUD line (scenario, maneuver, controller).
+    reference, plot : bool
+        Draw the theta_0 reference line; the live tip plot.
+    """
+
+    def __init__(self, chain, traj, qpos, *, width=640, height=480, magnify=1.0, ghost=None,
+                 linear=None, label="", reference=True, plot=True):
+        import mujoco
+        self.chain, self.traj, self.qpos = chain, traj, qpos
+        self.width, self.height, self.magnify = width, height, float(magnify)
+        self.ghost, self.linear, self.label, self.reference = ghost, linear, label, reference
+        self.model = _render_model(chain, width, height)
+        self.data = mujoco.MjData(self.model)
+        self.hinge_q = np.array([self.model.joint(f"joint_{i}").qposadr[0] for i in range(1, chain.links + 1)])
+        self.hub_id = self.model.body("hub").id
+        self.vis_r = 0.01 * chain.hb.L                 # the chain's capsule radius (mjcf)
+        self.renderer = mujoco.Renderer(self.model, height=height, width=width)
+        self.fs = max(8, round(height / 38))
+        self.font = _font(self.fs)
+        self.bar = 2 * (self.fs + 3) + 2
+        self.plot = None
+        if plot:
+            pw, ph = max(24, int(0.38 * width)), max(16, int(0.28 * height))
+            self.plot = _TipPlot(traj.t, [(traj.tip, (_MJ_RGB, False)),
+                                          (None if linear is None else linear.tip, (_LIN_RGB, True))],
+                                 pw, ph, self.font)
+            theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
+            # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
+            self.plot_xy = (3, height - ph - 3) if theta_f >= 0 else (3, self.bar + 3)
+        self.ngeom = 0                                  # scene geoms of the last frame
+
+    @property
+    def t_end(self) -> float:
+        """Last sample time [s]."""
+        return float(self.traj.t[-1])
+
+    def n_frames(self, fps: float) -> int:
+        """Frames at ``fps`` [1/s] from t = 0 to the last sample, both included."""
+        return int(np.floor(self.t_end * fps + 1e-9)) + 1
+
+    def frame(self, t: float) -> np.ndarray:
+        """The RGB frame (height, width, 3) at time t [s] (the nearest sample; the last after the end)."""
+        import mujoco
+        tr, K = self.traj, self.magnify
+        i = tr.at(t)
+        d, m = self.data, self.model
+        d.qpos[:] = self.qpos[i]
+        d.qpos[self.hinge_q] *= K
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)                     # camera and light poses
+        self.renderer.update_scene(d, camera="top")
+        scene = self.renderer.scene
+        hb, vr = self.chain.hb, self.vis_r
+        if self.reference:
+            hx, hy = d.xpos[self.hub_id][:2]
+            th = float(tr.theta0[i])
+            ell = hb.r + hb.L
+            _add_connector(scene, mujoco.mjtGeom.mjGEOM_LINE, max(1.0, self.width / 320),
+                           [hx, hy, 3 * vr], [hx + ell * math.cos(th), hy + ell * math.sin(th), 3 * vr], REF_RGBA)
+        if self.ghost is not None:
+            P = self.ghost.points(min(i, len(self.ghost.hub) - 1), K)
+            for a, b in zip(P[:-1], P[1:]):          # a wider band just below the solid beam
+                _add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, GHOST_RADIUS * vr,
+                               [a[0], a[1], -2 * vr], [b[0], b[1], -2 * vr], GHOST_RGBA)
+        self.ngeom = scene.ngeom
+        return self._decorate(self.renderer.render(), i, t)
+
+    def _decorate(self, frame, i, t):
+        from PIL import Image, ImageDraw
+        from mjslew.units import m_to_ft
+        tr = self.traj
+        img = Image.fromarray(frame).convert("RGBA")
+        if self.plot is not None:
+            img.alpha_composite(self.plot.draw(min(t, self.t_end)), dest=self.plot_xy)
+        draw = ImageDraw.Draw(img)
+        draw.rectangle([0, 0, img.width, self.bar], fill=(0, 0, 0, 255))
+        mag = f"deflection x{self.magnify:g}" if self.magnify != 1 else "deflection x1 (true scale)"
+        line1 = f"{self.label}   {mag}" if self.label else mag
+        lin = "" if self.linear is None else f"  linear {m_to_ft(self.linear.tip[i]):+.3f}"
+        line2 = (f"t = {tr.t[i]:6.2f} s   theta0 = {np.degrees(tr.theta0[i]):6.1f} deg   "
+                 f"hub = {np.degrees(tr.hub[i, 2]):6.1f} deg   tip [ft]: MuJoCo {m_to_ft(tr.tip[i]):+.3f}{lin}")
+        draw.text((4, 2), line1, fill=(255, 255, 255, 255), font=self.font)
+        draw.text((4, 2 + self.fs + 3), line2, fill=(255, 255, 255, 255), font=self.font)
+        return np.asarray(img.convert("RGB"))
+
+    def close(self) -> None:
+        """Release the GL context."""
+        self.renderer.close()
+
+
+def render_run(chain, traj, qpos, *, fps=30, width=640, height=480, magnify=1.0, quiet=True,
+               ghost=None, linear=None, label="", reference=True, plot=True):
+    """Yield RGB frames (height, width, 3) of a recorded MuJoCo trajectory (a :class:`Panel`).
+
+    ``fps`` [1/s] frames per simulated second; ``magnify`` [-] multiplies the deflection for
+    display only; ``ghost``/``linear`` add the linear model's beam and tip; progress (frames
+    done, time left) on stderr unless ``quiet``.
+    """
+    from mjslew.progress import Progress
+    p = Panel(chain, traj, qpos, width=width, height=height, magnify=magnify, ghost=ghost,
+              linear=linear, label=label, reference=reference, plot=plot)
+    try:
+        n = p.n_frames(fps)
+        pr = Progress("render", n, quiet=quiet, unit="frames")
+        for k in range(n):
             pr.update(k)
-            i = traj.at(k / fps)
-            data.qpos[:] = qpos[i]
-            data.qpos[hinge_q] *= magnify
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_camlight(model, data)          # camera and light poses
-            renderer.update_scene(data, camera="top")
-            frame = renderer.render()
-            mag = f"  (deflection x{magnify:g})" if magnify != 1 else ""
-            text = (f"t = {traj.t[i]:6.2f} s   theta0 = {np.degrees(traj.theta0[i]):6.1f} deg   "
-                    f"hub = {np.degrees(traj.hub[i, 2]):6.1f} deg   tip = {m_to_ft(traj.tip[i]):+6.2f} ft{mag}")
-            yield _overlay(frame, text)
-        pr.update(n_frames)
+            yield p.frame(k / fps)
+        pr.update(n)
         pr.close()
     finally:
-        renderer.close()
+        p.close()
+
+
+def compare_frames(panels, *, fps=30, quiet=True):
+    """Yield frames of several :class:`Panel` side by side (height, sum of widths, 3).
+
+    The video lasts as long as the longest run; a shorter one holds its last frame. The
+    panels are closed at the end.
+    """
+    from mjslew.progress import Progress
+    try:
+        n = max(p.n_frames(fps) for p in panels)
+        pr = Progress("render", n, quiet=quiet, unit="frames")
+        for k in range(n):
+            pr.update(k)
+            t = k / fps
+            yield np.hstack([p.frame(min(t, p.t_end)) for p in panels])
+        pr.update(n)
+        pr.close()
+    finally:
+        for p in panels:
+            p.close()
 
 
 def write_frames(frames, path, *, fps=30) -> int:

@@ -1,23 +1,127 @@
-"""``mjslew render``: offscreen H.264 video of the MuJoCo run."""
+"""``mjslew render``: offscreen H.264 video of a run (MuJoCo beam, linear ghost, live tip plot).
+
+One scenario: ``mjslew render SCENARIO [--set K=V] --out F.mp4``.  Two side by side:
+``mjslew render --compare A B --out F.mp4`` where A and B are each one shell word,
+``"NAME_OR_TOML [KEY=VALUE ...]"`` (whitespace-separated overrides of that side only, shell
+quoting inside for values with spaces); ``--set`` applies to both sides, and a side's own
+overrides win over it.  For example::
+
+    mjslew render --compare paper-fig2 "paper-fig2 maneuver.kind=zvd" --out shaped.mp4
+"""
 
 from __future__ import annotations
 
-from mjslew.cli.common import UserError, add_force, add_scenario_args, load, run_or_fail
+from mjslew.cli.common import UserError, add_force, run_or_fail
+
+COMPARE_SYNTAX = "NAME_OR_TOML [KEY=VALUE ...] in one quoted word"
+
+
+def parse_magnify(text: str):
+    """``--magnify``: ``"auto"`` or a factor in (0, 1e4]; returns "auto" or the float."""
+    import math
+    t = str(text).strip()
+    if t.lower() == "auto":
+        return "auto"
+    try:
+        v = float(t)
+    except ValueError:
+        v = None
+    if v is None or not (math.isfinite(v) and 0 < v <= 1e4):
+        raise UserError(f"--magnify {text}: must be 'auto' or a finite number in (0, 1e4]")
+    return v
+
+
+def parse_compare(text: str) -> tuple[str, list[str]]:
+    """One ``--compare`` side ``"NAME_OR_TOML [KEY=VALUE ...]"`` -> (source, overrides)."""
+    import shlex
+    try:
+        words = shlex.split(text)
+    except ValueError as e:
+        raise UserError(f"--compare {text!r}: {e} (expected {COMPARE_SYNTAX})") from None
+    if not words:
+        raise UserError(f"--compare {text!r}: empty; expected {COMPARE_SYNTAX}")
+    src, rest = words[0], words[1:]
+    if "=" in src:
+        raise UserError(f"--compare {text!r}: starts with {src!r}, not a scenario name or TOML path "
+                        f"(expected {COMPARE_SYNTAX})")
+    for w in rest:
+        key = w.split("=", 1)[0]
+        if "=" not in w or not key.strip():
+            raise UserError(f"--compare {text!r}: {w!r} is not KEY=VALUE (expected {COMPARE_SYNTAX})")
+    return src, rest
+
+
+def _label(name: str, s) -> str:
+    ctl = s.controller.kind if s.controller is not None else "open loop"
+    return f"{name}  [{s.maneuver.kind}, {ctl}]"
+
+
+def _sides(args):
+    """[(label, scenario)] for the one scenario or the two --compare sides, all loaded and checked."""
+    from mjslew import maneuvers, scenario as scn
+    from mjslew.controllers import resolve as resolve_controller
+    sets = list(args.set or [])
+    if args.compare is None:
+        if args.scenario is None:
+            raise UserError("render: give a SCENARIO or --compare A B")
+        items = [(args.scenario, args.scenario, [])]
+    else:
+        if args.scenario is not None:
+            raise UserError(f"render: give either SCENARIO ({args.scenario!r}) or --compare A B, not both "
+                            "(--set applies to both sides)")
+        items = [(text, *parse_compare(text)) for text in args.compare]
+    out = []
+    for text, src, own in items:
+        try:
+            s = scn.load(src, sets + own)
+            maneuvers.from_scenario(s)                   # a maneuver that cannot be built fails here
+            if s.controller is not None:
+                resolve_controller(s.controller.kind)    # an unknown controller fails here
+        except scn.ScenarioError as e:
+            if args.compare is None:
+                raise
+            raise UserError(f"--compare {text!r}: {e}") from None
+        out.append((text, s))
+    return out
+
+
+def _fly(s, args):
+    """Both plants of one scenario: (RunResult, linear trajectory or None, ghost or None)."""
+    import sys
+    from mjslew import run as runmod
+    from mjslew.analysis.render import ghost_from_linear
+    from mjslew.model import quasimodal
+    plants = ("mujoco",) if args.no_ghost else ("linear", "mujoco")
+    res = run_or_fail(runmod.run, s, plants, quiet=args.quiet, keep_qpos=True, force=args.force,
+                      failures="record")
+    if "mujoco" in (res.failures or {}):
+        raise UserError(f"simulation failed: {res.failures['mujoco']}")
+    lin = res.trajectories.get("linear")
+    if "linear" in (res.failures or {}):
+        print(f"mjslew: warning: {s.name}: linear model failed ({res.failures['linear']}); "
+              "no ghost", file=sys.stderr)
+    ghost = None
+    if lin is not None:
+        ghost = ghost_from_linear(lin, quasimodal.from_scenario(s).modes, s.hub.radius)
+    return res, lin, ghost
+
 
 def cmd_render(args):
-    """Fly the scenario on MuJoCo and write an offscreen H.264 video (``mjslew render``).
+    """Fly the scenario(s) on both plants and write an offscreen H.264 video (``mjslew render``).
 
     Parameters
     ----------
     args : argparse.Namespace
-        ``scenario``, ``set``, ``out`` (must end in .mp4), ``fps`` (frames per second, in
-        (0, 240]), ``width``, ``height`` (even pixel counts in 16..4096), ``magnify``
-        (render-only deflection magnification, dimensionless, in (0, 1e4]), ``quiet``, ``force``.
+        ``scenario`` or ``compare`` (two sides, see the module docstring), ``set``, ``out``
+        (must end in .mp4), ``fps`` (frames per second, in (0, 240]), ``width``, ``height``
+        (even pixel counts in 16..4096, per panel), ``magnify`` ("auto" or a render-only
+        deflection factor in (0, 1e4], dimensionless), ``no_ghost``, ``quiet``, ``force``.
 
     Raises
     ------
     mjslew.cli.common.UserError
-        For an invalid option (the options are all checked before anything is simulated).
+        For an invalid option (the options and both scenarios are checked before anything is
+        simulated).
     """
     import math
 
@@ -27,34 +131,62 @@ def cmd_render(args):
     for key, v in (("--width", args.width), ("--height", args.height)):
         if v < 16 or v > 4096 or v % 2:
             raise UserError(f"{key} {v}: must be an even number of pixels in 16..4096")
-    if not (math.isfinite(args.magnify) and 0 < args.magnify <= 1e4):
-        raise UserError(f"--magnify {args.magnify}: must be a finite number in (0, 1e4]")
+    magnify = parse_magnify(args.magnify)
     if not str(args.out).endswith(".mp4"):
         raise UserError(f"--out {args.out!r}: must end in .mp4")
     ensure_gl_backend()
-    s = load(args)
-    from mjslew import run as runmod
+    sides = _sides(args)
     from mjslew.io import output_file
-    from mjslew.analysis.render import check_gl, render_run, write_frames
-    check_gl(args.width, args.height)               # fail on the GL backend before simulating
+    from mjslew.analysis import render as rd
+    from mjslew.units import m_to_ft
+    rd.check_gl(args.width, args.height)            # fail on the GL backend before simulating
     with output_file(args.out) as tmp:
-        res = run_or_fail(runmod.run, s, ("mujoco",), quiet=args.quiet, keep_qpos=True, force=args.force)
-        frames = render_run(res.chain, res.trajectories["mujoco"], res.qpos, fps=args.fps,
-                            width=args.width, height=args.height, magnify=args.magnify, quiet=args.quiet)
-        n = write_frames(frames, tmp, fps=args.fps)
+        flown = [(label, s, *_fly(s, args)) for label, s in sides]
+        # one factor for every panel, from the largest peak relative to its beam length
+        ratio = max(rd.peak_tip(res.trajectories["mujoco"], lin) / s.beam.length
+                    for _, s, res, lin, _ in flown)
+        K = rd.auto_magnify(ratio, 1.0) if magnify == "auto" else magnify
+        panels = []
+        try:
+            for label, s, res, lin, ghost in flown:
+                panels.append(rd.Panel(res.chain, res.trajectories["mujoco"], res.qpos, width=args.width,
+                                       height=args.height, magnify=K, ghost=ghost, linear=lin,
+                                       label=_label(label, s)))
+        except BaseException:
+            for p in panels:
+                p.close()
+            raise
+        n = rd.write_frames(rd.compare_frames(panels, fps=args.fps, quiet=args.quiet), tmp, fps=args.fps)
     if not args.quiet:
-        print(f"wrote {args.out}: {n} frames, {args.width}x{args.height} at {args.fps:g} fps")
+        how = "auto" if magnify == "auto" else "as given"
+        L = flown[0][1].beam.length
+        print(f"deflection x{K:g} ({how}; peak |tip| {100 * ratio:.4g} % of L = {m_to_ft(ratio * L):.3g} ft; "
+              f"auto magnifies below {100 * rd.AUTO_THRESHOLD:g} % to ~{100 * rd.AUTO_TARGET:g} %)")
+        print(f"wrote {args.out}: {n} frames, {args.width * len(panels)}x{args.height} at {args.fps:g} fps")
 
 
 def add_parser(sub):
     """Add ``render`` to an argparse subparsers object."""
-    q = sub.add_parser("render", help="offscreen H.264 video of the MuJoCo run")
-    add_scenario_args(q)
+    import argparse
+    q = sub.add_parser("render", help="offscreen H.264 video: MuJoCo beam, linear ghost, tip plot",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("scenario", nargs="?", default=None,
+                   help="built-in scenario name (see `mjslew scenarios`) or path to a TOML file "
+                        "(or use --compare A B)")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario value, TOML literal (repeatable; with --compare: both sides)")
+    q.add_argument("--compare", nargs=2, metavar=("A", "B"), default=None,
+                   help=f"two runs side by side, each {COMPARE_SYNTAX}, e.g. "
+                        "--compare paper-fig2 \"paper-fig2 maneuver.kind=zvd\"")
     q.add_argument("--out", required=True, help="output .mp4")
     q.add_argument("--fps", type=float, default=30.0)
-    q.add_argument("--width", type=int, default=640)
+    q.add_argument("--width", type=int, default=640, help="pixels per panel")
     q.add_argument("--height", type=int, default=480)
-    q.add_argument("--magnify", type=float, default=1.0, help="render-only magnification of the deflection")
+    q.add_argument("--magnify", default="auto",
+                   help="render-only deflection factor, or 'auto' (default): a peak tip below 2 %% of L "
+                        "is magnified to ~10 %% of L (a 1-2-5 factor)")
+    q.add_argument("--no-ghost", action="store_true",
+                   help="MuJoCo only: do not fly the linear model (no ghost, no dashed curve)")
     q.add_argument("--quiet", action="store_true")
     add_force(q)
     q.set_defaults(func=cmd_render)

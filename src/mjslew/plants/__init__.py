@@ -40,13 +40,14 @@ class LinearModel:
 
         Open loop always runs the compiled loop; in closed loop ``compiled`` selects it (with
         the controller's compiled step inside), else the NumPy reference with the Python
-        ``step``.  ``keep_qpos`` does not apply: qpos is None.
+        ``step``.  qpos is None; ``keep_qpos`` records the linear state instead, in
+        ``Trajectory.state`` (the modal coordinates a render draws the model's beam from).
         """
         from mjslew.plants import linear
         s = self.scenario
         tr = linear.simulate(linear.LinearPlant(self.qm, maneuver), grid, scenario=s.name, I_C=s.inertia_cm,
                              d=s.cm_offset, progress=progress, controller=controller,
-                             compiled=controller is None or bool(compiled))
+                             compiled=controller is None or bool(compiled), keep_state=keep_qpos)
         return tr, None
 
 

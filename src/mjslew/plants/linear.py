@@ -230,7 +230,7 @@ CHUNK_STEPS = 20000
 
 
 def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d: float,
-             controller=None, compiled: bool = True, progress=None) -> Trajectory:
+             controller=None, compiled: bool = True, progress=None, keep_state: bool = False) -> Trajectory:
     """Step the linear plant from rest over ``grid``.
 
     ``controller`` (:class:`mjslew.controllers.Controller`, optional) is reset, then its
@@ -247,6 +247,8 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     ``compiled=False``, the NumPy reference loop runs; ``meta["compiled"]`` says which ran and
     ``meta["compiled_fallback"]`` why the reference ran when the compiled loop was asked for.
     A non-finite state raises :class:`SimulationError` with the time of the sample it shows in.
+    ``keep_state`` records the state x at the samples (both loops keep it anyway) in
+    ``Trajectory.state`` (T, 6 + 2N) [kg^1/2 m, kg^1/2 m/s]; then ``tip = state @ plant.tip_row``.
     """
     if controller is not None:
         controller.reset()
@@ -278,6 +280,7 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     return Trajectory(plant="linear", scenario=scenario, t=tt, hub=hub, hub_rate=hub_rate,
                       v_hub=Y[:, :3].copy(), tip=X @ plant.tip_row, tip_angle=theta0 + X @ plant.tip_ang_row,
                       sensors=sensors, controls=controls, theta0=theta0, tip_est=TE, f_est=FE,
+                      state=X if keep_state else None,
                       meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
                             "closed_loop": controller is not None, **meta_extra})
 
