@@ -103,9 +103,13 @@ _LEGACY_RUN_FILES = ("summary.json", "trajectory_*.npz", "tip.png", "hub.png", "
                      "claims.md", "claims.json", "fig*.png")
 
 
-def _check_parent_writable(path: Path, opt: str) -> None:
-    """Refuse before any work when ``path`` cannot be created or written."""
-    for anc in [path, *path.parents]:
+def _check_parent_writable(path: Path, opt: str, *, file_ok: bool = False) -> None:
+    """Refuse before any work when ``path`` cannot be created or written.
+
+    ``file_ok``: ``path`` itself may be an existing file (an output file to be replaced);
+    otherwise only a directory or nothing may be there.
+    """
+    for anc in ([] if file_ok and path.is_file() else [path]) + list(path.parents):
         if anc.exists():
             if not anc.is_dir():
                 raise OutputError(f"{opt} {str(path)!r}: {str(anc)!r} is a file, not a directory")
@@ -263,7 +267,7 @@ def output_file(path, opt: str = "--out"):
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{opt} {str(path)!r}: is a directory, expected a file path")
-    _check_parent_writable(path, opt)
+    _check_parent_writable(path, opt, file_ok=True)
     with _locked(path, opt):
         _clean_orphans(path)
         with atomic_path(path) as tmp:

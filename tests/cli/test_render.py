@@ -199,7 +199,7 @@ def test_render_auto_magnified_video(tmp_path, capsys):
     assert f.shape == (math.floor(tf * 5) + 1, 48, 64, 3)          # t = 0 and the last sample both drawn
     line = next(ln for ln in text.splitlines() if ln.startswith("deflection x"))
     K = float(line.split()[1][1:])
-    pct = float(line.split("peak |tip| ")[1].split(" %")[0])
+    pct = float(line.split(" ft = ")[1].split(" %")[0])
     assert pct < 100 * rd.AUTO_THRESHOLD and K == rd.auto_magnify(pct / 100, 1.0) and K > 1
     assert "auto" in line
 
@@ -262,3 +262,18 @@ def test_bad_render_input_is_one_line_before_any_simulation(tmp_path, capsys, mo
     for n in needles:
         assert n in err[0], (n, err[0])
     assert time.perf_counter() - t0 < 30 and list(tmp_path.iterdir()) == []
+
+
+def test_output_file_replaces_an_existing_file(tmp_path):
+    # a second render to the same path replaces the first video (a file there is not "a file
+    # where a directory was expected"); a file as a parent is still refused
+    from mjslew.errors import OutputError
+    from mjslew.io import output_file
+    f = tmp_path / "v.mp4"
+    f.write_bytes(b"old")
+    with output_file(f) as tmp:
+        tmp.write_bytes(b"new")
+    assert f.read_bytes() == b"new" and sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+    with pytest.raises(OutputError, match="is a file, not a directory"):
+        with output_file(f / "w.mp4"):
+            pass

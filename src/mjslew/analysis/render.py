@@ -213,7 +213,7 @@ def _add_connector(scene, kind, width, a, b, rgba) -> bool:
 class _TipPlot:
     """The live tip plot: a static image of both curves, a cursor drawn per frame."""
 
-    def __init__(self, t, tips, width, height, font):
+    def __init__(self, t, tips, width, height, font, ymax_m=None):
         from PIL import Image, ImageDraw
         from mjslew.units import m_to_ft
         self.w, self.h = width, height
@@ -222,6 +222,8 @@ class _TipPlot:
         d = ImageDraw.Draw(img)
         series = [(m_to_ft(np.asarray(y, float)), style) for y, style in tips if y is not None]
         ymax = max((float(np.max(np.abs(y))) for y, _ in series), default=0.0)
+        if ymax_m is not None:
+            ymax = m_to_ft(float(ymax_m))
         self.ymax = ymax if ymax > 0 else 1.0
         fs = getattr(font, "size", 10)
         th = fs + 2 if height >= 3 * (fs + 2) + 8 else 0     # text rows above and below, if room
@@ -283,10 +285,13 @@ class Panel:
         First HUD line (scenario, maneuver, controller).
     reference, plot : bool
         Draw the theta_0 reference line; the live tip plot.
+    plot_scale : float, optional
+        Half-range of the plot's tip axis [m] (/1.1); default the largest |tip| of this run
+        (side by side, give both panels the same).
     """
 
     def __init__(self, chain, traj, qpos, *, width=640, height=480, magnify=1.0, ghost=None,
-                 linear=None, label="", reference=True, plot=True):
+                 linear=None, label="", reference=True, plot=True, plot_scale=None):
         import mujoco
         self.chain, self.traj, self.qpos = chain, traj, qpos
         self.width, self.height, self.magnify = width, height, float(magnify)
@@ -305,7 +310,7 @@ class Panel:
             pw, ph = max(24, int(0.38 * width)), max(16, int(0.28 * height))
             self.plot = _TipPlot(traj.t, [(traj.tip, (_MJ_RGB, False)),
                                           (None if linear is None else linear.tip, (_LIN_RGB, True))],
-                                 pw, ph, self.font)
+                                 pw, ph, self.font, ymax_m=plot_scale)
             theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
             # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
             self.plot_xy = (3, height - ph - 3) if theta_f >= 0 else (3, self.bar + 3)

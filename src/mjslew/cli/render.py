@@ -142,16 +142,17 @@ def cmd_render(args):
     rd.check_gl(args.width, args.height)            # fail on the GL backend before simulating
     with output_file(args.out) as tmp:
         flown = [(label, s, *_fly(s, args)) for label, s in sides]
-        # one factor for every panel, from the largest peak relative to its beam length
+        # one factor and one tip axis for every panel: the largest peak (relative to its beam length)
         ratio = max(rd.peak_tip(res.trajectories["mujoco"], lin) / s.beam.length
                     for _, s, res, lin, _ in flown)
         K = rd.auto_magnify(ratio, 1.0) if magnify == "auto" else magnify
+        scale = max(rd.peak_tip(res.trajectories["mujoco"], lin) for _, _, res, lin, _ in flown)
         panels = []
         try:
             for label, s, res, lin, ghost in flown:
                 panels.append(rd.Panel(res.chain, res.trajectories["mujoco"], res.qpos, width=args.width,
                                        height=args.height, magnify=K, ghost=ghost, linear=lin,
-                                       label=_label(label, s)))
+                                       label=_label(label, s), plot_scale=scale))
         except BaseException:
             for p in panels:
                 p.close()
@@ -159,8 +160,7 @@ def cmd_render(args):
         n = rd.write_frames(rd.compare_frames(panels, fps=args.fps, quiet=args.quiet), tmp, fps=args.fps)
     if not args.quiet:
         how = "auto" if magnify == "auto" else "as given"
-        L = flown[0][1].beam.length
-        print(f"deflection x{K:g} ({how}; peak |tip| {100 * ratio:.4g} % of L = {m_to_ft(ratio * L):.3g} ft; "
+        print(f"deflection x{K:g} ({how}; peak |tip| {m_to_ft(scale):.3g} ft = {100 * ratio:.4g} % of L; "
               f"auto magnifies below {100 * rd.AUTO_THRESHOLD:g} % to ~{100 * rd.AUTO_TARGET:g} %)")
         print(f"wrote {args.out}: {n} frames, {args.width * len(panels)}x{args.height} at {args.fps:g} fps")
 
