@@ -122,293 +122,173 @@
       <joint joint="joint_15" coef="1"/>
       <joint joint="joint_16" coef="1"/>
     </fixed>
-    <fixed name="damp_1" damping="0.0112909" springlength="0">
-      <joint joint="joint_1" coef="-9.46467e-06"/>
-      <joint joint="joint_2" coef="4.31933e-05"/>
-      <joint joint="joint_3" coef="-0.000105261"/>
-      <joint joint="joint_4" coef="0.000217703"/>
-      <joint joint="joint_5" coef="-0.000432566"/>
-      <joint joint="joint_6" coef="0.000851335"/>
-      <joint joint="joint_7" coef="-0.00167051"/>
-      <joint joint="joint_8" coef="0.00327161"/>
-      <joint joint="joint_9" coef="-0.00641589"/>
-      <joint joint="joint_10" coef="0.0125531"/>
-      <joint joint="joint_11" coef="-0.0246364"/>
-      <joint joint="joint_12" coef="0.0482003"/>
-      <joint joint="joint_13" coef="-0.0947132"/>
-      <joint joint="joint_14" coef="0.185941"/>
-      <joint joint="joint_15" coef="-0.344225"/>
-      <joint joint="joint_16" coef="0.913685"/>
+    <fixed name="damp_1" damping="1.79433" springlength="0">
+      <joint joint="joint_1" coef="1"/>
+      <joint joint="joint_2" coef="0.827987"/>
+      <joint joint="joint_3" coef="0.685827"/>
+      <joint joint="joint_4" coef="0.567445"/>
+      <joint joint="joint_5" coef="0.466561"/>
+      <joint joint="joint_6" coef="0.379682"/>
+      <joint joint="joint_7" coef="0.304523"/>
+      <joint joint="joint_8" coef="0.239543"/>
+      <joint joint="joint_9" coef="0.183652"/>
+      <joint joint="joint_10" coef="0.136068"/>
+      <joint joint="joint_11" coef="0.0962161"/>
+      <joint joint="joint_12" coef="0.063668"/>
+      <joint joint="joint_13" coef="0.0380936"/>
+      <joint joint="joint_14" coef="0.0192288"/>
+      <joint joint="joint_15" coef="0.00684958"/>
+      <joint joint="joint_16" coef="0.00075304"/>
     </fixed>
-    <fixed name="damp_2" damping="0.0147662" springlength="0">
-      <joint joint="joint_1" coef="-0.0209402"/>
-      <joint joint="joint_2" coef="0.0819409"/>
-      <joint joint="joint_3" coef="-0.157691"/>
-      <joint joint="joint_4" coef="0.225272"/>
-      <joint joint="joint_5" coef="-0.283486"/>
-      <joint joint="joint_6" coef="0.328429"/>
-      <joint joint="joint_7" coef="-0.358063"/>
-      <joint joint="joint_8" coef="0.370695"/>
-      <joint joint="joint_9" coef="-0.365709"/>
-      <joint joint="joint_10" coef="0.343489"/>
-      <joint joint="joint_11" coef="-0.304789"/>
-      <joint joint="joint_12" coef="0.251884"/>
-      <joint joint="joint_13" coef="-0.186432"/>
-      <joint joint="joint_14" coef="0.111274"/>
-      <joint joint="joint_15" coef="-0.0309585"/>
-      <joint joint="joint_16" coef="-0.0849256"/>
+    <fixed name="damp_2" damping="0.12075" springlength="0">
+      <joint joint="joint_2" coef="1"/>
+      <joint joint="joint_3" coef="1.11312"/>
+      <joint joint="joint_4" coef="1.04253"/>
+      <joint joint="joint_5" coef="0.939973"/>
+      <joint joint="joint_6" coef="0.821571"/>
+      <joint joint="joint_7" coef="0.699674"/>
+      <joint joint="joint_8" coef="0.580137"/>
+      <joint joint="joint_9" coef="0.466581"/>
+      <joint joint="joint_10" coef="0.361445"/>
+      <joint joint="joint_11" coef="0.266618"/>
+      <joint joint="joint_12" coef="0.183739"/>
+      <joint joint="joint_13" coef="0.114351"/>
+      <joint joint="joint_14" coef="0.0599852"/>
+      <joint joint="joint_15" coef="0.0221886"/>
+      <joint joint="joint_16" coef="0.00253153"/>
     </fixed>
-    <fixed name="damp_3" damping="0.0157938" springlength="0">
-      <joint joint="joint_1" coef="0.0420916"/>
-      <joint joint="joint_2" coef="-0.158727"/>
-      <joint joint="joint_3" coef="0.283359"/>
-      <joint joint="joint_4" coef="-0.353919"/>
-      <joint joint="joint_5" coef="0.361824"/>
-      <joint joint="joint_6" coef="-0.303598"/>
-      <joint joint="joint_7" coef="0.189533"/>
-      <joint joint="joint_8" coef="-0.0411209"/>
-      <joint joint="joint_9" coef="-0.115375"/>
-      <joint joint="joint_10" coef="0.250272"/>
-      <joint joint="joint_11" coef="-0.339375"/>
-      <joint joint="joint_12" coef="0.366379"/>
-      <joint joint="joint_13" coef="-0.325151"/>
-      <joint joint="joint_14" coef="0.222839"/>
-      <joint joint="joint_15" coef="-0.0792718"/>
-      <joint joint="joint_16" coef="-0.140574"/>
+    <fixed name="damp_3" damping="0.0787987" springlength="0">
+      <joint joint="joint_3" coef="1"/>
+      <joint joint="joint_4" coef="1.0805"/>
+      <joint joint="joint_5" coef="0.979634"/>
+      <joint joint="joint_6" coef="0.869731"/>
+      <joint joint="joint_7" coef="0.750401"/>
+      <joint joint="joint_8" coef="0.629749"/>
+      <joint joint="joint_9" coef="0.512019"/>
+      <joint joint="joint_10" coef="0.400624"/>
+      <joint joint="joint_11" coef="0.298261"/>
+      <joint joint="joint_12" coef="0.207325"/>
+      <joint joint="joint_13" coef="0.130076"/>
+      <joint joint="joint_14" coef="0.0687545"/>
+      <joint joint="joint_15" coef="0.025615"/>
+      <joint joint="joint_16" coef="0.0029422"/>
     </fixed>
-    <fixed name="damp_4" damping="0.0175249" springlength="0">
-      <joint joint="joint_1" coef="0.0636355"/>
-      <joint joint="joint_2" coef="-0.225828"/>
-      <joint joint="joint_3" coef="0.353676"/>
-      <joint joint="joint_4" coef="-0.336876"/>
-      <joint joint="joint_5" coef="0.18904"/>
-      <joint joint="joint_6" coef="0.033139"/>
-      <joint joint="joint_7" coef="-0.243153"/>
-      <joint joint="joint_8" coef="0.355966"/>
-      <joint joint="joint_9" coef="-0.327716"/>
-      <joint joint="joint_10" coef="0.169959"/>
-      <joint joint="joint_11" coef="0.0560483"/>
-      <joint joint="joint_12" coef="-0.259422"/>
-      <joint joint="joint_13" coef="0.359386"/>
-      <joint joint="joint_14" coef="-0.315329"/>
-      <joint joint="joint_15" coef="0.145284"/>
-      <joint joint="joint_16" coef="0.165193"/>
+    <fixed name="damp_4" damping="0.0734652" springlength="0">
+      <joint joint="joint_4" coef="1"/>
+      <joint joint="joint_5" coef="1.03936"/>
+      <joint joint="joint_6" coef="0.915591"/>
+      <joint joint="joint_7" coef="0.79555"/>
+      <joint joint="joint_8" coef="0.671417"/>
+      <joint joint="joint_9" coef="0.549324"/>
+      <joint joint="joint_10" coef="0.432462"/>
+      <joint joint="joint_11" coef="0.32391"/>
+      <joint joint="joint_12" coef="0.226463"/>
+      <joint joint="joint_13" coef="0.142875"/>
+      <joint joint="joint_14" coef="0.0759177"/>
+      <joint joint="joint_15" coef="0.0284242"/>
+      <joint joint="joint_16" coef="0.00328005"/>
     </fixed>
-    <fixed name="damp_5" damping="0.0200609" springlength="0">
-      <joint joint="joint_1" coef="0.0858493"/>
-      <joint joint="joint_2" coef="-0.279473"/>
-      <joint joint="joint_3" coef="0.357175"/>
-      <joint joint="joint_4" coef="-0.186288"/>
-      <joint joint="joint_5" coef="-0.108461"/>
-      <joint joint="joint_6" coef="0.328768"/>
-      <joint joint="joint_7" coef="-0.328727"/>
-      <joint joint="joint_8" coef="0.106879"/>
-      <joint joint="joint_9" coef="0.187883"/>
-      <joint joint="joint_10" coef="-0.355398"/>
-      <joint joint="joint_11" coef="0.282476"/>
-      <joint joint="joint_12" coef="-0.0201941"/>
-      <joint joint="joint_13" coef="-0.256772"/>
-      <joint joint="joint_14" coef="0.359101"/>
-      <joint joint="joint_15" coef="-0.218722"/>
-      <joint joint="joint_16" coef="-0.168456"/>
+    <fixed name="damp_5" damping="0.0712547" springlength="0">
+      <joint joint="joint_5" coef="1"/>
+      <joint joint="joint_6" coef="1.02161"/>
+      <joint joint="joint_7" coef="0.87833"/>
+      <joint joint="joint_8" coef="0.744298"/>
+      <joint joint="joint_9" coef="0.610822"/>
+      <joint joint="joint_10" coef="0.482858"/>
+      <joint joint="joint_11" coef="0.36321"/>
+      <joint joint="joint_12" coef="0.255066"/>
+      <joint joint="joint_13" coef="0.161627"/>
+      <joint joint="joint_14" coef="0.0862492"/>
+      <joint joint="joint_15" coef="0.0324236"/>
+      <joint joint="joint_16" coef="0.00375579"/>
     </fixed>
-    <fixed name="damp_6" damping="0.0236096" springlength="0">
-      <joint joint="joint_1" coef="-0.109082"/>
-      <joint joint="joint_2" coef="0.316613"/>
-      <joint joint="joint_3" coef="-0.294686"/>
-      <joint joint="joint_4" coef="-0.034913"/>
-      <joint joint="joint_5" coef="0.329281"/>
-      <joint joint="joint_6" coef="-0.290953"/>
-      <joint joint="joint_7" coef="-0.0390857"/>
-      <joint joint="joint_8" coef="0.328889"/>
-      <joint joint="joint_9" coef="-0.288531"/>
-      <joint joint="joint_10" coef="-0.0409376"/>
-      <joint joint="joint_11" coef="0.329876"/>
-      <joint joint="joint_12" coef="-0.288454"/>
-      <joint joint="joint_13" coef="-0.0459363"/>
-      <joint joint="joint_14" coef="0.332264"/>
-      <joint joint="joint_15" coef="-0.287005"/>
-      <joint joint="joint_16" coef="-0.158723"/>
+    <fixed name="damp_6" damping="0.0695572" springlength="0">
+      <joint joint="joint_6" coef="1"/>
+      <joint joint="joint_7" coef="0.997862"/>
+      <joint joint="joint_8" coef="0.836513"/>
+      <joint joint="joint_9" coef="0.689563"/>
+      <joint joint="joint_10" coef="0.54665"/>
+      <joint joint="joint_11" coef="0.412783"/>
+      <joint joint="joint_12" coef="0.291054"/>
+      <joint joint="joint_13" coef="0.185212"/>
+      <joint joint="joint_14" coef="0.099249"/>
+      <joint joint="joint_15" coef="0.0374613"/>
+      <joint joint="joint_16" coef="0.00435571"/>
     </fixed>
-    <fixed name="damp_7" damping="0.0285427" springlength="0">
-      <joint joint="joint_1" coef="0.13375"/>
-      <joint joint="joint_2" coef="-0.334757"/>
-      <joint joint="joint_3" coef="0.178349"/>
-      <joint joint="joint_4" coef="0.238858"/>
-      <joint joint="joint_5" coef="-0.329153"/>
-      <joint joint="joint_6" coef="-0.0343083"/>
-      <joint joint="joint_7" coef="0.351617"/>
-      <joint joint="joint_8" coef="-0.184554"/>
-      <joint joint="joint_9" coef="-0.236766"/>
-      <joint joint="joint_10" coef="0.33255"/>
-      <joint joint="joint_11" coef="0.0303979"/>
-      <joint joint="joint_12" coef="-0.351259"/>
-      <joint joint="joint_13" coef="0.18544"/>
-      <joint joint="joint_14" coef="0.232067"/>
-      <joint joint="joint_15" coef="-0.338807"/>
-      <joint joint="joint_16" coef="-0.141369"/>
+    <fixed name="damp_7" damping="0.0682297" springlength="0">
+      <joint joint="joint_7" coef="1"/>
+      <joint joint="joint_8" coef="0.98065"/>
+      <joint joint="joint_9" coef="0.800496"/>
+      <joint joint="joint_10" coef="0.638002"/>
+      <joint joint="joint_11" coef="0.48343"/>
+      <joint joint="joint_12" coef="0.342403"/>
+      <joint joint="joint_13" coef="0.218891"/>
+      <joint joint="joint_14" coef="0.117847"/>
+      <joint joint="joint_15" coef="0.0446825"/>
+      <joint joint="joint_16" coef="0.00521737"/>
     </fixed>
-    <fixed name="damp_8" damping="0.0355987" springlength="0">
-      <joint joint="joint_1" coef="0.16387"/>
-      <joint joint="joint_2" coef="-0.338404"/>
-      <joint joint="joint_3" coef="0.0286557"/>
-      <joint joint="joint_4" coef="0.352285"/>
-      <joint joint="joint_5" coef="-0.109689"/>
-      <joint joint="joint_6" coef="-0.326877"/>
-      <joint joint="joint_7" coef="0.185886"/>
-      <joint joint="joint_8" coef="0.284961"/>
-      <joint joint="joint_9" coef="-0.250625"/>
-      <joint joint="joint_10" coef="-0.227481"/>
-      <joint joint="joint_11" coef="0.301378"/>
-      <joint joint="joint_12" coef="0.157514"/>
-      <joint joint="joint_13" coef="-0.3347"/>
-      <joint joint="joint_14" coef="-0.0767836"/>
-      <joint joint="joint_15" coef="0.369279"/>
-      <joint joint="joint_16" coef="0.120746"/>
+    <fixed name="damp_8" damping="0.0667962" springlength="0">
+      <joint joint="joint_8" coef="1"/>
+      <joint joint="joint_9" coef="0.958694"/>
+      <joint joint="joint_10" coef="0.75712"/>
+      <joint joint="joint_11" coef="0.577715"/>
+      <joint joint="joint_12" coef="0.411169"/>
+      <joint joint="joint_13" coef="0.264387"/>
+      <joint joint="joint_14" coef="0.143157"/>
+      <joint joint="joint_15" coef="0.054586"/>
+      <joint joint="joint_16" coef="0.00640706"/>
     </fixed>
-    <fixed name="damp_9" damping="0.0455989" springlength="0">
-      <joint joint="joint_1" coef="-0.196495"/>
-      <joint joint="joint_2" coef="0.318441"/>
-      <joint joint="joint_3" coef="0.126652"/>
-      <joint joint="joint_4" coef="-0.322158"/>
-      <joint joint="joint_5" coef="-0.18375"/>
-      <joint joint="joint_6" coef="0.287321"/>
-      <joint joint="joint_7" coef="0.231446"/>
-      <joint joint="joint_8" coef="-0.246577"/>
-      <joint joint="joint_9" coef="-0.274101"/>
-      <joint joint="joint_10" coef="0.199747"/>
-      <joint joint="joint_11" coef="0.309808"/>
-      <joint joint="joint_12" coef="-0.147674"/>
-      <joint joint="joint_13" coef="-0.335451"/>
-      <joint joint="joint_14" coef="0.096703"/>
-      <joint joint="joint_15" coef="0.380159"/>
-      <joint joint="joint_16" coef="0.10127"/>
+    <fixed name="damp_9" damping="0.0652891" springlength="0">
+      <joint joint="joint_9" coef="1"/>
+      <joint joint="joint_10" coef="0.932592"/>
+      <joint joint="joint_11" coef="0.706315"/>
+      <joint joint="joint_12" coef="0.507463"/>
+      <joint joint="joint_13" coef="0.32845"/>
+      <joint joint="joint_14" coef="0.1792"/>
+      <joint joint="joint_15" coef="0.0688231"/>
+      <joint joint="joint_16" coef="0.00813379"/>
     </fixed>
-    <fixed name="damp_10" damping="0.06044" springlength="0">
-      <joint joint="joint_1" coef="0.229323"/>
-      <joint joint="joint_2" coef="-0.270689"/>
-      <joint joint="joint_3" coef="-0.254147"/>
-      <joint joint="joint_4" coef="0.159913"/>
-      <joint joint="joint_5" coef="0.35051"/>
-      <joint joint="joint_6" coef="0.0409159"/>
-      <joint joint="joint_7" coef="-0.327174"/>
-      <joint joint="joint_8" coef="-0.224416"/>
-      <joint joint="joint_9" coef="0.201848"/>
-      <joint joint="joint_10" coef="0.336912"/>
-      <joint joint="joint_11" coef="-0.0118928"/>
-      <joint joint="joint_12" coef="-0.34271"/>
-      <joint joint="joint_13" coef="-0.180476"/>
-      <joint joint="joint_14" coef="0.250635"/>
-      <joint joint="joint_15" coef="0.358313"/>
-      <joint joint="joint_16" coef="0.0801058"/>
+    <fixed name="damp_10" damping="0.0633802" springlength="0">
+      <joint joint="joint_10" coef="1"/>
+      <joint joint="joint_11" coef="0.902697"/>
+      <joint joint="joint_12" coef="0.64428"/>
+      <joint joint="joint_13" coef="0.422008"/>
+      <joint joint="joint_14" coef="0.232331"/>
+      <joint joint="joint_15" coef="0.0901267"/>
+      <joint joint="joint_16" coef="0.0107436"/>
     </fixed>
-    <fixed name="damp_11" damping="0.084546" springlength="0">
-      <joint joint="joint_1" coef="-0.263207"/>
-      <joint joint="joint_2" coef="0.196228"/>
-      <joint joint="joint_3" coef="0.325193"/>
-      <joint joint="joint_4" coef="0.0686961"/>
-      <joint joint="joint_5" coef="-0.275021"/>
-      <joint joint="joint_6" coef="-0.329943"/>
-      <joint joint="joint_7" coef="-0.0314423"/>
-      <joint joint="joint_8" coef="0.30032"/>
-      <joint joint="joint_9" coef="0.310265"/>
-      <joint joint="joint_10" coef="-0.0124823"/>
-      <joint joint="joint_11" coef="-0.32133"/>
-      <joint joint="joint_12" coef="-0.283078"/>
-      <joint joint="joint_13" coef="0.0602087"/>
-      <joint joint="joint_14" coef="0.350626"/>
-      <joint joint="joint_15" coef="0.310114"/>
-      <joint joint="joint_16" coef="0.0593927"/>
+    <fixed name="damp_11" damping="0.0610813" springlength="0">
+      <joint joint="joint_11" coef="1"/>
+      <joint joint="joint_12" coef="0.856032"/>
+      <joint joint="joint_13" coef="0.558542"/>
+      <joint joint="joint_14" coef="0.312837"/>
+      <joint joint="joint_15" coef="0.122818"/>
+      <joint joint="joint_16" coef="0.0148386"/>
     </fixed>
-    <fixed name="damp_12" damping="0.126638" springlength="0">
-      <joint joint="joint_1" coef="0.301065"/>
-      <joint joint="joint_2" coef="-0.101031"/>
-      <joint joint="joint_3" coef="-0.321272"/>
-      <joint joint="joint_4" coef="-0.262254"/>
-      <joint joint="joint_5" coef="0.01013"/>
-      <joint joint="joint_6" coef="0.282202"/>
-      <joint joint="joint_7" coef="0.347683"/>
-      <joint joint="joint_8" coef="0.157986"/>
-      <joint joint="joint_9" coef="-0.147715"/>
-      <joint joint="joint_10" coef="-0.343529"/>
-      <joint joint="joint_11" coef="-0.285139"/>
-      <joint joint="joint_12" coef="-0.012259"/>
-      <joint joint="joint_13" coef="0.276243"/>
-      <joint joint="joint_14" coef="0.376479"/>
-      <joint joint="joint_15" coef="0.24606"/>
-      <joint joint="joint_16" coef="0.0412072"/>
+    <fixed name="damp_12" damping="0.0577908" springlength="0">
+      <joint joint="joint_12" coef="1"/>
+      <joint joint="joint_13" coef="0.798808"/>
+      <joint joint="joint_14" coef="0.446608"/>
+      <joint joint="joint_15" coef="0.179401"/>
+      <joint joint="joint_16" coef="0.0219495"/>
     </fixed>
-    <fixed name="damp_13" damping="0.210014" springlength="0">
-      <joint joint="joint_1" coef="-0.342207"/>
-      <joint joint="joint_2" coef="-0.0133801"/>
-      <joint joint="joint_3" coef="0.235117"/>
-      <joint joint="joint_4" coef="0.333513"/>
-      <joint joint="joint_5" coef="0.256237"/>
-      <joint joint="joint_6" coef="0.0518695"/>
-      <joint joint="joint_7" coef="-0.181305"/>
-      <joint joint="joint_8" coef="-0.334035"/>
-      <joint joint="joint_9" coef="-0.334584"/>
-      <joint joint="joint_10" coef="-0.181174"/>
-      <joint joint="joint_11" coef="0.0570581"/>
-      <joint joint="joint_12" coef="0.274162"/>
-      <joint joint="joint_13" coef="0.377046"/>
-      <joint joint="joint_14" coef="0.327568"/>
-      <joint joint="joint_15" coef="0.173441"/>
-      <joint joint="joint_16" coef="0.0258626"/>
+    <fixed name="damp_13" damping="0.053353" springlength="0">
+      <joint joint="joint_13" coef="1"/>
+      <joint joint="joint_14" coef="0.696784"/>
+      <joint joint="joint_15" coef="0.280733"/>
+      <joint joint="joint_16" coef="0.0359837"/>
     </fixed>
-    <fixed name="damp_14" damping="0.412752" springlength="0">
-      <joint joint="joint_1" coef="0.386255"/>
-      <joint joint="joint_2" coef="0.143919"/>
-      <joint joint="joint_3" coef="-0.0736194"/>
-      <joint joint="joint_4" coef="-0.237369"/>
-      <joint joint="joint_5" coef="-0.321845"/>
-      <joint joint="joint_6" coef="-0.316605"/>
-      <joint joint="joint_7" coef="-0.227145"/>
-      <joint joint="joint_8" coef="-0.0778413"/>
-      <joint joint="joint_9" coef="0.0947174"/>
-      <joint joint="joint_10" coef="0.2496"/>
-      <joint joint="joint_11" coef="0.351433"/>
-      <joint joint="joint_12" coef="0.378165"/>
-      <joint joint="joint_13" coef="0.32934"/>
-      <joint joint="joint_14" coef="0.22378"/>
-      <joint joint="joint_15" coef="0.101667"/>
-      <joint joint="joint_16" coef="0.0137149"/>
+    <fixed name="damp_14" damping="0.0459902" springlength="0">
+      <joint joint="joint_14" coef="1"/>
+      <joint joint="joint_15" coef="0.535989"/>
+      <joint joint="joint_16" coef="0.0676852"/>
     </fixed>
-    <fixed name="damp_15" damping="1.15372" springlength="0">
-      <joint joint="joint_1" coef="0.432242"/>
-      <joint joint="joint_2" coef="0.282745"/>
-      <joint joint="joint_3" coef="0.136776"/>
-      <joint joint="joint_4" coef="-0.000223874"/>
-      <joint joint="joint_5" coef="-0.122374"/>
-      <joint joint="joint_6" coef="-0.22373"/>
-      <joint joint="joint_7" coef="-0.298969"/>
-      <joint joint="joint_8" coef="-0.344702"/>
-      <joint joint="joint_9" coef="-0.359521"/>
-      <joint joint="joint_10" coef="-0.344572"/>
-      <joint joint="joint_11" coef="-0.303851"/>
-      <joint joint="joint_12" coef="-0.243513"/>
-      <joint joint="joint_13" coef="-0.172492"/>
-      <joint joint="joint_14" coef="-0.10102"/>
-      <joint joint="joint_15" coef="-0.0410977"/>
-      <joint joint="joint_16" coef="-0.0050978"/>
+    <fixed name="damp_15" damping="0.0341333" springlength="0">
+      <joint joint="joint_15" coef="1"/>
+      <joint joint="joint_16" coef="0.212565"/>
     </fixed>
-    <fixed name="damp_16" damping="6.51199" springlength="0">
-      <joint joint="joint_1" coef="0.474847"/>
-      <joint joint="joint_2" coef="0.433519"/>
-      <joint joint="joint_3" coef="0.392054"/>
-      <joint joint="joint_4" coef="0.350712"/>
-      <joint joint="joint_5" coef="0.309584"/>
-      <joint joint="joint_6" coef="0.269045"/>
-      <joint joint="joint_7" coef="0.229421"/>
-      <joint joint="joint_8" coef="0.191168"/>
-      <joint joint="joint_9" coef="0.154771"/>
-      <joint joint="joint_10" coef="0.120763"/>
-      <joint joint="joint_11" coef="0.0897292"/>
-      <joint joint="joint_12" coef="0.062261"/>
-      <joint joint="joint_13" coef="0.038999"/>
-      <joint joint="joint_14" coef="0.0205755"/>
-      <joint joint="joint_15" coef="0.00765115"/>
-      <joint joint="joint_16" coef="0.000877358"/>
+    <fixed name="damp_16" damping="0.0123129" springlength="0">
+      <joint joint="joint_16" coef="1"/>
     </fixed>
   </tendon>
 

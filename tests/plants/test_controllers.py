@@ -99,19 +99,25 @@ def test_two_compiled_controllers_serve_two_mjdata_at_once():
                                 act_ids=[m.actuator(a).id for a in ("T1", "T2", "T3")], ff=ff,
                                 theta0=man.angle(tt), omega0=man.rate(tt))
         runs.append((d, fc, fc.install_pointer()))
+    start = []
     try:
         mujoco.set_mjcb_control(runs[0][2])          # one callback serves both MjData
-        for _ in range(100):
+        for i in range(100):
             for d, _, _ in runs:
+                if i == 99:
+                    start.append(mujoco.MjData(m))   # the state at the start of the last step
+                    start[-1].qpos[:], start[-1].qvel[:] = d.qpos, d.qvel
                 mujoco.mj_step(m, d)
     finally:
         mujoco.set_mjcb_control(None)
         for _, fc, _ in runs:
             fc.release()
     # after mj_step the sensors describe the start of the last step, where the callback ran
+    # (the joint state has moved on: the measurement is formed from the saved start state)
     k = 99
-    for (d, _, _), (kp, kd) in zip(runs, gains):
-        y = measurement(sm, d.sensordata, man.angle(k * dt), man.rate(k * dt))
+    for (d, _, _), (kp, kd), d0 in zip(runs, gains, start):
+        d0.sensordata[:] = d.sensordata
+        y = measurement(sm, d0, man.angle(k * dt), man.rate(k * dt))
         want = -kp * y[2] - kd * y[5] + ff[k]
         assert d.ctrl[2] == pytest.approx(want, rel=1e-12, abs=1e-12)
     assert runs[0][0].ctrl[2] != runs[1][0].ctrl[2]

@@ -254,7 +254,7 @@ def test_mujoco_measured_rates_are_derivatives_of_the_measured_positions(fig6):
     """mjslew.plants.mujoco.measurement: every rate entry is the time derivative of its
     position entry (dx, dy in the commanded frame, dtheta, beam angles minus theta0)."""
     s, qm, man, ch = fig6
-    m = ch.model
+    m = ch.sim_model                                 # what the drivers step (no angle tendons)
     d = mujoco.MjData(m)
     sm = mjsim.SensorMap(m, ch.sen_names)
     dt = m.opt.timestep
@@ -265,12 +265,13 @@ def test_mujoco_measured_rates_are_derivatives_of_the_measured_positions(fig6):
     ids = [m.actuator(a).id for a in ("T1", "T2", "T3") + tuple(ch.act_names)]
     amp = np.array([6.0, 9.0, 60.0] + [0.5] * len(ch.act_names))
     Y = []
-    for k in range(n):
-        t = k * dt
-        d.ctrl[ids] = amp * np.sin(np.pi * t / T) ** 2 * np.cos(0.9 * t + np.arange(len(ids)))
-        mujoco.mj_step1(m, d)
-        Y.append(mjsim.measurement(sm, d.sensordata, float(th0(d.time)), float(Om0(d.time))))
-        mujoco.mj_step2(m, d)
+    with mjsim.physics(ch, d):
+        for k in range(n):
+            t = k * dt
+            d.ctrl[ids] = amp * np.sin(np.pi * t / T) ** 2 * np.cos(0.9 * t + np.arange(len(ids)))
+            mujoco.mj_step1(m, d)
+            Y.append(mjsim.measurement(sm, d, float(th0(d.time)), float(Om0(d.time))))
+            mujoco.mj_step2(m, d)
     Y = np.array(Y)
     m2 = len(ch.sen_names)
     pos = np.r_[0:3, 6:6 + m2]

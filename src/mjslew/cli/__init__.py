@@ -1,15 +1,24 @@
-"""Command-line interface: one module per subcommand, thin wrappers over the package (``mjslew --help``)."""
+"""Command-line interface: one module per subcommand, thin wrappers over the package (``mjslew --help``).
+
+Importing it pins BLAS to one thread (:func:`mjslew.threads.pin_blas`, unless the user set
+OPENBLAS_NUM_THREADS, OMP_NUM_THREADS or MKL_NUM_THREADS) before numpy loads, and loads
+neither MuJoCo nor numba nor scipy: the subcommands import them when they run.
+"""
 
 from __future__ import annotations
 
-import argparse
-import signal
-import sys
+from mjslew.threads import pin_blas
 
-from mjslew import scenario as scn
-from mjslew.cli import design, figures, model, modes, render, run, scenarios, validity
-from mjslew.cli.common import UserError
-from mjslew.errors import MjslewError
+pin_blas()                 # before numpy is imported (mjslew.scenario imports it)
+
+import argparse  # noqa: E402
+import signal  # noqa: E402
+import sys  # noqa: E402
+
+from mjslew import scenario as scn  # noqa: E402
+from mjslew.cli import design, figures, model, modes, render, run, scenarios, validity  # noqa: E402
+from mjslew.cli.common import UserError  # noqa: E402
+from mjslew.errors import MjslewError  # noqa: E402
 
 __all__ = ["main", "build_parser"]
 

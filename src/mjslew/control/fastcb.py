@@ -14,8 +14,9 @@ up in a table of ``MAX_SLOTS`` rows keyed by that pointer; each row holds the ad
 the arrays of one controller (sensor data, controls, gain schedule, observer state,
 feedforward, the maneuver's theta0/Omega0 per step, the recording buffer).  So several
 MjData (several models, or the threads of ``mujoco.rollout``) can be served at once, and
-nothing address-dependent is compiled in: the kernels are cached on disk (``cache=True``).
-The table's own address is fixed for the process (a module-level array).  Time comes from
+nothing address-dependent is compiled in: the table's address is an external symbol
+(:func:`mjslew.plants.kernels.global_table`) resolved when the code is loaded, so the
+kernels and the callback itself are cached on disk (``cache=True``).  Time comes from
 the model's ``clock`` sensor; the commanded motion is read from per-step tables filled by
 the maneuver, so any :class:`mjslew.maneuvers.Maneuver` works here.
 
@@ -32,17 +33,16 @@ __all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size
 
 from numba import carray, cfunc, njit, types
 
-from mjslew.plants.kernels import addr_of, claim_row, find_row, measure_into, ptr_of
+from mjslew.plants.kernels import (MAX_SLOTS, S_M2, addr_of, claim_row, find_row, global_table,
+                                   measure_into, ptr_of, record_row)
 
 
 # One row per served MjData: [mjData* key, F addr, F len, I addr, I len, sensordata addr, len,
-# ctrl addr, len, history addr, rows, cols, decim, qpos addr, nq]; key 0 = free.
-MAX_SLOTS = 64
+# ctrl addr, len, history addr, rows, cols, decim, qpos addr, nq, qvel addr, nv]; key 0 = free.
 (S_KEY, S_F, S_NF, S_I, S_NI, S_SD, S_NSD, S_CTRL, S_NCTRL, S_H, S_HROWS, S_HCOLS, S_DECIM,
- S_QPOS, S_NQ) = range(15)
-_NTAB = 15
-_TABLE = np.zeros((MAX_SLOTS, _NTAB), dtype=np.int64)
-_TABLE_ADDR = int(_TABLE.ctypes.data)
+ S_QPOS, S_NQ, S_QVEL, S_NV) = range(17)
+_NTAB = 17
+_TABLE, _table_addr = global_table("mjslew_fastcb_table", _NTAB)
 
 # integer header of I (offsets of float arrays inside F follow at _IO)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
@@ -80,13 +80,17 @@ SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
 @njit(cache=True)
 def _lerp_into(out, F, base, k, w, n, use_bar, bar):
+    # (slices first: indices from range() need no negative-index fix-up, so the loops vectorise)
     if use_bar:
+        src = F[bar:bar + n]
         for i in range(n):
-            out[i] = F[bar + i]
+            out[i] = src[i]
     else:
-        a, b = base + k * n, base + (k + 1) * n
+        a = base + k * n
+        lo, hi = F[a:a + n], F[a + n:a + 2 * n]
+        v = 1.0 - w
         for i in range(n):
-            out[i] = (1.0 - w) * F[a + i] + w * F[b + i]
+            out[i] = v * lo[i] + w * hi[i]
 
 @njit(cache=True)
 def _gains(F, I, t, KC, KE, AEE, Kt):
@@ -123,25 +127,38 @@ def _gains(F, I, t, KC, KE, AEE, Kt):
 
 @njit(cache=True)
 def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
-    """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b."""
+    """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b.
+
+    Each sum runs over its terms in index order (ce[r]: -y[r], then j = 0..; out[i]: b[i],
+    then the A_EE terms, then the K_E terms); the loops are nested column-outer so the
+    rows' sums advance side by side instead of one long dependent chain at a time (about
+    3x faster, the same operations in the same order: bitwise the same result).
+    """
     nE, m = I[I_NE], I[I_M]
     oce = I[O_CE]
+    CEt = F[oce:oce + nE * m].reshape((nE, m))        # the tables hold C_E^T, A_EE^T, K_E^T
+    At = AEE[:nE * nE].reshape((nE, nE))               # (see pack): inner loops contiguous
+    Kt = KE[:nE * m].reshape((m, nE))
     for r in range(m):
-        acc = -y[r]
-        for j in range(nE):
-            acc += F[oce + r * nE + j] * eta[j]
-        ce[r] = acc
-    for i in range(nE):
-        acc = b[i]
-        for j in range(nE):
-            acc += AEE[i * nE + j] * eta[j]
+        ce[r] = -y[r]
+    for j in range(nE):
+        e = eta[j]
         for r in range(m):
-            acc += KE[i * m + r] * ce[r]
-        out[i] = acc
+            ce[r] += CEt[j, r] * e
+    for i in range(nE):
+        out[i] = b[i]
+    for j in range(nE):
+        e = eta[j]
+        for i in range(nE):
+            out[i] += At[j, i] * e
+    for r in range(m):
+        c = ce[r]
+        for i in range(nE):
+            out[i] += Kt[r, i] * c
 
 @njit(cache=True)
-def record(sd, ctrl, qpos, F, I, H, decim):
-    """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos] in H."""
+def record(sd, ctrl, qpos, qvel, F, I, H, decim):
+    """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos | qvel] in H."""
     dt = F[I[O_SCAL] + SC_DT]
     k = int(np.floor(sd[I[I_CLOCK]] / dt + 0.5))
     if k % decim != 0:
@@ -149,20 +166,8 @@ def record(sd, ctrl, qpos, F, I, H, decim):
     row = k // decim
     if row >= H.shape[0]:
         return
-    c = 0
-    for i in range(sd.shape[0]):
-        H[row, c] = sd[i]
-        c += 1
-    for i in range(ctrl.shape[0]):
-        H[row, c] = ctrl[i]
-        c += 1
     oeta = I[O_ETA]
-    for i in range(I[I_NE]):
-        H[row, c] = F[oeta + i]
-        c += 1
-    for i in range(qpos.shape[0]):
-        H[row, c] = qpos[i]
-        c += 1
+    record_row(H, row, sd, ctrl, F[oeta:oeta + I[I_NE]], qpos, qvel)
 
 @njit(cache=True)
 def step_y(t, y, u, F, I):
@@ -299,23 +304,31 @@ def store_previous_gains(F, I, t):
 
 
 def _drop_stale_kernel_cache() -> None:
-    """Delete this module's cached ``kernel`` when ``plants/kernels.py`` is newer than it.
+    """Delete this module's cached functions when ``plants/kernels.py`` is newer than them.
 
-    numba invalidates a cached function only when its own file changes, and ``kernel`` calls
-    :func:`mjslew.plants.kernels.measure_into` from another file: after an edit there (a git
-    pull in an editable install) the cache would keep the old formula.
+    numba invalidates a cached function only when its own file changes, and ``kernel``,
+    ``record`` and ``_callback`` call :mod:`mjslew.plants.kernels` (measure_into,
+    record_row, the table intrinsics) from another file: after an edit there (a git pull in
+    an editable install) the cache would keep the old code.  Both cache places are checked:
+    ``__pycache__`` beside this file and, when set, ``NUMBA_CACHE_DIR``.
     """
     import os
     from pathlib import Path
 
     from mjslew.plants import kernels as _k
+    dirs = [Path(__file__).parent / "__pycache__"]
     if os.environ.get("NUMBA_CACHE_DIR"):
-        return                                  # a separate cache dir: the caller manages it
+        try:
+            from numba.core.caching import _CacheLocator
+            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]) / _CacheLocator.get_suitable_cache_subpath(__file__))
+        except (ImportError, AttributeError):     # numba moved it: fall back to __pycache__ only
+            pass
     try:
         dep = Path(_k.__file__).stat().st_mtime
-        for f in (Path(__file__).parent / "__pycache__").glob("fastcb.kernel-*.nb[ci]"):
-            if f.stat().st_mtime < dep:
-                f.unlink()
+        for d in dirs:
+            for f in d.glob("fastcb.*.nb[ci]"):
+                if f.stat().st_mtime < dep:
+                    f.unlink()
     except OSError:
         pass                                    # read-only install: nothing stale to drop
 
@@ -324,8 +337,8 @@ _drop_stale_kernel_cache()
 
 
 @njit(cache=True)
-def kernel(sd, ctrl, F, I):
-    """One MuJoCo control step: measurement from sensor data, :func:`step_y`, the controls."""
+def kernel(sd, qpos, qvel, ctrl, F, I):
+    """One MuJoCo control step: measurement from sensor data and joint state, :func:`step_y`, the controls."""
     m, p = I[I_M], I[I_P]
     dt = F[I[O_SCAL] + SC_DT]
     t = sd[I[I_CLOCK]]
@@ -342,16 +355,17 @@ def kernel(sd, ctrl, F, I):
     wk = I[O_WORK]
     yf = F[wk + m: wk + m + 6 + m]
     u = F[wk + m + 6 + m: wk + m + 6 + m + 3 + p]
-    measure_into(sd, I[I[I_OS]:I[I_OS] + 7 + m], th0, W, yf)
+    os_ = I[I_OS]
+    measure_into(sd, qpos, qvel, I[os_:os_ + 6 + I[os_ + S_M2]], th0, W, yf)
     step_y(t, yf, u, F, I)
     oact = I[I_OACT]
     for i in range(3 + p):
         ctrl[I[oact + i]] = u[i]
     ctrl[I[oact + 2]] += F[I[O_FF] + kff]
 
-@cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
+@cfunc(types.void(types.voidptr, types.voidptr), nopython=True, cache=True)
 def _callback(m_ptr, d_ptr):
-    tab = carray(ptr_of(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
+    tab = carray(ptr_of(_table_addr()), (MAX_SLOTS, _NTAB), np.int64)
     row = find_row(tab, addr_of(d_ptr))
     if row < 0:
         return                               # not ours: leave the controls alone
@@ -359,11 +373,12 @@ def _callback(m_ptr, d_ptr):
     I = carray(ptr_of(tab[row, S_I]), (tab[row, S_NI],), np.int64)
     sd = carray(ptr_of(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
     ctrl = carray(ptr_of(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
-    kernel(sd, ctrl, F, I)
+    qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
+    qvel = carray(ptr_of(tab[row, S_QVEL]), (tab[row, S_NV],), np.float64)
+    kernel(sd, qpos, qvel, ctrl, F, I)
     if tab[row, S_HROWS] > 0:
         H = carray(ptr_of(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
-        qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
-        record(sd, ctrl, qpos, F, I, H, tab[row, S_DECIM])
+        record(sd, ctrl, qpos, qvel, F, I, H, tab[row, S_DECIM])
 
 
 def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
@@ -385,10 +400,13 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     s = rt.sched
     if not (len(theta0) == len(omega0) == len(ff)):
         raise ValueError("theta0, omega0 and ff must have one entry per physics step")
+    # K_E, A_EE and C_E are stored transposed (per grid point), so _deriv's inner loops
+    # run over contiguous memory; every other matrix row-major as given
     arrays = {
-        "t": s.t, "KC": s.K_C_stack, "KE": s.K_E_stack, "AEE": s.A_EE_stack, "Kt": s.K_t_stack,
-        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar, "AEEb": s.A_EE_bar, "Ktb": s.K_t_bar,
-        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E, "E3": rt.E3,
+        "t": s.t, "KC": s.K_C_stack, "KE": np.transpose(s.K_E_stack, (0, 2, 1)),
+        "AEE": np.transpose(s.A_EE_stack, (0, 2, 1)), "Kt": s.K_t_stack,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": s.A_EE_bar.T, "Ktb": s.K_t_bar,
+        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E.T, "E3": rt.E3,
         "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
         "ff": ff,
@@ -450,7 +468,7 @@ class FastController:
     def install_pointer(self, history=None, decim: int = 1):
         """Serve this controller's MjData from the compiled callback; returns the ctypes callback.
 
-        ``history`` (rows, nsensordata + nu + n_E + nq) receives a row every ``decim`` steps.
+        ``history`` (rows, nsensordata + nu + n_E + nq + nv) receives a row every ``decim`` steps.
         Call :meth:`release` when done (the driver does, in ``finally``).
         """
         d = self.data
@@ -459,7 +477,8 @@ class FastController:
         self._slot = claim_row(_TABLE, d._address, [
             self.F.ctypes.data, self.F.size, self.I.ctypes.data, self.I.size,
             d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
-            H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size])
+            H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size,
+            d.qvel.ctypes.data, d.qvel.size])
         return _callback.ctypes
 
     def release(self) -> None:

@@ -76,7 +76,7 @@ class Runtime:
         # the compiled step's tables (no MuJoCo parts: one dummy entry per per-step table)
         one = np.zeros(1)
         self.F, self.I, offs = pack(self, ff=one, theta0=one, omega0=one, act_ids=np.arange(3 + self.p),
-                                    sensor_idx=np.zeros(7 + self.m, dtype=np.int64), clock=0)
+                                    sensor_idx=np.zeros(6 + self.m2, dtype=np.int64), clock=0)
         self._offs = offs
         self._o_eta, self._o_state = offs["eta"], offs["state"]
         self.reset()

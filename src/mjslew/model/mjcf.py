@@ -19,11 +19,24 @@ Structure (names are the public interface; nothing downstream uses integer indic
   An absolute angle sensor is a fixed tendon summing ``hub_theta`` and the hinges inboard
   of the site: exact for the planar chain, and continuous through +-pi (no unwrapping).
 * Modal damping: a dense damping matrix C_bb on the hinge coordinates such that every
-  elastic mode of the chain gets 2 zeta omega_k (rigid modes get none).  It is realised
-  exactly as a sum of rank-one fixed-tendon dampers (tendons ``damp_k``), so it is applied
-  by MuJoCo itself at every step (explicitly under the default semi-implicit Euler, implicitly
-  under ``implicitfast``), and is independent of the hub's orientation because it acts on
-  relative (hinge) coordinates only.
+  elastic mode of the chain gets 2 zeta omega_k (rigid modes get none); it acts on relative
+  (hinge) coordinates only, so it is independent of the hub's orientation.  Two exact forms:
+
+  - ``tendons``: C_bb = L D L^T (unit lower-triangular L) as n rank-one fixed-tendon dampers
+    ``damp_j`` (tendon j wraps hinges j..n with coefficients L[j:, j], damping D_j):
+    n(n+1)/2 wraps instead of n^2 for the eigen-decomposition.  MuJoCo applies it itself:
+    explicitly under semi-implicit Euler (checked: the step equals v + h qacc(v) to the
+    last bit), implicitly under ``implicitfast``/``implicit``.
+  - ``passive``: the model carries no damping elements; the drivers add -C_bb q_b' in
+    ``mjcb_passive`` (the compiled :data:`mjslew.plants.kernels.passive_callback`).  Under
+    Euler that is the same explicit force as the tendons' (same trajectory to round-off)
+    at a third of the step cost; it is the default there.
+
+Two compiled models per chain: ``Chain.model`` is the complete, standalone one (tendon
+dampers, angle tendons and their sensors: what :func:`to_xml` writes, usable outside
+mjslew without any callback); ``Chain.sim_model`` is what mjslew's drivers step - no angle
+tendons (:func:`mjslew.plants.kernels.measure_into` sums the joint state, which is exact)
+and, under Euler, no damping tendons either (``Chain.damping_form == "passive"``).
 
 Stiffness rules: ``plain`` (k = EI / l at every hinge; converges at second order) and
 ``calibrated`` (the plain stiffnesses times exp(x_i), the minimum-norm correction found by
@@ -34,7 +47,8 @@ Newton's method so the chain's first N elastic frequencies equal the continuum m
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -44,12 +58,23 @@ from mjslew.errors import CalibrationError, ScenarioError
 from mjslew.scenario import LINKS_RANGE
 
 __all__ = ["Chain", "ChainModes", "CalibrationError", "build", "chain_modes", "calibrate",
-           "elastic_eig", "to_xml", "scene_xml", "dof_names", "LINKS_RANGE"]
+           "elastic_eig", "to_xml", "scene_xml", "dof_names", "LINKS_RANGE", "DAMPING_FORMS",
+           "clear_cache"]
+
+# how the modal damping is applied (see the module docstring)
+DAMPING_FORMS = ("passive", "tendons")
 
 
 @dataclass(frozen=True)
 class Chain:
-    """A compiled truth plant plus what was derived while building it."""
+    """A compiled truth plant plus what was derived while building it.
+
+    ``model`` is the complete standalone model (damping tendons, angle tendons and sensors;
+    ``spec`` is its MjSpec, what :func:`to_xml` writes); ``sim_model`` the one the drivers
+    step (no angle tendons; no damping elements when ``damping_form == "passive"``, where
+    the driver applies ``damping_matrix`` in ``mjcb_passive``).  Both are this chain's own
+    copies: :func:`build` hands out fresh ones on every call, even from its cache.
+    """
     spec: mujoco.MjSpec
     model: mujoco.MjModel
     hb: HubBeam
@@ -65,6 +90,8 @@ class Chain:
     act_names: tuple = ()
     sen_names: tuple = ()
     info: dict = field(default_factory=dict)
+    sim_model: mujoco.MjModel = None    # what the drivers step (see the class docstring)
+    damping_form: str = "tendons"       # "passive" | "tendons" (DAMPING_FORMS)
 
 
 @dataclass(frozen=True)
@@ -110,7 +137,10 @@ def _body_of(s: float, starts, ends) -> int:
 
 
 def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-3,
-               integrator="implicitfast", damping=None, name="spacecraft"):
+               integrator="implicitfast", damping=None, name="spacecraft", angle_sensors=True,
+               factor="ldl"):
+    """The chain's MjSpec; ``damping`` (n, n) as tendon dampers (``factor`` "ldl" or "eigh",
+    the eigen form of v0.2), ``angle_sensors``: the ``*_angle`` tendons and their sensors."""
     ell, hinge, starts, ends = _segments(hb.L, n)
     spec = mujoco.MjSpec()
     spec.modelname = name
@@ -164,6 +194,8 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
         return kb
 
     def angle_tendon(tname, kb):
+        if not angle_sensors:
+            return
         t = spec.add_tendon(name=tname)
         t.wrap_joint("hub_theta", 1.0)
         for i in range(1, kb + 1):
@@ -179,12 +211,7 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
     angle_tendon("tip_angle", add_site("tip", hb.L))
 
     if damping is not None:
-        lam, V = np.linalg.eigh(0.5 * (damping + damping.T))
-        # an eigenvector's sign is arbitrary (it differs between LAPACK builds); the rank-one
-        # damper is invariant to it, so fix it (largest component positive) for a
-        # reproducible XML
-        big = np.argmax(np.abs(V), axis=0)
-        V = V * np.where(V[big, np.arange(n)] < 0.0, -1.0, 1.0)
+        lam, V = _rank_one_dampers(damping, factor)
         for j in range(n):
             if lam[j] <= 1e-12 * max(lam.max(), 1e-300):
                 continue
@@ -214,11 +241,35 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
     spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
                     reftype=SITE, refname="hub")
     spec.add_sensor(name="clock", type=S.mjSENS_CLOCK)          # d.time, for compiled callbacks
-    for sn in sen_names + ["tip"]:
+    for sn in (sen_names + ["tip"]) if angle_sensors else ():
         tn = f"{sn}_angle"
         spec.add_sensor(name=f"{sn}_ang", type=S.mjSENS_TENDONPOS, objtype=T_, objname=tn)
         spec.add_sensor(name=f"{sn}_rate", type=S.mjSENS_TENDONVEL, objtype=T_, objname=tn)
     return spec, hinge, tuple(act_names), tuple(sen_names)
+
+
+def _rank_one_dampers(C: np.ndarray, factor: str = "ldl"):
+    """C = V diag(lam) V^T as n rank-one dampers: (lam (n,), V (n, n)).
+
+    "ldl": V unit lower-triangular (C = L D L^T from the Cholesky factor G = L diag(sqrt D)),
+    so damper j involves hinges j..n only; unique, no sign choice.  C is positive definite
+    for zeta > 0 (every elastic mode damped); a zero C (zeta = 0) gives no dampers.
+    "eigh": eigenvectors (dense), each signed so its largest component is positive (an
+    eigenvector's sign is arbitrary and differs between LAPACK builds).
+    """
+    C = 0.5 * (C + C.T)
+    n = C.shape[0]
+    if factor == "ldl":
+        if not np.any(C):
+            return np.zeros(n), np.eye(n)
+        G = np.linalg.cholesky(C)
+        g = np.diag(G).copy()
+        return g * g, G / g
+    if factor == "eigh":
+        lam, V = np.linalg.eigh(C)
+        big = np.argmax(np.abs(V), axis=0)
+        return lam, V * np.where(V[big, np.arange(n)] < 0.0, -1.0, 1.0)
+    raise ValueError(f"factor = {factor!r}: must be 'ldl' or 'eigh'")
 
 
 def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
@@ -284,7 +335,7 @@ def chain_modes(model: mujoco.MjModel) -> ChainModes:
 
 
 def _mass_matrix(hb: HubBeam, n: int) -> np.ndarray:
-    spec, *_ = _make_spec(hb, n, np.ones(n))
+    spec, *_ = _make_spec(hb, n, np.ones(n), angle_sensors=False)
     return chain_modes(_compile(spec)).M
 
 
@@ -362,9 +413,93 @@ def modal_damping_matrix(cm: ChainModes, zeta: float) -> np.ndarray:
     return 0.5 * (C + C.T)
 
 
+# build() results by their inputs (LRU): a sweep that varies only the controller reuses the
+# calibrated chain.  Entries are never handed out: every call gets copies (see _copy_chain).
+_CACHE: "OrderedDict[tuple, Chain]" = OrderedDict()
+CACHE_SIZE = 16
+
+
+_CAL_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
+
+
+def clear_cache() -> None:
+    """Forget every chain and calibration cached by :func:`build`."""
+    _CACHE.clear()
+    _CAL_CACHE.clear()
+
+
+def _calibrated(hb: HubBeam, n: int, target: np.ndarray):
+    """:func:`calibrate`, cached by its inputs (structure, link count, target frequencies), so
+    chains that differ only in devices, damping or timestep share one calibration."""
+    key = (hb, n, tuple(np.asarray(target, dtype=float)))
+    hit = _CAL_CACHE.get(key)
+    if hit is None:
+        hit = calibrate(hb, n, target)
+        _CAL_CACHE[key] = hit
+        while len(_CAL_CACHE) > CACHE_SIZE:
+            _CAL_CACHE.popitem(last=False)
+    else:
+        _CAL_CACHE.move_to_end(key)
+    return hit[0].copy(), dict(hit[1])
+
+
+def _copy_chain(ch: Chain) -> Chain:
+    """A chain whose mutable parts (spec, both models, arrays, info) are its own."""
+    import copy
+    return replace(ch, spec=ch.spec.copy(), model=copy.copy(ch.model),
+                   sim_model=ch.model if ch.sim_model is None else copy.copy(ch.sim_model),
+                   hinge_s=ch.hinge_s.copy(), stiffness=ch.stiffness.copy(),
+                   plain_stiffness=ch.plain_stiffness.copy(), damping_matrix=ch.damping_matrix.copy(),
+                   frequencies_hz=ch.frequencies_hz.copy(), target_hz=ch.target_hz.copy(),
+                   info=copy.deepcopy(ch.info))
+
+
 def build(scenario, *, links: int | None = None, rule: str | None = None,
-          timestep: float | None = None, with_damping: bool = True) -> Chain:
-    """Build and compile the truth plant of a scenario (overrides for convergence studies)."""
+          timestep: float | None = None, with_damping: bool = True,
+          damping_form: str | None = None, tendon_factor: str = "ldl") -> Chain:
+    """Build and compile the truth plant of a scenario (overrides for convergence studies).
+
+    Parameters
+    ----------
+    scenario : mjslew.scenario.Scenario
+    links, rule, timestep : overrides of ``mujoco.links``, ``mujoco.rule``, ``mujoco.timestep`` [s].
+    with_damping : False builds the undamped chain.
+    damping_form : "passive" (default under ``mujoco.integrator = "euler"``) or "tendons"
+        (default, and the only form, under the implicit integrators, whose implicit damping
+        needs it inside the model).
+    tendon_factor : "ldl" (default) or "eigh" (the dense eigen form of v0.2, for comparisons).
+
+    Returns
+    -------
+    Chain
+        Fresh copies on every call: the calibration is cached by its inputs (the structure,
+        link count, rule, modal targets, damping, devices, timestep, integrator), so a
+        repeated call costs a few copies, and mutating one chain's model never reaches another.
+    """
+    integ = scenario.mujoco.integrator
+    form = damping_form or ("passive" if integ == "euler" else "tendons")
+    if form not in DAMPING_FORMS:
+        raise ValueError(f"damping_form = {form!r}: must be one of {', '.join(DAMPING_FORMS)}")
+    if form == "passive" and integ != "euler":
+        raise ValueError(f"damping_form = 'passive' needs mujoco.integrator = 'euler' (got {integ!r}): "
+                         "an implicit integrator must see the damping inside the model")
+    key = (HubBeam.from_scenario(scenario), links or scenario.mujoco.links, rule or scenario.mujoco.rule,
+           timestep, with_damping, form, tendon_factor, scenario.name, scenario.beam.zeta,
+           scenario.model.n_modes, scenario.model.n_elements, scenario.mujoco.timestep, integ,
+           tuple(scenario.actuators.positions), tuple(scenario.sensors.positions))
+    ch = _CACHE.get(key)
+    if ch is None:
+        ch = _build(scenario, links=links, rule=rule, timestep=timestep, with_damping=with_damping,
+                    form=form, factor=tendon_factor)
+        _CACHE[key] = ch
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return _copy_chain(ch)
+
+
+def _build(scenario, *, links, rule, timestep, with_damping, form, factor) -> Chain:
     hb = HubBeam.from_scenario(scenario)
     n = links or scenario.mujoco.links
     rule = rule or scenario.mujoco.rule
@@ -374,27 +509,30 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
     if rule == "plain":
         k = np.full(n, hb.EI / ell)
     elif rule == "calibrated":
-        k, info = calibrate(hb, n, target)
+        k, info = _calibrated(hb, n, target)
     else:
         raise ValueError(f"mujoco.rule = {rule!r}: must be 'calibrated' or 'plain'")
     L = hb.L
     act_s = [p * L for p in scenario.actuators.positions]
     sen_s = [p * L for p in scenario.sensors.positions]
-    spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s)
+    spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s, angle_sensors=False)
     cm = chain_modes(_compile(spec))
     C = modal_damping_matrix(cm, scenario.beam.zeta) if with_damping else None
     dt = timestep if timestep is not None else scenario.mujoco.timestep
     if not dt:
         dt = auto_timestep(cm.omega.max(), scenario.beam.zeta if with_damping else 0.0)
-    spec, hinge, an, sn = _make_spec(hb, n, k, act_s=act_s, sen_s=sen_s, dt=dt,
-                                     integrator=scenario.mujoco.integrator, damping=C,
-                                     name=f"mjslew_{scenario.name}")
+    common = dict(act_s=act_s, sen_s=sen_s, dt=dt, integrator=scenario.mujoco.integrator,
+                  name=f"mjslew_{scenario.name}", factor=factor)
+    spec, hinge, an, sn = _make_spec(hb, n, k, damping=C, **common)
     model = _compile(spec)
+    sim_spec, *_ = _make_spec(hb, n, k, damping=C if form == "tendons" else None,
+                              angle_sensors=False, **common)
     return Chain(spec=spec, model=model, hb=hb, links=n, rule=rule, hinge_s=hinge,
                  stiffness=k, plain_stiffness=np.full(n, hb.EI / ell),
                  damping_matrix=C if C is not None else np.zeros((n, n)),
                  frequencies_hz=cm.omega / (2 * np.pi), target_hz=target / (2 * np.pi),
-                 timestep=dt, act_names=an, sen_names=sn, info=info)
+                 timestep=dt, act_names=an, sen_names=sn, info=info,
+                 sim_model=_compile(sim_spec), damping_form=form)
 
 
 # The automatic step is also capped at AUTO_DT_MAX (the default output interval) so a very

@@ -2,16 +2,24 @@
 
 The commanded torque of the rigid slew, I_C Omega0'(t), is applied at the hub as the exact
 impulse per step (the step average of Omega0', so the bang-bang switch inside a step costs
-nothing). Modal damping is part of the model (tendon dampers, :mod:`mjslew.model.mjcf`).
+nothing).  The drivers step ``chain.sim_model``; modal damping is either inside it (tendon
+dampers) or, under semi-implicit Euler, added by the compiled ``mjcb_passive`` of
+:mod:`mjslew.plants.kernels` for the MjData they serve (:func:`physics`).
 
-Open loop, Python touches the physics only at recorded samples: ``mj_step(m, d, n)`` runs
-the steps between them in C, and each sample is read between ``mj_step1`` and ``mj_step2``
-so the sensors describe the state at exactly the sample time. Any MuJoCo warning, a
-non-finite state or a divergence (|tip| > 2 L) stops the run with the time it happened.
+Every run is recorded by a compiled control callback (open loop: the feedforward only,
+:data:`mjslew.plants.kernels.openloop_callback`; closed loop: the controller's compiled
+step), which stores [sensordata | ctrl | controller record | qpos | qvel] of the state at
+the start of every ``decim``-th step; ``mj_step(m, d, n)`` runs chunks of steps in C.
+After each chunk a MuJoCo warning, a non-finite state or a divergence (|tip| > 2 L) stops
+the run with the time it happened: the start of the step in which MuJoCo warned (its clock
+restarts at 0 when it resets a bad state, so the time is reconstructed from it), or the
+first recorded sample past the divergence bound.  Section angles and rates are sums of the
+hub and hinge coordinates (:func:`mjslew.plants.kernels.measure_into`; exact, no tendons).
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import replace
@@ -24,10 +32,11 @@ from mjslew.model.mjcf import Chain
 from mjslew.trajectory import Trajectory
 from mjslew.plants.common import SimulationError, TimeGrid
 
-__all__ = ["SensorMap", "simulate", "feedforward"]
+__all__ = ["SensorMap", "simulate", "simulate_closed", "feedforward", "measurement", "physics",
+           "control_callback", "mujoco_warnings", "stack_estimates"]
 
-# The compiled closed loop runs mj_step(m, d, chunk) between failure checks and progress
-# updates: ~0.25 s of physics, at most 20000 steps (under a second of wall even at 400 links).
+# Compiled runs step mj_step(m, d, chunk) between failure checks and progress updates:
+# ~0.25 s of physics, at most 20000 steps (under a second of wall even at 400 links).
 CHUNK_S = 0.25
 CHUNK_MAX_STEPS = 20_000
 # A tip farther than this many beam lengths from the undeformed line means divergence.
@@ -35,28 +44,57 @@ DIVERGED_TIP_OVER_L = 2.0
 
 
 class SensorMap:
-    """Named sensor slices into ``d.sensordata`` (resolved once, used every sample)."""
+    """Where each measured quantity is: sensor slices of ``d.sensordata`` (hub joints, the
+    mass-centre point, tip deflection, clock) and, for the section angles, the hub hinge's
+    address and the number of beam hinges inboard of each section (resolved once)."""
 
     def __init__(self, m: mujoco.MjModel, sen_names):
-        def adr(name):
-            s = m.sensor(name)
-            return int(s.adr[0]), int(s.dim[0])
-
         def one(name, k=0):
-            a, _ = adr(name)
-            return a + k
+            return int(m.sensor(name).adr[0]) + k
         self.hub = np.array([one("hub_x_pos"), one("hub_y_pos"), one("hub_theta_pos")])
         self.hub_rate = np.array([one("hub_x_vel"), one("hub_y_vel"), one("hub_theta_vel")])
         self.cm = np.array([one("cm_pos", 0), one("cm_pos", 1)])
         self.cm_vel = np.array([one("cm_vel", 0), one("cm_vel", 1)])
         self.tip = one("tip_pos_hub", 1)
-        self.tip_ang, self.tip_rate = one("tip_ang"), one("tip_rate")
-        self.sen_ang = np.array([one(f"{s}_ang") for s in sen_names], dtype=int)
-        self.sen_rate = np.array([one(f"{s}_rate") for s in sen_names], dtype=int)
+        self.clock = one("clock")
+        j = m.joint("hub_theta")
+        self.hub_q = int(j.qposadr[0])
+        if int(j.dofadr[0]) != self.hub_q:
+            raise ValueError("SensorMap: hub_theta's qpos and dof addresses differ (not an mjslew chain)")
+        self.sen_count = np.array([self._inboard(m, s) for s in sen_names], dtype=np.int64)
+        self.tip_count = self._inboard(m, "tip")
         # the index array S of mjslew.plants.kernels.measure_into (layout: kernels.S_*)
-        self.index = np.concatenate([[self.cm[0], self.cm[1], self.cm_vel[0], self.cm_vel[1], self.hub[2],
-                                      self.hub_rate[2], len(self.sen_ang)], self.sen_ang,
-                                     self.sen_rate]).astype(np.int64)
+        self.index = np.concatenate([[self.cm[0], self.cm[1], self.cm_vel[0], self.cm_vel[1], self.hub_q,
+                                      len(self.sen_count)], self.sen_count]).astype(np.int64)
+
+    def _inboard(self, m, site: str) -> int:
+        """Beam hinges between the hub and ``site``; they must be the dofs right after hub_theta."""
+        hub = m.body("hub").id
+        b = int(m.site(site).bodyid[0])
+        dofs = []
+        while b != hub:
+            if b == 0:
+                raise ValueError(f"SensorMap: site {site!r} is not on the hub's beam")
+            for jid in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                if m.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE or m.jnt_qposadr[jid] != m.jnt_dofadr[jid]:
+                    raise ValueError(f"SensorMap: joint {jid} inboard of {site!r} is not a plain hinge")
+                dofs.append(int(m.jnt_dofadr[jid]))
+            b = int(m.body_parentid[b])
+        if sorted(dofs) != list(range(self.hub_q + 1, self.hub_q + 1 + len(dofs))):
+            raise ValueError(f"SensorMap: the hinges inboard of {site!r} do not follow hub_theta")
+        return len(dofs)
+
+    def angles(self, Q: np.ndarray, counts=None) -> np.ndarray:
+        """Absolute section angles (T, m/2) [rad] from joint positions Q (T, nq) (or rates from
+        velocities): hub_theta plus the inboard hinges, summed in the order measure_into uses."""
+        counts = self.sen_count if counts is None else np.asarray(counts)
+        n = int(max(counts.max(initial=0), self.tip_count)) + 1
+        cum = np.cumsum(np.asarray(Q)[:, self.hub_q:self.hub_q + n], axis=1)
+        return cum[:, counts]
+
+    def tip_angles(self, Q: np.ndarray) -> np.ndarray:
+        """Absolute tip-section angle (T,) [rad] from joint positions (or its rate from velocities)."""
+        return self.angles(Q, [self.tip_count])[:, 0]
 
 
 def feedforward(man, I_C: float, n_steps: int, dt: float) -> np.ndarray:
@@ -89,84 +127,159 @@ def _what(name: str) -> str:
     return f"{name} ({_WARNINGS[0].strip()})" if _WARNINGS else name
 
 
-def _failure_time(d, t_expected: float, dt: float) -> float:
-    """Start time of the failing step. On a bad acceleration MuJoCo resets the state and its
-    clock to 0 and carries on, so after a run of steps that should have ended at t_expected,
-    d.time counts the steps taken since the reset: the failing step started t_expected - d.time."""
-    if d.time < t_expected - 0.5 * dt:
-        return t_expected - d.time
-    return d.time
+_PASSIVE_LOCK = threading.Lock()
+_PASSIVE_USERS = [0]           # simulations inside physics() (the callback stays while > 0)
 
 
-def _check(m, d, L, where="", *, t_expected=None):
-    """Raise on any MuJoCo warning or a non-finite state (cheap enough to call every sample)."""
-    t_exp = d.time if t_expected is None else t_expected
-    if not np.isfinite(d.qvel.sum() + d.qpos.sum()):
-        raise SimulationError("MuJoCo: non-finite state", _failure_time(d, t_exp, m.opt.timestep))
+@contextmanager
+def physics(chain: Chain, d: mujoco.MjData):
+    """Complete the physics of ``chain.sim_model`` for the MjData ``d`` while inside.
+
+    With ``chain.damping_form == "passive"`` the modal damping -C_bb q_b' (``damping_matrix``
+    [N m s/rad] on the hinge rates) is added in ``mjcb_passive`` by the compiled
+    :data:`mjslew.plants.kernels.passive_callback`, which serves ``d`` (found through its
+    mjData pointer) and nothing else.  The callback is process-global: it is installed while
+    any simulation is inside this context and removed when the last one leaves (also on an
+    exception).  With ``"tendons"`` the damping is in the model and this does nothing.
+    Everything that steps ``sim_model`` (the drivers, ``mjd_transitionFD``, ``rollout`` with
+    this ``d``) must run inside it.
+    """
+    if chain.damping_form != "passive":
+        yield d
+        return
+    from mjslew.plants import kernels as K
+    m = chain.sim_model
+    C = np.ascontiguousarray(chain.damping_matrix, dtype=np.float64)
+    dof0 = int(m.joint("joint_1").dofadr[0])
+    if C.shape != (m.nv - dof0, m.nv - dof0):
+        raise ValueError(f"damping matrix {C.shape} does not fit the {m.nv - dof0} hinge dofs")
+    slot = K.claim_row(K.PASSIVE_TABLE, d._address, [d.qvel.ctypes.data, d.qfrc_passive.ctypes.data,
+                                                     C.ctypes.data, C.shape[0], dof0])
+    with _PASSIVE_LOCK:
+        _PASSIVE_USERS[0] += 1
+        mujoco.set_mjcb_passive(K.passive_callback.ctypes)
+    try:
+        yield d
+    finally:
+        with _PASSIVE_LOCK:
+            _PASSIVE_USERS[0] -= 1
+            if _PASSIVE_USERS[0] == 0:
+                mujoco.set_mjcb_passive(None)
+        K.PASSIVE_TABLE[slot, :] = 0
+        del C
+
+
+def _failure_time(d, dt: float, t_reset) -> float:
+    """Start time [s] of the step in which MuJoCo first warned.
+
+    On a bad state MuJoCo resets the state and its clock to 0 and carries on, and the
+    warning counters restart with the reset, so neither the clock nor the counters after a
+    chunk tell when it happened (they describe the last reset).  The callback records
+    ``t_reset``, the time of its last call before the first reset: the failing step itself
+    when the bad acceleration was found in its forward pass (mj_checkAcc), the step before
+    when a bad position/velocity was found at the start of the next one (mj_checkPos/Vel).
+    MuJoCo's own first warning text says ``Time = %.4f`` (the failing step's start), which
+    picks between those two exact candidates (they are a step apart, dt > 1e-4 here);
+    without the text the warning type decides.  No reset (a warning that does not reset):
+    the text's time on the step grid, else the clock.
+    """
+    import re
+    hit = re.search(r"Time = ([-+0-9.eE]+)", _WARNINGS[0]) if _WARNINGS else None
+    t_text = float(hit.group(1).rstrip(".")) if hit else None
+    if t_reset is not None:
+        cands = (t_reset, t_reset + dt)
+        if t_text is not None:
+            return min(cands, key=lambda c: abs(c - t_text))
+        n = d.warning.number
+        W = mujoco.mjtWarning
+        pos_vel = n[int(W.mjWARN_BADQPOS)] or n[int(W.mjWARN_BADQVEL)]
+        return cands[1] if pos_vel and not n[int(W.mjWARN_BADQACC)] else cands[0]
+    if t_text is not None:
+        return float(np.floor(t_text / dt + 0.5) * dt)
+    return float(d.time)
+
+
+def _check_chunk(m, d, H, sm, nsd, L, t_reset=None, where=""):
+    """After a chunk of compiled steps: report a warning, NaN or divergence with its time
+    (:func:`_failure_time`); a divergence without a reset is found in the recorded history
+    (the first sample past the bound)."""
     counts = d.warning.number
-    if counts.any():
-        i = int(np.flatnonzero(counts)[0])
-        raise SimulationError(_what(f"MuJoCo warning {mujoco.mjtWarning(i).name}{where}"),
-                              _failure_time(d, t_exp, m.opt.timestep))
+    bad = bool(counts.any()) or t_reset is not None or not np.isfinite(d.qvel.sum() + d.qpos.sum())
+    if bad:
+        what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
+            else "MuJoCo: non-finite state"
+        raise SimulationError(_what(f"{what}{where}"), _failure_time(d, m.opt.timestep, t_reset))
+    rows = H[:, :nsd]
+    clock = rows[:, sm.clock]
+    rec = ~np.isnan(clock)
+    diverged = rec & ~(np.abs(rows[:, sm.tip]) <= DIVERGED_TIP_OVER_L * L)
+    if diverged.any():
+        raise SimulationError(f"MuJoCo{where}: diverged (|tip| > 2 L)",
+                              float(clock[np.flatnonzero(diverged)[0]]))
+
+
+def _chunk_steps(grid: TimeGrid) -> int:
+    """Steps per chunk between checks: a whole number of samples, ~CHUNK_S of physics."""
+    return grid.decim * max(1, min(int(round(CHUNK_S / (grid.decim * grid.dt))),
+                                   CHUNK_MAX_STEPS // grid.decim))
+
+
+def _run_chunks(m, d, grid, H, sm, L, progress, reset_time, where):
+    """mj_step in chunks with a check after each, then mj_step1 for the last sample."""
+    chunk = _chunk_steps(grid)
+    done = 0
+    while done < grid.n_steps:
+        n = min(chunk, grid.n_steps - done)
+        mujoco.mj_step(m, d, n)
+        done += n
+        _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where)
+        if progress is not None:
+            progress.update(d.time)
+    mujoco.mj_step1(m, d)                     # the last sample: the callback records it
+    _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where)
 
 
 def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
              progress=None, keep_qpos: bool = False):
     """Open-loop run of the truth plant under the maneuver feedforward.
 
+    The compiled recorder (:data:`mjslew.plants.kernels.openloop_callback`) sets the
+    feedforward each step and records every sample; Python only checks between chunks.
     Returns the :class:`Trajectory`, or ``(trajectory, qpos)`` with ``keep_qpos`` (the joint
     positions at every sample, for rendering).
     """
-    m = chain.model
+    from mjslew.plants import kernels as K
+    m = chain.sim_model
     if abs(m.opt.timestep - grid.dt) > 1e-15:
         raise ValueError(f"time grid dt {grid.dt} differs from the model's {m.opt.timestep}")
     d = mujoco.MjData(m)
     sm = SensorMap(m, chain.sen_names)
-    a_T3 = m.actuator("T3").id
-    ff = feedforward(man, I_C, grid.n_steps, grid.dt)
-    ns, nu = grid.n_samples, m.nu
-    S = np.zeros((ns, len(d.sensordata)))
-    U = np.zeros((ns, nu))
-    Q = np.zeros((ns, m.nq))
+    ff = feedforward(man, I_C, grid.n_steps + 1, grid.dt)
+    G = np.concatenate([[grid.dt, len(ff), sm.clock, -1.0, -1.0], ff]).astype(np.float64)
+    nsd, nu, nq, nv = m.nsensordata, m.nu, m.nq, m.nv
+    H = np.full((grid.n_samples, nsd + nu + nq + nv), np.nan)
     L = chain.hb.L
+    slot = K.claim_row(K.OPENLOOP_TABLE, d._address, [
+        G.ctypes.data, G.size, d.sensordata.ctypes.data, nsd, d.ctrl.ctypes.data, nu,
+        d.qpos.ctypes.data, nq, d.qvel.ctypes.data, nv, H.ctypes.data, H.shape[0], H.shape[1],
+        grid.decim, m.actuator("T3").id])
+
+    def reset_time():
+        return None if G[K.G_RESET] < 0 else float(G[K.G_RESET])
     wall = time.perf_counter()
-    with mujoco_warnings():
-        _open_loop_steps(m, d, grid, sm, ff, a_T3, S, U, Q, L, progress)
+    try:
+        with physics(chain, d), control_callback(K.openloop_callback.ctypes), mujoco_warnings():
+            _run_chunks(m, d, grid, H, sm, L, progress, reset_time, "")
+    finally:
+        K.OPENLOOP_TABLE[slot, :] = 0
     wall = time.perf_counter() - wall
-    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall)
+    S, U = H[:, :nsd], H[:, nsd:nsd + nu]
+    Q, V = H[:, nsd + nu:nsd + nu + nq], H[:, nsd + nu + nq:]
+    traj = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall)
     return (traj, Q) if keep_qpos else traj
 
 
-def _open_loop_steps(m, d, grid, sm, ff, a_T3, S, U, Q, L, progress):
-    """Fill S, U, Q sample by sample; the steps between samples run in C."""
-    step = 0
-    for k in range(grid.n_samples):
-        mujoco.mj_step1(m, d)                    # sensors (pos, vel) at t = step * dt
-        S[k] = d.sensordata
-        Q[k] = d.qpos
-        if abs(S[k, sm.tip]) > DIVERGED_TIP_OVER_L * L:
-            raise SimulationError("MuJoCo: diverged (|tip| > 2 L)", d.time)
-        if step >= grid.n_steps:
-            U[k] = d.ctrl
-            break
-        d.ctrl[a_T3] = ff[step]
-        U[k] = d.ctrl
-        mujoco.mj_step2(m, d)
-        step += 1
-        end = step + grid.decim - 1
-        while step < end:                        # runs of constant feedforward, in C
-            run = step + 1
-            while run < end and ff[run] == ff[step]:
-                run += 1
-            d.ctrl[a_T3] = ff[step]
-            mujoco.mj_step(m, d, run - step)
-            step = run
-        _check(m, d, L, t_expected=step * grid.dt)
-        if progress is not None:
-            progress.update(d.time)
-
-
-def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
+def _trajectory(chain, man, grid, S, U, Q, V, sm, *, scenario, wall, extra_meta=None):
     t = grid.t
     theta0 = man.angle(t)
     c, s = np.cos(theta0), np.sin(theta0)
@@ -175,13 +288,13 @@ def _trajectory(chain, man, grid, S, U, sm, *, scenario, wall, extra_meta=None):
     dx, dy = c * cm[:, 0] + s * cm[:, 1], -s * cm[:, 0] + c * cm[:, 1]
     hub = S[:, sm.hub]
     v_hub = np.column_stack([dx, dy, hub[:, 2] - theta0])
-    sensors = np.stack([S[:, sm.sen_ang], S[:, sm.sen_rate]], axis=2)
+    sensors = np.stack([sm.angles(Q), sm.angles(V)], axis=2)
     meta = {"dt": grid.dt, "steps": grid.n_steps, "wall_s": wall,
             "steps_per_s": grid.n_steps / wall if wall > 0 else float("nan"),
-            "links": chain.links, "rule": chain.rule}
+            "links": chain.links, "rule": chain.rule, "damping_form": chain.damping_form}
     meta.update(extra_meta or {})
     return Trajectory(plant="mujoco", scenario=scenario, t=t, hub=hub, hub_rate=S[:, sm.hub_rate],
-                      v_hub=v_hub, tip=S[:, sm.tip], tip_angle=S[:, sm.tip_ang], sensors=sensors,
+                      v_hub=v_hub, tip=S[:, sm.tip], tip_angle=sm.tip_angles(Q), sensors=sensors,
                       controls=U, theta0=theta0, meta=meta)
 
 
@@ -200,40 +313,18 @@ def control_callback(fn):
         mujoco.set_mjcb_control(None)
 
 
-def measurement(sm: SensorMap, sd: np.ndarray, theta0: float, Omega0: float) -> np.ndarray:
-    """Perturbed measurements from sensor data, laid out by :class:`mjslew.plants.layout.MeasurementLayout`.
+def measurement(sm: SensorMap, d: mujoco.MjData, theta0: float, Omega0: float) -> np.ndarray:
+    """Perturbed measurements of the state of ``d``, laid out by :class:`mjslew.plants.layout.MeasurementLayout`.
 
-    theta0 [rad] and Omega0 [rad/s] are the commanded angle and rate at the sample time.  The
-    formula is the compiled :func:`mjslew.plants.kernels.measure_into`, shared with every
-    native callback.
+    theta0 [rad] and Omega0 [rad/s] are the commanded angle and rate at the sample time; the
+    sensors and joint state of ``d`` must describe the same instant (after ``mj_step1``, or
+    inside the control callback).  The formula is the compiled
+    :func:`mjslew.plants.kernels.measure_into`, shared with every native callback.
     """
     from mjslew.plants.kernels import measure_into
-    y = np.empty(MeasurementLayout(len(sm.sen_ang)).size)
-    measure_into(np.ascontiguousarray(sd, dtype=np.float64), sm.index, float(theta0), float(Omega0), y)
+    y = np.empty(MeasurementLayout(len(sm.sen_count)).size)
+    measure_into(d.sensordata, d.qpos, d.qvel, sm.index, float(theta0), float(Omega0), y)
     return y
-
-
-def _check_chunk(m, d, H, sm, nsd, L, t_expected, dt, decim, t_reset=None):
-    """After a chunk of compiled steps: report a warning, NaN or divergence with its time.
-
-    A bad acceleration makes MuJoCo reset the state and its clock and carry on (overwriting
-    early history rows), so its time comes from the clock (:func:`_failure_time`); a
-    divergence without a reset is found in the recorded history.
-    """
-    bad = bool(d.warning.number.any()) or not np.isfinite(d.qvel.sum() + d.qpos.sum())
-    if bad:
-        counts = d.warning.number
-        what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
-            else "MuJoCo: non-finite state"
-        t_fail = t_reset if t_reset is not None else _failure_time(d, t_expected, dt)
-        raise SimulationError(_what(f"{what} (closed loop, compiled callback)"), t_fail)
-    rows = H[:, :nsd]
-    clock = rows[:, m.sensor("clock").adr[0]]
-    rec = ~np.isnan(clock)
-    diverged = rec & ~(np.abs(rows[:, sm.tip]) <= DIVERGED_TIP_OVER_L * L)
-    if diverged.any():
-        raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)",
-                              float(clock[np.flatnonzero(diverged)[0]]))
 
 
 def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: str, I_C: float,
@@ -247,7 +338,7 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     Python ``step``; both give the same trajectory to round-off.  Otherwise ``compiled`` is
     ignored and ``meta["compiled_callback"]`` says which ran.
     """
-    m = chain.model
+    m = chain.sim_model
     if abs(m.opt.timestep - grid.dt) > 1e-15:
         raise ValueError(f"time steps differ: model {m.opt.timestep}, grid {grid.dt}")
     d = mujoco.MjData(m)
@@ -259,32 +350,16 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     omega0 = np.asarray(man.rate(t_steps), dtype=float)
     acts = np.array([m.actuator(n).id for n in ("T1", "T2", "T3") + tuple(chain.act_names)])
     dt = grid.dt
-    failure = []
     controller.reset()
     native = callable(getattr(controller, "compiled_mujoco", None))
     generic = callable(getattr(controller, "compiled_step", None)) and callable(
         getattr(controller, "compiled_params", None))
     compiled = bool(compiled) and (native or generic)
     has_est = callable(getattr(controller, "estimates", None))
-
-    def step_index(t):
-        return min(int(np.floor(t / dt + 0.5)), len(ff) - 1)
-
-    def py_callback(m_, d_):
-        try:
-            t = d_.time
-            k = step_index(t)
-            y = measurement(sm, d_.sensordata, theta0[k], omega0[k])
-            u = np.array(controller.step(t, y), dtype=float)
-            u[2] += ff[k]
-            d_.ctrl[acts] = u
-        except Exception as e:  # noqa: BLE001 - re-raised by the driver after the step
-            failure.append(e)
-            raise
-
     ns = grid.n_samples
-    nsd, nu, nq = len(d.sensordata), m.nu, m.nq
+    nsd, nu, nq, nv = m.nsensordata, m.nu, m.nq, m.nv
     L = chain.hb.L
+    where = " (closed loop, compiled callback)" if compiled else " (closed loop)"
     est = {}
     if compiled:
         if native:
@@ -295,60 +370,54 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
             fc = CompiledController(controller, model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
                                     theta0=theta0, omega0=omega0)
         nE = fc.n_record
-        H = np.full((ns, nsd + nu + nE + nq), np.nan)
-        chunk = grid.decim * max(1, min(int(round(CHUNK_S / (grid.decim * dt))),
-                                        CHUNK_MAX_STEPS // grid.decim))
+        H = np.full((ns, nsd + nu + nE + nq + nv), np.nan)
         wall = time.perf_counter()
         try:
             cb = fc.install_pointer(H, grid.decim)
-            with control_callback(cb), mujoco_warnings():
-                done = 0
-                while done < grid.n_steps:
-                    n = min(chunk, grid.n_steps - done)
-                    mujoco.mj_step(m, d, n)
-                    done += n
-                    _check_chunk(m, d, H, sm, nsd, L, done * dt, dt, grid.decim, fc.failure_time)
-                    if progress is not None:
-                        progress.update(d.time)
-                mujoco.mj_step1(m, d)               # the last sample: the callback records it
+            with physics(chain, d), control_callback(cb), mujoco_warnings():
+                _run_chunks(m, d, grid, H, sm, L, progress, lambda: fc.failure_time, where)
         finally:
             fc.release()
-        S, U = H[:, :nsd], H[:, nsd:nsd + nu]
         est = fc.estimates_from_history(H[:, nsd + nu:nsd + nu + nE])
-        Q = H[:, nsd + nu + nE:] if keep_qpos else None
-        _check_chunk(m, d, H, sm, nsd, L, grid.n_steps * dt, dt, grid.decim, fc.failure_time)
     else:
-        S = np.zeros((ns, nsd))
-        U = np.zeros((ns, nu))
-        Q = np.zeros((ns, nq)) if keep_qpos else None
-        rows = []
+        H = np.full((ns, nsd + nu + nq + nv), np.nan)
+        rows = [None] * ns
+        failure = []
+        last = [-1.0, None]                    # (t_prev, first reset time) as in the compiled path
+
+        def py_callback(m_, d_):
+            try:
+                t = d_.time
+                if last[0] >= 0 and t < last[0] - 0.5 * dt and last[1] is None:
+                    last[1] = last[0]          # MuJoCo reset the state in the previous step
+                last[0] = t
+                k = min(int(np.floor(t / dt + 0.5)), len(ff) - 1)
+                y = measurement(sm, d_, theta0[k], omega0[k])
+                u = np.array(controller.step(t, y), dtype=float)
+                u[2] += ff[k]
+                d_.ctrl[acts] = u
+                if k % grid.decim == 0 and k // grid.decim < ns:
+                    r = k // grid.decim
+                    H[r] = np.concatenate([d_.sensordata, d_.ctrl, d_.qpos, d_.qvel])
+                    if has_est:
+                        rows[r] = controller.estimates()
+            except Exception as e:  # noqa: BLE001 - re-raised by the driver
+                failure.append(e)
+                raise
         wall = time.perf_counter()
-        with control_callback(py_callback), mujoco_warnings():
-            for k in range(ns):
-                mujoco.mj_step1(m, d)            # sensors at t, then the control callback
-                if failure:
-                    raise failure[0]
-                S[k] = d.sensordata
-                U[k] = d.ctrl
-                if has_est:
-                    rows.append(controller.estimates())
-                if keep_qpos:
-                    Q[k] = d.qpos
-                if not abs(S[k, sm.tip]) <= DIVERGED_TIP_OVER_L * L:
-                    raise SimulationError("MuJoCo closed loop: diverged (|tip| > 2 L)", d.time)
-                if k == ns - 1:
-                    break
-                mujoco.mj_step2(m, d)
-                if grid.decim > 1:
-                    mujoco.mj_step(m, d, grid.decim - 1)
-                if failure:
-                    raise failure[0]
-                _check(m, d, L, " (closed loop)", t_expected=(k + 1) * grid.decim * dt)
-                if progress is not None:
-                    progress.update(d.time)
-        est = stack_estimates(rows)
+        try:
+            with physics(chain, d), control_callback(py_callback), mujoco_warnings():
+                _run_chunks(m, d, grid, H, sm, L, progress, lambda: last[1], where)
+        except Exception:
+            if failure:
+                raise failure[0] from None
+            raise
+        est = stack_estimates([r for r in rows if r is not None]) if has_est and all(
+            r is not None for r in rows) else {}
     wall = time.perf_counter() - wall
-    traj = _trajectory(chain, man, grid, S, U, sm, scenario=scenario, wall=wall,
+    S, U = H[:, :nsd], H[:, nsd:nsd + nu]
+    Q, V = H[:, -(nq + nv):-nv], H[:, -nv:]
+    traj = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall,
                        extra_meta={"closed_loop": True, "compiled_callback": bool(compiled)})
     traj = replace(traj, tip_est=est.get("tip_est"), f_est=est.get("f_est"))
     return (traj, Q) if keep_qpos else traj
