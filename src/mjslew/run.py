@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 from mjslew import budget, maneuvers
 from mjslew.analysis.compare import summary
+from mjslew.controllers import loop as loop_effects
+from mjslew.errors import SimulationError
 from mjslew.controllers import PlantContext, make as make_controller, resolve as resolve_controller
 from mjslew.model import mjcf
 from mjslew.plants import PLANTS as PLANT_TYPES
@@ -13,7 +15,7 @@ from mjslew.plants.common import time_grid
 from mjslew.plants.layout import InputLayout, MeasurementLayout
 from mjslew.progress import Progress, phase
 
-__all__ = ["RunResult", "run", "PLANTS"]
+__all__ = ["RunResult", "run", "truth_chain", "PLANTS"]
 
 PLANTS = tuple(PLANT_TYPES)              # ("linear", "mujoco")
 
@@ -27,16 +29,45 @@ class RunResult:
     qpos: object = None         # MuJoCo joint positions per sample (when asked for)
     design: object = None       # compensator Design of a closed-loop scenario
     controller: object = None   # the Controller that flew the plants (closed loop)
+    failures: dict = None       # plant name -> SimulationError, when run(..., failures="record")
+
+
+def truth_chain(s):
+    """The MuJoCo chain of scenario ``s``: nominal, or with the ``[truth]`` scales applied.
+
+    A perturbed chain (model error for robustness studies) is built from the scaled beam.EI,
+    beam.rho, beam.zeta and hub.inertia on the *nominal* chain's timestep, so both plants and
+    the design share one time grid; everything else (design, feedforward, linear model) keeps
+    the nominal parameters.
+    """
+    import dataclasses
+    nominal = mjcf.build(s)
+    tr = s.truth
+    if tr is None or all(getattr(tr, k) == 1.0 for k in ("EI_scale", "rho_scale", "zeta_scale",
+                                                         "hub_inertia_scale")):
+        return nominal
+    beam = dataclasses.replace(s.beam, EI=s.beam.EI * tr.EI_scale, rho=s.beam.rho * tr.rho_scale,
+                               zeta=s.beam.zeta * tr.zeta_scale)
+    hub = dataclasses.replace(s.hub, inertia=s.hub.inertia * tr.hub_inertia_scale)
+    mj = dataclasses.replace(s.mujoco, timestep=nominal.timestep)
+    return mjcf.build(s.replace(beam=beam, hub=hub, mujoco=mj, truth=None))
 
 
 def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
-        output_dt: float = 0.005, force: bool = False) -> RunResult:
+        output_dt: float = 0.005, force: bool = False, failures: str = "raise") -> RunResult:
     """Simulate scenario ``s`` on the requested plants, on one shared time grid.
 
     Before any simulation or design the cost is estimated (:mod:`mjslew.budget`) and a run
     over a limit is refused with :class:`mjslew.budget.ResourceError`; ``force`` lifts the
     soft limits (steps, gain-schedule points, memory up to most of the machine).
+
+    ``failures="record"`` keeps going when a plant fails numerically: its
+    :class:`~mjslew.errors.SimulationError` (with the time of the failing step) is stored in
+    ``RunResult.failures`` and the summary holds the plants that finished (a sweep row then
+    says which plant diverged and when, with the other plant's metrics intact).
     """
+    if failures not in ("raise", "record"):
+        raise ValueError(f"failures = {failures!r}: must be 'raise' or 'record'")
     for p in plants:
         if p not in PLANTS:
             raise ValueError(f"plant = {p!r}: must be one of {', '.join(PLANTS)}")
@@ -44,7 +75,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     ctl_kind = s.controller.kind if s.controller is not None else None
     if ctl_kind is not None:
         resolve_controller(ctl_kind)                    # a bad kind or file fails before any work
-    chain = mjcf.build(s)
+    chain = truth_chain(s)
     m = chain.model
     est = budget.estimate_run(s, chain.timestep, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
                               n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt)
@@ -56,21 +87,33 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     trajs, qpos = {}, None
     ctl = None
     if s.controller is not None:
-        ctx = PlantContext(scenario=s, maneuver=man, dt=grid.dt,
+        k = loop_effects.sample_steps(s.loop, grid.dt)          # sampled-data: designed for k dt
+        ctx = PlantContext(scenario=s, maneuver=man, dt=k * grid.dt,
                            layout=MeasurementLayout(len(s.sensors.positions)),
                            inputs=InputLayout(len(s.actuators.positions)), I_C=I_C)
         what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
         with phase("design", what, quiet=quiet):
             ctl = make_controller(s, ctx)
+        if loop_effects.active(s.loop):
+            ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt,
+                                           Cy=ctx.linear_plant.Cy if s.loop.modal_filter_modes else None)
+    failed = {}
     for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
         plant = PLANT_TYPES[name](s, chain)
         pr = Progress(name, grid.t[-1], quiet=quiet)
-        trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
-                                   compiled=bool(s.controller is not None and s.controller.compiled))
-        pr.close()
+        try:
+            trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
+                                       compiled=bool(s.controller is not None and s.controller.compiled))
+        except SimulationError as e:
+            if failures == "raise":
+                raise
+            failed[name] = e
+            continue
+        finally:
+            pr.close()
         qpos = q if q is not None else qpos
     sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None))
     if ctl is not None and callable(getattr(ctl, "summary", None)):
         sm["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
     return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
-                     design=getattr(ctl, "design", None), controller=ctl)
+                     design=getattr(ctl, "design", None), controller=ctl, failures=failed)
