@@ -25,33 +25,64 @@ from mjslew.plants import mujoco as mjsim
 from mjslew.plants.common import time_grid
 
 
-def raw_steps_per_s(model, n):
-    d = mujoco.MjData(model)
+def raw_steps_per_s(model, n, torque=0.0):
+    """Raw ``mj_step(m, d, n)`` rate [steps/s] of an MjModel, or of a Chain's stepped model
+    (``sim_model`` with its physics: the compiled passive damping under Euler).
+
+    ``torque`` [N m] on T3 keeps the chain moving: a step of the chain at rest is ~12 %
+    cheaper than one in motion (measured; the trigonometry of zero angles), so a ratio
+    against a resting raw loop understates a driver that flies a slew.
+    """
+    if isinstance(model, mjcf.Chain):
+        chain = model
+        d = mujoco.MjData(chain.sim_model)
+        with mjsim.physics(chain, d):
+            return _raw(chain.sim_model, d, n, torque)
+    return _raw(model, mujoco.MjData(model), n, torque)
+
+
+def _raw(model, d, n, torque=0.0):
+    d.ctrl[model.actuator("T3").id] = torque
     mujoco.mj_step(model, d, 100)
     t = time.perf_counter()
     mujoco.mj_step(model, d, n)
     return n / (time.perf_counter() - t)
 
 
+def legacy_chain(s):
+    """v0.2's truth-plant step for comparisons: the complete model stepped as is (16 dense
+    eigen-decomposition tendon dampers, the angle tendons and their 32 sensors)."""
+    import dataclasses
+    ch = mjcf.build(s, damping_form="tendons", tendon_factor="eigh")
+    return dataclasses.replace(ch, sim_model=ch.model)
+
+
 def main(name="paper"):
+    truth_open_loop(name)
+    linear_open_loop(name)
+    linear_closed_loop()
+
+
+def truth_open_loop(name="paper", reps=5):
+    """MuJoCo open loop: mjslew's driver (compiled recorder, chunked failure checks) over the
+    raw mj_step C loop of the same stepped model under the slew's hub torque I_C c,
+    interleaved, best of ``reps``."""
     s = scenario.load(name)
     man = BangBang.from_scenario(s)
     chain = mjcf.build(s)
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep)
-    raw = [raw_steps_per_s(chain.model, grid.n_steps) for _ in range(3)]
-    ol = []
-    for _ in range(3):
-        tr = mjsim.simulate(chain, man, grid, scenario=s.name, I_C=s.inertia_cm)
-        ol.append(tr.meta["steps_per_s"])
+    mjsim.simulate(chain, man, grid, scenario=s.name, I_C=s.inertia_cm)      # load the callbacks
+    raw, ol = [], []
+    for _ in range(reps):
+        raw.append(raw_steps_per_s(chain, grid.n_steps, torque=s.inertia_cm * man.c))
+        ol.append(mjsim.simulate(chain, man, grid, scenario=s.name, I_C=s.inertia_cm).meta["steps_per_s"])
     raw_b, ol_b = max(raw), max(ol)
     sim_s = grid.t[-1]
     print(f"scenario {s.name}: {chain.links} links, dt = {chain.timestep:.3g} s, {grid.n_steps} steps "
-          f"({sim_s:.2f} s simulated), best of 3")
+          f"({sim_s:.2f} s simulated), damping {chain.damping_form}, best of {reps}")
     print(f"  raw mj_step C loop           {raw_b:10.0f} steps/s   {raw_b * chain.timestep:6.1f}x real time")
     print(f"  mjslew open loop (MuJoCo)    {ol_b:10.0f} steps/s   {ol_b * chain.timestep:6.1f}x real time")
-    print(f"  ratio open-loop / raw        {ol_b / raw_b:10.3f}")
-    linear_open_loop(name)
-    linear_closed_loop()
+    print(f"  ratio open-loop / raw        {ol_b / raw_b:10.3f}   (target >= 0.9)")
 
 
 def linear_open_loop(name="paper"):
@@ -107,35 +138,80 @@ def linear_closed_loop(name="paper-fig6"):
     print(f"  linear, NumPy + Runtime.step {py:10.0f} steps/s   ratio compiled / Python {fast_b / py:.0f}")
 
 
-def closed_loop(name="paper-fig6"):
+def closed_loop(name="paper-fig6", reps=5):
+    """MuJoCo closed loop (compiled callback): today's step (passive damping, joint-state
+    angles) against v0.2's (tendon dampers and angle tendons, :func:`legacy_chain`) and
+    against the raw rate of its own model; all interleaved, best of ``reps``."""
     from mjslew.control import compensator
     from mjslew.control.runtime import Runtime
     s = scenario.load(name)
     man = BangBang.from_scenario(s)
-    chain = mjcf.build(s)
-    grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep)
+    new, old = mjcf.build(s), legacy_chain(s)
+    grid = time_grid(man.tf + s.maneuver.post_s, new.timestep)
     des = compensator.design(s)
-    mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
-                          I_C=s.inertia_cm, compiled=True)                  # compile / warm up
-    raw, fast = [], []
-    for _ in range(3):                       # interleaved, so load changes hit both alike
-        raw.append(raw_steps_per_s(chain.model, grid.n_steps))
-        tr = mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
-                                   I_C=s.inertia_cm, compiled=True)
-        fast.append(tr.meta["steps_per_s"])
-    tr = mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name, I_C=s.inertia_cm)
-    py = tr.meta["steps_per_s"]
-    raw_b, fast_b = max(raw), max(fast)
+
+    def fly(ch, compiled=True):
+        return mjsim.simulate_closed(ch, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
+                                     I_C=s.inertia_cm, compiled=compiled).meta["steps_per_s"]
+    fly(new), fly(old)                                                        # compile / warm up
+    r = {k: [] for k in ("raw_new", "raw_old", "new", "old")}
+    for _ in range(reps):                    # interleaved, so load changes hit all alike
+        r["raw_new"].append(raw_steps_per_s(new, grid.n_steps, torque=s.inertia_cm * man.c))
+        r["new"].append(fly(new))
+        r["raw_old"].append(raw_steps_per_s(old, grid.n_steps, torque=s.inertia_cm * man.c))
+        r["old"].append(fly(old))
+    py = fly(new, compiled=False)
+    b = {k: max(v) for k, v in r.items()}
     print(f"closed loop, scenario {s.name} ({len(s.actuators.positions)} actuators, "
-          f"{len(s.sensors.positions)} sensor pairs, observer order {des.model.n_E}):")
-    print(f"  raw mj_step C loop           {raw_b:10.0f} steps/s   {raw_b * chain.timestep:6.1f}x real time")
-    print(f"  compiled callback            {fast_b:10.0f} steps/s   {fast_b * chain.timestep:6.1f}x real time")
-    print(f"  ratio compiled / raw         {fast_b / raw_b:10.3f}   (target >= 0.8)")
-    print(f"  Python callback              {py:10.0f} steps/s   {py * chain.timestep:6.1f}x real time"
-          f"   ratio {py / raw_b:.3f}")
+          f"{len(s.sensors.positions)} sensor pairs, observer order {des.model.n_E}), best of {reps}:")
+    for k, label in (("raw_new", "raw mj_step, passive damping"), ("new", "compiled callback, passive"),
+                     ("raw_old", "raw mj_step, v0.2 tendons"), ("old", "compiled callback, v0.2")):
+        print(f"  {label:30s} {b[k]:10.0f} steps/s   {b[k] * new.timestep:6.1f}x real time")
+    print(f"  ratio closed loop new / v0.2   {b['new'] / b['old']:8.2f}   (target >= 2)")
+    print(f"  ratio closed loop / raw (new)  {b['new'] / b['raw_new']:8.3f}   (target >= 0.85)")
+    print(f"  ratio raw new / raw v0.2       {b['raw_new'] / b['raw_old']:8.2f}")
+    print(f"  Python callback                {py:10.0f} steps/s   ratio to raw {py / b['raw_new']:.3f}")
     print(f"  design (paper-fig6)          {compensator.bench_design('paper-fig6'):10.3f} s (best of 3)")
+
+
+def end_to_end(reps=3):
+    """Fresh processes: the CLI's commands that do not simulate, and ``mjslew run paper-fig6``
+    on both plants (numba cache warm; best of ``reps``); then runs per minute per core from
+    the CPU time of warm in-process runs (caches filled: the sweep's steady state)."""
+    import os
+    import subprocess
+    import tempfile
+    from mjslew.run import run
+    env = dict(os.environ)
+    env.pop("OPENBLAS_NUM_THREADS", None)               # the CLI pins BLAS itself
+
+    def wall(args):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "mjslew.cli", *args], check=True, env=env,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - t
+    print("fresh process wall time (best of %d):" % reps)
+    for args in (["scenarios"], ["--help"], ["show", "paper-fig6"]):
+        print(f"  mjslew {' '.join(args):26s} {min(wall(args) for _ in range(reps)):8.3f} s   (target <= 0.5)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in ("paper-fig6", "paper-fig2"):
+            cmd = ["run", name, "--plant", "both", "--out", os.path.join(tmp, name), "--quiet"]
+            wall(cmd)                                                          # numba cache warm
+            print(f"  mjslew {' '.join(cmd[:4]):26s} {min(wall(cmd) for _ in range(reps)):8.3f} s"
+                  + ("   (target <= 1.5)" if name == "paper-fig6" else ""))
+    print("warm in-process runs, CPU time (best of %d):" % reps)
+    for name in ("paper-fig6", "paper-fig2"):
+        s = scenario.load(name)
+        run(s)
+        cpu = []
+        for _ in range(reps):
+            t = time.process_time()
+            run(s)
+            cpu.append(time.process_time() - t)
+        print(f"  run({name!r}), both plants    {min(cpu):8.3f} s CPU   {60 / min(cpu):6.0f} runs/min/core")
 
 
 if __name__ == "__main__":
     main(*sys.argv[1:])
     closed_loop()
+    end_to_end()

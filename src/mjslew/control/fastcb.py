@@ -48,6 +48,7 @@ _TABLE, _table_addr = global_table("mjslew_fastcb_table", _NTAB)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
  I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(19)
 _IO = 19
+# ("KE", "KEb": K_E^T; "AEE", "AEEb": the observer's closed matrix (A_EE + K_E C_E)^T; see pack)
 F_NAMES = ("t", "KC", "KE", "AEE", "Kt", "KD", "KCb", "KEb", "AEEb", "Ktb", "Kr", "BE", "CE", "E3",
            "eta", "yprev", "uprev", "state", "ff", "scal", "work", "th0", "om0")
 # slot in I of each float array's offset inside F (numba reads module-level ints as constants)
@@ -93,8 +94,9 @@ def _lerp_into(out, F, base, k, w, n, use_bar, bar):
             out[i] = v * lo[i] + w * hi[i]
 
 @njit(cache=True)
-def _gains(F, I, t, KC, KE, AEE, Kt):
-    """Fill KC, KE, AEE, Kt at t; return the half-interval index (or -1 outside the maneuver)."""
+def _gains(F, I, t, KC, ym, Ky, M, Kt):
+    """Fill KC, Ky = K_E y_m, M^T = (A_EE + K_E C_E)^T and K_t at t (the gains interpolated
+    linearly in the schedule); return the half-interval index (or -1 outside the maneuver)."""
     sc = I[O_SCAL]
     t0, t1, tf = F[sc + SC_T0], F[sc + SC_T1], F[sc + SC_TF]
     nt = I[I_NT]
@@ -118,43 +120,46 @@ def _gains(F, I, t, KC, KE, AEE, Kt):
         w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
         w = min(max(w, 0.0), 1.0)
     _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
-    _lerp_into(KE, F, I[O_KE], k, w, nE * m, not inside, I[O_KEB])
-    _lerp_into(AEE, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
+    _lerp_matvec(F, I[O_KE], k, w, nE, m, not inside, I[O_KEB], ym, Ky)
+    _lerp_into(M, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
     _lerp_into(Kt, F, I[O_KT], k, w, 8, not inside, I[O_KTB])
     if not inside:
         return -1
     return 0 if t < t1 else 1
 
 @njit(cache=True)
-def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
-    """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b.
+def _lerp_matvec(F, base, k, w, n_out, n_in, use_bar, bar, x, out):
+    """out = A(t) x for the schedule of A^T (n_in x n_out per grid point), A interpolated at
+    grid interval k with weight w entry by entry on the fly (the interpolated matrix is
+    never stored); the constant ``bar`` entry when ``use_bar``.  Column-outer, like
+    :func:`_matvec_t`."""
+    n = n_out * n_in
+    for i in range(n_out):
+        out[i] = 0.0
+    if use_bar:
+        _matvec_t(F[bar:bar + n], x, out, n_out, n_in)
+        return
+    a = base + k * n
+    lo, hi = F[a:a + n], F[a + n:a + 2 * n]
+    v = 1.0 - w
+    for j in range(n_in):
+        e = x[j]
+        for i in range(n_out):
+            out[i] += (v * lo[j * n_out + i] + w * hi[j * n_out + i]) * e
 
-    Each sum runs over its terms in index order (ce[r]: -y[r], then j = 0..; out[i]: b[i],
-    then the A_EE terms, then the K_E terms); the loops are nested column-outer so the
-    rows' sums advance side by side instead of one long dependent chain at a time (about
-    3x faster, the same operations in the same order: bitwise the same result).
+
+@njit(cache=True)
+def _matvec_t(At, x, out, n_out, n_in):
+    """out[i] += sum_j A[i, j] x[j] for A stored transposed (At[j, i], n_in x n_out).
+
+    Column-outer: the rows' sums advance side by side over contiguous memory (vectorised),
+    each in index order j = 0, 1, ... (no reassociation: deterministic to the last bit).
     """
-    nE, m = I[I_NE], I[I_M]
-    oce = I[O_CE]
-    CEt = F[oce:oce + nE * m].reshape((nE, m))        # the tables hold C_E^T, A_EE^T, K_E^T
-    At = AEE[:nE * nE].reshape((nE, nE))               # (see pack): inner loops contiguous
-    Kt = KE[:nE * m].reshape((m, nE))
-    for r in range(m):
-        ce[r] = -y[r]
-    for j in range(nE):
-        e = eta[j]
-        for r in range(m):
-            ce[r] += CEt[j, r] * e
-    for i in range(nE):
-        out[i] = b[i]
-    for j in range(nE):
-        e = eta[j]
-        for i in range(nE):
-            out[i] += At[j, i] * e
-    for r in range(m):
-        c = ce[r]
-        for i in range(nE):
-            out[i] += Kt[r, i] * c
+    for j in range(n_in):
+        e = x[j]
+        for i in range(n_out):
+            out[i] += At[j * n_out + i] * e
+
 
 @njit(cache=True)
 def record(sd, ctrl, qpos, qvel, F, I, H, decim):
@@ -187,27 +192,29 @@ def step_y(t, y, u, F, I):
     for j in range(m2):
         ym[j] = y[6 + j] - dth
         ym[m2 + j] = y[6 + m2 + j] - dthr
-    # scratch (after ym and the callback's y, u: see WORK_SIZE)
+    # scratch (after ym and the callback's y, u: see work_size)
     base = wk + m + 6 + m + 3 + p
     KC = F[base: base + p * nC]; base += p * nC
-    KE = F[base: base + nE * m]; base += nE * m
-    AEE = F[base: base + nE * nE]; base += nE * nE
+    M = F[base: base + nE * nE]; base += nE * nE        # (A_EE + K_E C_E)^T at t
     Kt = F[base: base + 8]; base += 8
     b = F[base: base + nE]; base += nE
     g0 = F[base: base + nE]; base += nE
     g1 = F[base: base + nE]; base += nE
     pred = F[base: base + nE]; base += nE
     ue = F[base: base + p]; base += p
-    ce = F[base: base + m]; base += m
-    KEp = F[base: base + nE * m]; base += nE * m          # gains at the previous step
-    AEEp = F[base: base + nE * nE]; base += nE * nE
+    Ky = F[base: base + nE]; base += nE                 # K_E(t) y_m
+    Mp = F[base: base + nE * nE]; base += nE * nE        # the previous step's M^T and K_E y_m
+    Kyp = F[base: base + nE]; base += nE
     oeta, oyp, oup, ost = I[O_ETA], I[O_YPREV], I[O_UPREV], I[O_STATE]
     eta = F[oeta: oeta + nE]
     yprev = F[oyp: oyp + m]
     uprev = F[oup: oup + p]
     obe = I[O_BE]
     has_prev = F[ost] > 0.5
-    # observer, eq. (31): Heun from the previous step with y at both ends
+    half = _gains(F, I, t, KC, ym, Ky, M, Kt)
+    # observer, eq. (31): Heun from the previous step with y at both ends, as
+    # g(eta, t, y) = M(t) eta + b - K_E(t) y,  M = A_EE + K_E C_E (tabulated per grid point;
+    # C_E is constant, so interpolating M equals A_EE + K_E C_E of the interpolated gains)
     if has_prev:
         tprev = F[ost + 1]
         hh = t - tprev
@@ -216,11 +223,14 @@ def step_y(t, y, u, F, I):
             for j in range(p):
                 acc += F[obe + i * p + j] * uprev[j]
             b[i] = acc
-        _deriv(F, I, AEEp, KEp, eta, b, yprev, g0, ce)
+        for i in range(nE):
+            g0[i] = b[i] - Kyp[i]
+        _matvec_t(Mp, eta, g0, nE, nE)
         for i in range(nE):
             pred[i] = eta[i] + hh * g0[i]
-        half = _gains(F, I, t, KC, KE, AEE, Kt)
-        _deriv(F, I, AEE, KE, pred, b, ym, g1, ce)
+        for i in range(nE):
+            g1[i] = b[i] - Ky[i]
+        _matvec_t(M, pred, g1, nE, nE)
         for i in range(nE):
             eta[i] = eta[i] + 0.5 * hh * (g0[i] + g1[i])
         if I[I_FRESET]:
@@ -230,13 +240,13 @@ def step_y(t, y, u, F, I):
             if tprev < tf <= t:
                 for i in range(nC + nO, nE):
                     eta[i] = 0.0
-    else:
-        half = _gains(F, I, t, KC, KE, AEE, Kt)
     # hold compensation: project the estimate to the step midpoint (into pred)
     for i in range(nE):
         pred[i] = eta[i]
     if I[I_HOLD] and has_prev:
-        _deriv(F, I, AEE, KE, eta, b, ym, g0, ce)
+        for i in range(nE):
+            g0[i] = b[i] - Ky[i]
+        _matvec_t(M, eta, g0, nE, nE)
         for i in range(nE):
             pred[i] = eta[i] + 0.5 * dt * g0[i]
     # control, eq. (40)
@@ -277,30 +287,30 @@ def step_y(t, y, u, F, I):
         yprev[r] = ym[r]
     for i in range(p):
         uprev[i] = ue[i]
-    for i in range(nE * m):
-        KEp[i] = KE[i]
     for i in range(nE * nE):
-        AEEp[i] = AEE[i]
+        Mp[i] = M[i]
+    for i in range(nE):
+        Kyp[i] = Ky[i]
     F[ost] = 1.0
     F[ost + 1] = t
 
 @njit(cache=True)
 def store_previous_gains(F, I, t):
-    """Set the 'previous step' K_E, A_EE that :func:`step_y` reuses to their values at t [s]."""
+    """Set the 'previous step' terms :func:`step_y` starts its Heun step from to their values
+    at t [s]: M = A_EE + K_E C_E and K_E y_m of the stored previous measurement (``yprev``:
+    set it first)."""
     p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
     base = I[O_WORK] + m + 6 + m + 3 + p
     KC = F[base: base + p * nC]; base += p * nC
-    KE = F[base: base + nE * m]; base += nE * m
-    AEE = F[base: base + nE * nE]; base += nE * nE
+    M = F[base: base + nE * nE]; base += nE * nE
     Kt = F[base: base + 8]; base += 8
-    base += 4 * nE + p + m                               # b, g0, g1, pred, u_e, C_E eta - y
-    KEp = F[base: base + nE * m]; base += nE * m
-    AEEp = F[base: base + nE * nE]
-    _gains(F, I, t, KC, KE, AEE, Kt)
-    for i in range(nE * m):
-        KEp[i] = KE[i]
+    base += 4 * nE + p + nE                              # b, g0, g1, pred, u_e, K_E y_m
+    Mp = F[base: base + nE * nE]; base += nE * nE
+    Kyp = F[base: base + nE]
+    oyp = I[O_YPREV]
+    _gains(F, I, t, KC, F[oyp:oyp + m], Kyp, M, Kt)
     for i in range(nE * nE):
-        AEEp[i] = AEE[i]
+        Mp[i] = M[i]
 
 
 def _drop_stale_kernel_cache() -> None:
@@ -383,10 +393,10 @@ def _callback(m_ptr, d_ptr):
 
 def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
     """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order):
-    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, K_E, A_EE, K_t, b, g0, g1, pred,
-    u_e, C_E eta - y, and the previous step's K_E, A_EE."""
-    return (m + (6 + m) + (3 + p) + p * n_C + n_E * m + n_E * n_E + 8 + 4 * n_E + p + m
-            + n_E * m + n_E * n_E)
+    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, M^T, K_t, b, g0, g1, pred,
+    u_e, K_E y_m, and the previous step's M^T and K_E y_m."""
+    return (m + (6 + m) + (3 + p) + p * n_C + n_E * n_E + 8 + 4 * n_E + p + n_E
+            + n_E * n_E + n_E)
 
 
 def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
@@ -400,12 +410,15 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     s = rt.sched
     if not (len(theta0) == len(omega0) == len(ff)):
         raise ValueError("theta0, omega0 and ff must have one entry per physics step")
-    # K_E, A_EE and C_E are stored transposed (per grid point), so _deriv's inner loops
-    # run over contiguous memory; every other matrix row-major as given
+    # The observer's matrices per grid point: K_E and the closed matrix M = A_EE + K_E C_E
+    # (slots "KE", "AEE"), stored transposed so _matvec_t runs over contiguous memory;
+    # every other matrix row-major as given
+    M = s.A_EE_stack + np.einsum("tij,jk->tik", s.K_E_stack, s.C_E)
+    Mb = s.A_EE_bar + s.K_E_bar @ s.C_E
     arrays = {
         "t": s.t, "KC": s.K_C_stack, "KE": np.transpose(s.K_E_stack, (0, 2, 1)),
-        "AEE": np.transpose(s.A_EE_stack, (0, 2, 1)), "Kt": s.K_t_stack,
-        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": s.A_EE_bar.T, "Ktb": s.K_t_bar,
+        "AEE": np.transpose(M, (0, 2, 1)), "Kt": s.K_t_stack,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": Mb.T, "Ktb": s.K_t_bar,
         "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E.T, "E3": rt.E3,
         "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]

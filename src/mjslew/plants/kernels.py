@@ -152,12 +152,15 @@ def measure_into(sd, qpos, qvel, S, th0, W, y):
     y[4] = -sn * vx + cs * vy - W * dx
     y[5] = qvel[h] - W
     m2 = S[S_M2]
+    a, r, done = 0.0, 0.0, 0                       # running sums over terms h .. h + done - 1
     for j in range(m2):
-        a = 0.0
-        r = 0.0
-        for i in range(S[S_SEN + j] + 1):
-            a += qpos[h + i]
+        c = S[S_SEN + j] + 1
+        if c < done:                               # sections out of order: start again
+            a, r, done = 0.0, 0.0, 0
+        for i in range(done, c):                   # (prefix sums: the same additions, in
+            a += qpos[h + i]                       # the same order, as summing from 0)
             r += qvel[h + i]
+        done = c
         y[6 + j] = a - th0
         y[6 + m2 + j] = r - W
 

@@ -6,10 +6,11 @@ nothing).  The drivers step ``chain.sim_model``; modal damping is either inside 
 dampers) or, under semi-implicit Euler, added by the compiled ``mjcb_passive`` of
 :mod:`mjslew.plants.kernels` for the MjData they serve (:func:`physics`).
 
-Every run is recorded by a compiled control callback (open loop: the feedforward only,
-:data:`mjslew.plants.kernels.openloop_callback`; closed loop: the controller's compiled
-step), which stores [sensordata | ctrl | controller record | qpos | qvel] of the state at
-the start of every ``decim``-th step; ``mj_step(m, d, n)`` runs chunks of steps in C.
+Every run is recorded by its control callback (open loop: the compiled feedforward
+recorder :data:`mjslew.plants.kernels.openloop_callback`; closed loop: the controller's
+compiled step, or the Python callback), which stores [sensordata | ctrl | controller record
+| qpos | qvel] of the state at the start of every ``decim``-th step; ``mj_step(m, d, n)``
+runs chunks of steps in C between checks.
 After each chunk a MuJoCo warning, a non-finite state or a divergence (|tip| > 2 L) stops
 the run with the time it happened: the start of the step in which MuJoCo warned (its clock
 restarts at 0 when it resets a bad state, so the time is reconstructed from it), or the
