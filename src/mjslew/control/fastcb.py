@@ -80,6 +80,16 @@ SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
 
 @njit(cache=True)
+def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
+    """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order;
+    :func:`pack` adds one slot after them, the gain-schedule index of the last call):
+    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, M^T, K_t, b, g0, g1, pred,
+    u_e, K_E y_m, and the previous step's M^T and K_E y_m."""
+    return (m + (6 + m) + (3 + p) + p * n_C + n_E * n_E + 8 + 4 * n_E + p + n_E
+            + n_E * n_E + n_E)
+
+
+@njit(cache=True)
 def _lerp_into(out, F, base, k, w, n, use_bar, bar):
     # (slices first: indices from range() need no negative-index fix-up, so the loops vectorise)
     if use_bar:
@@ -105,18 +115,31 @@ def _gains(F, I, t, KC, ym, Ky, M, Kt):
     k, w = 0, 0.0
     if inside:
         ot = I[O_T]
-        lo, hi = 0, nt                       # searchsorted(t_grid, t, side="right") - 1
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if F[ot + mid] <= t:
-                lo = mid + 1
-            else:
-                hi = mid
-        k = lo - 1
+        # k = searchsorted(t_grid, t, side="right") - 1: the last grid point <= t, i.e. the k
+        # with t_grid[k] <= t < t_grid[k + 1] (unique: the grid is non-decreasing).  The
+        # previous call's k (stored after the work area) and the next two are tried first
+        # (time advances a step at a time), else a binary search: the same k either way.
+        hint = I[O_WORK] + work_size(m, p, nC, nE)
+        k = -1
+        k0 = int(F[hint])
+        for c in range(k0, k0 + 3):
+            if 0 <= c <= nt - 2 and F[ot + c] <= t < F[ot + c + 1]:
+                k = c
+                break
         if k < 0:
-            k = 0
-        if k > nt - 2:
-            k = nt - 2
+            lo, hi = 0, nt
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if F[ot + mid] <= t:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            k = lo - 1
+            if k < 0:
+                k = 0
+            if k > nt - 2:
+                k = nt - 2
+        F[hint] = k
         w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
         w = min(max(w, 0.0), 1.0)
     _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
@@ -391,14 +414,6 @@ def _callback(m_ptr, d_ptr):
         record(sd, ctrl, qpos, qvel, F, I, H, tab[row, S_DECIM])
 
 
-def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
-    """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order):
-    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, M^T, K_t, b, g0, g1, pred,
-    u_e, K_E y_m, and the previous step's M^T and K_E y_m."""
-    return (m + (6 + m) + (3 + p) + p * n_C + n_E * n_E + 8 + 4 * n_E + p + n_E
-            + n_E * n_E + n_E)
-
-
 def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     """The float (F) and int (I) tables of a runtime: gains, state, scratch, per-step tables.
 
@@ -424,7 +439,7 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
         "ff": ff,
         "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
-        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E)),
+        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E) + 1),
         "th0": theta0, "om0": omega0,
     }
     offs, chunks, pos = {}, [], 0

@@ -30,7 +30,8 @@ Structure (names are the public interface; nothing downstream uses integer indic
   - ``passive``: the model carries no damping elements; the drivers add -C_bb q_b' in
     ``mjcb_passive`` (the compiled :data:`mjslew.plants.kernels.passive_callback`).  Under
     Euler that is the same explicit force as the tendons' (same trajectory to round-off)
-    at a third of the step cost; it is the default there.
+    for well under half the step cost (raw mj_step 2.6-2.8x faster at 16 links with the
+    angle tendons gone too, ``scripts/bench.py``); it is the default there.
 
 Two compiled models per chain: ``Chain.model`` is the complete, standalone one (tendon
 dampers, angle tendons and their sensors: what :func:`to_xml` writes, usable outside
