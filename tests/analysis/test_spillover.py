@@ -268,7 +268,7 @@ def test_closed_loop_prediction_equals_mujoco_flown_by_the_compensator(fig6_desi
     worst = 0.0
     for _ in range(500):
         mujoco.mj_step1(m, d)
-        d.ctrl[acts] = rt.step(d.time, measurement(sm, d.sensordata, thf, 0.0))
+        d.ctrl[acts] = rt.step(d.time, measurement(sm, d, thf, 0.0))
         mujoco.mj_step2(m, d)
         w = Mcl @ w
         xi = np.linalg.solve(T, np.concatenate([d.qpos - q0, d.qvel - v0]))
@@ -311,7 +311,7 @@ def test_frozen_plant_at_t1_is_frame_invariant(fig6_chain):
 
     def world_Cy(dth):
         _, _, Cs, _ = sp.linearise_truth(ch, *sp.rigid_nominal(ch, th + dth, W), np.zeros(ch.model.nu))
-        return sp.measurement_jacobian(ch, th + dth, W) @ Cs
+        return sp.measurement_jacobian(ch, th + dth, W) @ np.vstack([Cs, np.eye(2 * ch.model.nv)])
     assert np.abs(world_Cy(0.0) - world_Cy(1.0)).max() > 0.1
 
 

@@ -356,11 +356,14 @@ def linearise_truth(chain, qpos, qvel, ctrl, *, eps: float = FD_EPS):
 
 
 def measurement_jacobian(chain, theta0: float, Omega0: float) -> np.ndarray:
-    """(ny, nsensordata) the linear part of the measurement y(s) of :func:`mjslew.plants.kernels.measure_into`.
+    """(ny, nsensordata + nq + nv) the linear part of the measurement of :func:`mjslew.plants.kernels.measure_into`.
 
-    For a given commanded angle theta0 [rad] and rate Omega0 [rad/s] the measurement is
-    affine in the sensor data (rotations by theta0 and the Omega0 J r term), so y(e_i) - y(0)
-    gives its columns exactly.
+    The measurement reads the sensor data (mass-centre point) and the joint state (hub and
+    section angles and rates are sums of joint coordinates), so its argument is the stacked
+    [sensordata; qpos; qvel].  For a given commanded angle theta0 [rad] and rate Omega0
+    [rad/s] it is affine in that vector (rotations by theta0 and the Omega0 J r term), so
+    y(e_i) - y(0) gives its columns exactly.  With MuJoCo's sensor Jacobian Cs (nsensordata,
+    2 nv) of a chain (nq = nv), ``L @ vstack([Cs, I])`` is the measurement of the state.
     """
     from mjslew.plants.kernels import measure_into
     from mjslew.plants.layout import MeasurementLayout
@@ -368,16 +371,20 @@ def measurement_jacobian(chain, theta0: float, Omega0: float) -> np.ndarray:
     m = chain.model
     S = SensorMap(m, chain.sen_names).index
     ny = MeasurementLayout(len(chain.sen_names)).size
-    sd = np.zeros(m.nsensordata)
+    nsd, nq, nv = m.nsensordata, m.nq, m.nv
+    v = np.zeros(nsd + nq + nv)
     y0, y = np.empty(ny), np.empty(ny)
-    measure_into(sd, S, float(theta0), float(Omega0), y0)
-    Ls = np.zeros((ny, m.nsensordata))
-    for i in np.unique(S[np.r_[0:6, 7:len(S)]]):      # only the sensors measure_into reads
-        sd[i] = 1.0
-        measure_into(sd, S, float(theta0), float(Omega0), y)
-        sd[i] = 0.0
-        Ls[:, i] = y - y0
-    return Ls
+
+    def meas(out):
+        measure_into(v[:nsd], v[nsd:nsd + nq], v[nsd + nq:], S, float(theta0), float(Omega0), out)
+    meas(y0)
+    L = np.zeros((ny, v.size))
+    for i in range(v.size):
+        v[i] = 1.0
+        meas(y)
+        v[i] = 0.0
+        L[:, i] = y - y0
+    return L
 
 
 def rotating_frame(chain, theta0: float, Omega0: float) -> np.ndarray:
@@ -486,7 +493,8 @@ def truth_maps(chain, maneuver, t: float, *, I_C: float):
     A, B, Cs, _ = linearise_truth(chain, q, v, ctrl)
     T0, T1 = rotating_frame(chain, th0, W), rotating_frame(chain, th1, W1)
     T1inv = np.linalg.inv(T1)
-    return T1inv @ A @ T0, T1inv @ B[:, acts], measurement_jacobian(chain, th0, W) @ Cs @ T0
+    Cx = np.vstack([Cs, np.eye(2 * m.nv)])          # [sensordata; qpos; qvel] of the state
+    return T1inv @ A @ T0, T1inv @ B[:, acts], measurement_jacobian(chain, th0, W) @ Cx @ T0
 
 
 def predicted_stability(chain, controller, maneuver, t: float, *, I_C: float) -> float:

@@ -14,8 +14,9 @@ up in a table of ``MAX_SLOTS`` rows keyed by that pointer; each row holds the ad
 the arrays of one controller (sensor data, controls, gain schedule, observer state,
 feedforward, the maneuver's theta0/Omega0 per step, the recording buffer).  So several
 MjData (several models, or the threads of ``mujoco.rollout``) can be served at once, and
-nothing address-dependent is compiled in: the kernels are cached on disk (``cache=True``).
-The table's own address is fixed for the process (a module-level array).  Time comes from
+nothing address-dependent is compiled in: the table's address is an external symbol
+(:func:`mjslew.plants.kernels.global_table`) resolved when the code is loaded, so the
+kernels and the callback itself are cached on disk (``cache=True``).  Time comes from
 the model's ``clock`` sensor; the commanded motion is read from per-step tables filled by
 the maneuver, so any :class:`mjslew.maneuvers.Maneuver` works here.
 
@@ -32,22 +33,22 @@ __all__ = ["FastController", "MAX_SLOTS", "pack", "step_y", "kernel", "work_size
 
 from numba import carray, cfunc, njit, types
 
-from mjslew.plants.kernels import addr_of, claim_row, find_row, measure_into, ptr_of
+from mjslew.plants.kernels import (MAX_SLOTS, S_M2, addr_of, claim_row, find_row, global_table,
+                                   measure_into, ptr_of, record_row)
 
 
 # One row per served MjData: [mjData* key, F addr, F len, I addr, I len, sensordata addr, len,
-# ctrl addr, len, history addr, rows, cols, decim, qpos addr, nq]; key 0 = free.
-MAX_SLOTS = 64
+# ctrl addr, len, history addr, rows, cols, decim, qpos addr, nq, qvel addr, nv]; key 0 = free.
 (S_KEY, S_F, S_NF, S_I, S_NI, S_SD, S_NSD, S_CTRL, S_NCTRL, S_H, S_HROWS, S_HCOLS, S_DECIM,
- S_QPOS, S_NQ) = range(15)
-_NTAB = 15
-_TABLE = np.zeros((MAX_SLOTS, _NTAB), dtype=np.int64)
-_TABLE_ADDR = int(_TABLE.ctypes.data)
+ S_QPOS, S_NQ, S_QVEL, S_NV) = range(17)
+_NTAB = 17
+_TABLE, _table_addr = global_table("mjslew_fastcb_table", _NTAB)
 
 # integer header of I (offsets of float arrays inside F follow at _IO)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
  I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(19)
 _IO = 19
+# ("KE", "KEb": K_E^T; "AEE", "AEEb": the observer's closed matrix (A_EE + K_E C_E)^T; see pack)
 F_NAMES = ("t", "KC", "KE", "AEE", "Kt", "KD", "KCb", "KEb", "AEEb", "Ktb", "Kr", "BE", "CE", "E3",
            "eta", "yprev", "uprev", "state", "ff", "scal", "work", "th0", "om0")
 # slot in I of each float array's offset inside F (numba reads module-level ints as constants)
@@ -79,18 +80,33 @@ SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
 
 @njit(cache=True)
-def _lerp_into(out, F, base, k, w, n, use_bar, bar):
-    if use_bar:
-        for i in range(n):
-            out[i] = F[bar + i]
-    else:
-        a, b = base + k * n, base + (k + 1) * n
-        for i in range(n):
-            out[i] = (1.0 - w) * F[a + i] + w * F[b + i]
+def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
+    """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order;
+    :func:`pack` adds one slot after them, the gain-schedule index of the last call):
+    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, M^T, K_t, b, g0, g1, pred,
+    u_e, K_E y_m, and the previous step's M^T and K_E y_m."""
+    return (m + (6 + m) + (3 + p) + p * n_C + n_E * n_E + 8 + 4 * n_E + p + n_E
+            + n_E * n_E + n_E)
+
 
 @njit(cache=True)
-def _gains(F, I, t, KC, KE, AEE, Kt):
-    """Fill KC, KE, AEE, Kt at t; return the half-interval index (or -1 outside the maneuver)."""
+def _lerp_into(out, F, base, k, w, n, use_bar, bar):
+    # (slices first: indices from range() need no negative-index fix-up, so the loops vectorise)
+    if use_bar:
+        src = F[bar:bar + n]
+        for i in range(n):
+            out[i] = src[i]
+    else:
+        a = base + k * n
+        lo, hi = F[a:a + n], F[a + n:a + 2 * n]
+        v = 1.0 - w
+        for i in range(n):
+            out[i] = v * lo[i] + w * hi[i]
+
+@njit(cache=True)
+def _gains(F, I, t, KC, ym, Ky, M, Kt):
+    """Fill KC, Ky = K_E y_m, M^T = (A_EE + K_E C_E)^T and K_t at t (the gains interpolated
+    linearly in the schedule); return the half-interval index (or -1 outside the maneuver)."""
     sc = I[O_SCAL]
     t0, t1, tf = F[sc + SC_T0], F[sc + SC_T1], F[sc + SC_TF]
     nt = I[I_NT]
@@ -99,49 +115,78 @@ def _gains(F, I, t, KC, KE, AEE, Kt):
     k, w = 0, 0.0
     if inside:
         ot = I[O_T]
-        lo, hi = 0, nt                       # searchsorted(t_grid, t, side="right") - 1
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if F[ot + mid] <= t:
-                lo = mid + 1
-            else:
-                hi = mid
-        k = lo - 1
+        # k = searchsorted(t_grid, t, side="right") - 1: the last grid point <= t, i.e. the k
+        # with t_grid[k] <= t < t_grid[k + 1] (unique: the grid is non-decreasing).  The
+        # previous call's k (stored after the work area) and the next two are tried first
+        # (time advances a step at a time), else a binary search: the same k either way.
+        hint = I[O_WORK] + work_size(m, p, nC, nE)
+        k = -1
+        k0 = int(F[hint])
+        for c in range(k0, k0 + 3):
+            if 0 <= c <= nt - 2 and F[ot + c] <= t < F[ot + c + 1]:
+                k = c
+                break
         if k < 0:
-            k = 0
-        if k > nt - 2:
-            k = nt - 2
+            lo, hi = 0, nt
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if F[ot + mid] <= t:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            k = lo - 1
+            if k < 0:
+                k = 0
+            if k > nt - 2:
+                k = nt - 2
+        F[hint] = k
         w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
         w = min(max(w, 0.0), 1.0)
     _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
-    _lerp_into(KE, F, I[O_KE], k, w, nE * m, not inside, I[O_KEB])
-    _lerp_into(AEE, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
+    _lerp_matvec(F, I[O_KE], k, w, nE, m, not inside, I[O_KEB], ym, Ky)
+    _lerp_into(M, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
     _lerp_into(Kt, F, I[O_KT], k, w, 8, not inside, I[O_KTB])
     if not inside:
         return -1
     return 0 if t < t1 else 1
 
 @njit(cache=True)
-def _deriv(F, I, AEE, KE, eta, b, y, out, ce):
-    """out = (A_EE + K_E C_E) eta + b - K_E y, as A_EE eta + K_E (C_E eta - y) + b."""
-    nE, m = I[I_NE], I[I_M]
-    oce = I[O_CE]
-    for r in range(m):
-        acc = -y[r]
-        for j in range(nE):
-            acc += F[oce + r * nE + j] * eta[j]
-        ce[r] = acc
-    for i in range(nE):
-        acc = b[i]
-        for j in range(nE):
-            acc += AEE[i * nE + j] * eta[j]
-        for r in range(m):
-            acc += KE[i * m + r] * ce[r]
-        out[i] = acc
+def _lerp_matvec(F, base, k, w, n_out, n_in, use_bar, bar, x, out):
+    """out = A(t) x for the schedule of A^T (n_in x n_out per grid point), A interpolated at
+    grid interval k with weight w entry by entry on the fly (the interpolated matrix is
+    never stored); the constant ``bar`` entry when ``use_bar``.  Column-outer, like
+    :func:`_matvec_t`."""
+    n = n_out * n_in
+    for i in range(n_out):
+        out[i] = 0.0
+    if use_bar:
+        _matvec_t(F[bar:bar + n], x, out, n_out, n_in)
+        return
+    a = base + k * n
+    lo, hi = F[a:a + n], F[a + n:a + 2 * n]
+    v = 1.0 - w
+    for j in range(n_in):
+        e = x[j]
+        for i in range(n_out):
+            out[i] += (v * lo[j * n_out + i] + w * hi[j * n_out + i]) * e
+
 
 @njit(cache=True)
-def record(sd, ctrl, qpos, F, I, H, decim):
-    """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos] in H."""
+def _matvec_t(At, x, out, n_out, n_in):
+    """out[i] += sum_j A[i, j] x[j] for A stored transposed (At[j, i], n_in x n_out).
+
+    Column-outer: the rows' sums advance side by side over contiguous memory (vectorised),
+    each in index order j = 0, 1, ... (no reassociation: deterministic to the last bit).
+    """
+    for j in range(n_in):
+        e = x[j]
+        for i in range(n_out):
+            out[i] += At[j * n_out + i] * e
+
+
+@njit(cache=True)
+def record(sd, ctrl, qpos, qvel, F, I, H, decim):
+    """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos | qvel] in H."""
     dt = F[I[O_SCAL] + SC_DT]
     k = int(np.floor(sd[I[I_CLOCK]] / dt + 0.5))
     if k % decim != 0:
@@ -149,20 +194,8 @@ def record(sd, ctrl, qpos, F, I, H, decim):
     row = k // decim
     if row >= H.shape[0]:
         return
-    c = 0
-    for i in range(sd.shape[0]):
-        H[row, c] = sd[i]
-        c += 1
-    for i in range(ctrl.shape[0]):
-        H[row, c] = ctrl[i]
-        c += 1
     oeta = I[O_ETA]
-    for i in range(I[I_NE]):
-        H[row, c] = F[oeta + i]
-        c += 1
-    for i in range(qpos.shape[0]):
-        H[row, c] = qpos[i]
-        c += 1
+    record_row(H, row, sd, ctrl, F[oeta:oeta + I[I_NE]], qpos, qvel)
 
 @njit(cache=True)
 def step_y(t, y, u, F, I):
@@ -182,27 +215,29 @@ def step_y(t, y, u, F, I):
     for j in range(m2):
         ym[j] = y[6 + j] - dth
         ym[m2 + j] = y[6 + m2 + j] - dthr
-    # scratch (after ym and the callback's y, u: see WORK_SIZE)
+    # scratch (after ym and the callback's y, u: see work_size)
     base = wk + m + 6 + m + 3 + p
     KC = F[base: base + p * nC]; base += p * nC
-    KE = F[base: base + nE * m]; base += nE * m
-    AEE = F[base: base + nE * nE]; base += nE * nE
+    M = F[base: base + nE * nE]; base += nE * nE        # (A_EE + K_E C_E)^T at t
     Kt = F[base: base + 8]; base += 8
     b = F[base: base + nE]; base += nE
     g0 = F[base: base + nE]; base += nE
     g1 = F[base: base + nE]; base += nE
     pred = F[base: base + nE]; base += nE
     ue = F[base: base + p]; base += p
-    ce = F[base: base + m]; base += m
-    KEp = F[base: base + nE * m]; base += nE * m          # gains at the previous step
-    AEEp = F[base: base + nE * nE]; base += nE * nE
+    Ky = F[base: base + nE]; base += nE                 # K_E(t) y_m
+    Mp = F[base: base + nE * nE]; base += nE * nE        # the previous step's M^T and K_E y_m
+    Kyp = F[base: base + nE]; base += nE
     oeta, oyp, oup, ost = I[O_ETA], I[O_YPREV], I[O_UPREV], I[O_STATE]
     eta = F[oeta: oeta + nE]
     yprev = F[oyp: oyp + m]
     uprev = F[oup: oup + p]
     obe = I[O_BE]
     has_prev = F[ost] > 0.5
-    # observer, eq. (31): Heun from the previous step with y at both ends
+    half = _gains(F, I, t, KC, ym, Ky, M, Kt)
+    # observer, eq. (31): Heun from the previous step with y at both ends, as
+    # g(eta, t, y) = M(t) eta + b - K_E(t) y,  M = A_EE + K_E C_E (tabulated per grid point;
+    # C_E is constant, so interpolating M equals A_EE + K_E C_E of the interpolated gains)
     if has_prev:
         tprev = F[ost + 1]
         hh = t - tprev
@@ -211,11 +246,14 @@ def step_y(t, y, u, F, I):
             for j in range(p):
                 acc += F[obe + i * p + j] * uprev[j]
             b[i] = acc
-        _deriv(F, I, AEEp, KEp, eta, b, yprev, g0, ce)
+        for i in range(nE):
+            g0[i] = b[i] - Kyp[i]
+        _matvec_t(Mp, eta, g0, nE, nE)
         for i in range(nE):
             pred[i] = eta[i] + hh * g0[i]
-        half = _gains(F, I, t, KC, KE, AEE, Kt)
-        _deriv(F, I, AEE, KE, pred, b, ym, g1, ce)
+        for i in range(nE):
+            g1[i] = b[i] - Ky[i]
+        _matvec_t(M, pred, g1, nE, nE)
         for i in range(nE):
             eta[i] = eta[i] + 0.5 * hh * (g0[i] + g1[i])
         if I[I_FRESET]:
@@ -225,13 +263,13 @@ def step_y(t, y, u, F, I):
             if tprev < tf <= t:
                 for i in range(nC + nO, nE):
                     eta[i] = 0.0
-    else:
-        half = _gains(F, I, t, KC, KE, AEE, Kt)
     # hold compensation: project the estimate to the step midpoint (into pred)
     for i in range(nE):
         pred[i] = eta[i]
     if I[I_HOLD] and has_prev:
-        _deriv(F, I, AEE, KE, eta, b, ym, g0, ce)
+        for i in range(nE):
+            g0[i] = b[i] - Ky[i]
+        _matvec_t(M, eta, g0, nE, nE)
         for i in range(nE):
             pred[i] = eta[i] + 0.5 * dt * g0[i]
     # control, eq. (40)
@@ -272,50 +310,58 @@ def step_y(t, y, u, F, I):
         yprev[r] = ym[r]
     for i in range(p):
         uprev[i] = ue[i]
-    for i in range(nE * m):
-        KEp[i] = KE[i]
     for i in range(nE * nE):
-        AEEp[i] = AEE[i]
+        Mp[i] = M[i]
+    for i in range(nE):
+        Kyp[i] = Ky[i]
     F[ost] = 1.0
     F[ost + 1] = t
 
 @njit(cache=True)
 def store_previous_gains(F, I, t):
-    """Set the 'previous step' K_E, A_EE that :func:`step_y` reuses to their values at t [s]."""
+    """Set the 'previous step' terms :func:`step_y` starts its Heun step from to their values
+    at t [s]: M = A_EE + K_E C_E and K_E y_m of the stored previous measurement (``yprev``:
+    set it first)."""
     p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
     base = I[O_WORK] + m + 6 + m + 3 + p
     KC = F[base: base + p * nC]; base += p * nC
-    KE = F[base: base + nE * m]; base += nE * m
-    AEE = F[base: base + nE * nE]; base += nE * nE
+    M = F[base: base + nE * nE]; base += nE * nE
     Kt = F[base: base + 8]; base += 8
-    base += 4 * nE + p + m                               # b, g0, g1, pred, u_e, C_E eta - y
-    KEp = F[base: base + nE * m]; base += nE * m
-    AEEp = F[base: base + nE * nE]
-    _gains(F, I, t, KC, KE, AEE, Kt)
-    for i in range(nE * m):
-        KEp[i] = KE[i]
+    base += 4 * nE + p + nE                              # b, g0, g1, pred, u_e, K_E y_m
+    Mp = F[base: base + nE * nE]; base += nE * nE
+    Kyp = F[base: base + nE]
+    oyp = I[O_YPREV]
+    _gains(F, I, t, KC, F[oyp:oyp + m], Kyp, M, Kt)
     for i in range(nE * nE):
-        AEEp[i] = AEE[i]
+        Mp[i] = M[i]
 
 
 def _drop_stale_kernel_cache() -> None:
-    """Delete this module's cached ``kernel`` when ``plants/kernels.py`` is newer than it.
+    """Delete this module's cached functions when ``plants/kernels.py`` is newer than them.
 
-    numba invalidates a cached function only when its own file changes, and ``kernel`` calls
-    :func:`mjslew.plants.kernels.measure_into` from another file: after an edit there (a git
-    pull in an editable install) the cache would keep the old formula.
+    numba invalidates a cached function only when its own file changes, and ``kernel``,
+    ``record`` and ``_callback`` call :mod:`mjslew.plants.kernels` (measure_into,
+    record_row, the table intrinsics) from another file: after an edit there (a git pull in
+    an editable install) the cache would keep the old code.  Both cache places are checked:
+    ``__pycache__`` beside this file and, when set, ``NUMBA_CACHE_DIR``.
     """
     import os
     from pathlib import Path
 
     from mjslew.plants import kernels as _k
+    dirs = [Path(__file__).parent / "__pycache__"]
     if os.environ.get("NUMBA_CACHE_DIR"):
-        return                                  # a separate cache dir: the caller manages it
+        try:
+            from numba.core.caching import _CacheLocator
+            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]) / _CacheLocator.get_suitable_cache_subpath(__file__))
+        except (ImportError, AttributeError):     # numba moved it: fall back to __pycache__ only
+            pass
     try:
         dep = Path(_k.__file__).stat().st_mtime
-        for f in (Path(__file__).parent / "__pycache__").glob("fastcb.kernel-*.nb[ci]"):
-            if f.stat().st_mtime < dep:
-                f.unlink()
+        for d in dirs:
+            for f in d.glob("fastcb.*.nb[ci]"):
+                if f.stat().st_mtime < dep:
+                    f.unlink()
     except OSError:
         pass                                    # read-only install: nothing stale to drop
 
@@ -324,8 +370,8 @@ _drop_stale_kernel_cache()
 
 
 @njit(cache=True)
-def kernel(sd, ctrl, F, I):
-    """One MuJoCo control step: measurement from sensor data, :func:`step_y`, the controls."""
+def kernel(sd, qpos, qvel, ctrl, F, I):
+    """One MuJoCo control step: measurement from sensor data and joint state, :func:`step_y`, the controls."""
     m, p = I[I_M], I[I_P]
     dt = F[I[O_SCAL] + SC_DT]
     t = sd[I[I_CLOCK]]
@@ -342,16 +388,17 @@ def kernel(sd, ctrl, F, I):
     wk = I[O_WORK]
     yf = F[wk + m: wk + m + 6 + m]
     u = F[wk + m + 6 + m: wk + m + 6 + m + 3 + p]
-    measure_into(sd, I[I[I_OS]:I[I_OS] + 7 + m], th0, W, yf)
+    os_ = I[I_OS]
+    measure_into(sd, qpos, qvel, I[os_:os_ + 6 + I[os_ + S_M2]], th0, W, yf)
     step_y(t, yf, u, F, I)
     oact = I[I_OACT]
     for i in range(3 + p):
         ctrl[I[oact + i]] = u[i]
     ctrl[I[oact + 2]] += F[I[O_FF] + kff]
 
-@cfunc(types.void(types.voidptr, types.voidptr), nopython=True)
+@cfunc(types.void(types.voidptr, types.voidptr), nopython=True, cache=True)
 def _callback(m_ptr, d_ptr):
-    tab = carray(ptr_of(_TABLE_ADDR), (MAX_SLOTS, _NTAB), np.int64)
+    tab = carray(ptr_of(_table_addr()), (MAX_SLOTS, _NTAB), np.int64)
     row = find_row(tab, addr_of(d_ptr))
     if row < 0:
         return                               # not ours: leave the controls alone
@@ -359,19 +406,12 @@ def _callback(m_ptr, d_ptr):
     I = carray(ptr_of(tab[row, S_I]), (tab[row, S_NI],), np.int64)
     sd = carray(ptr_of(tab[row, S_SD]), (tab[row, S_NSD],), np.float64)
     ctrl = carray(ptr_of(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
-    kernel(sd, ctrl, F, I)
+    qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
+    qvel = carray(ptr_of(tab[row, S_QVEL]), (tab[row, S_NV],), np.float64)
+    kernel(sd, qpos, qvel, ctrl, F, I)
     if tab[row, S_HROWS] > 0:
         H = carray(ptr_of(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
-        qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
-        record(sd, ctrl, qpos, F, I, H, tab[row, S_DECIM])
-
-
-def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
-    """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order):
-    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, K_E, A_EE, K_t, b, g0, g1, pred,
-    u_e, C_E eta - y, and the previous step's K_E, A_EE."""
-    return (m + (6 + m) + (3 + p) + p * n_C + n_E * m + n_E * n_E + 8 + 4 * n_E + p + m
-            + n_E * m + n_E * n_E)
+        record(sd, ctrl, qpos, qvel, F, I, H, tab[row, S_DECIM])
 
 
 def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
@@ -385,15 +425,21 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     s = rt.sched
     if not (len(theta0) == len(omega0) == len(ff)):
         raise ValueError("theta0, omega0 and ff must have one entry per physics step")
+    # The observer's matrices per grid point: K_E and the closed matrix M = A_EE + K_E C_E
+    # (slots "KE", "AEE"), stored transposed so _matvec_t runs over contiguous memory;
+    # every other matrix row-major as given
+    M = s.A_EE_stack + np.einsum("tij,jk->tik", s.K_E_stack, s.C_E)
+    Mb = s.A_EE_bar + s.K_E_bar @ s.C_E
     arrays = {
-        "t": s.t, "KC": s.K_C_stack, "KE": s.K_E_stack, "AEE": s.A_EE_stack, "Kt": s.K_t_stack,
-        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar, "AEEb": s.A_EE_bar, "Ktb": s.K_t_bar,
-        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E, "E3": rt.E3,
+        "t": s.t, "KC": s.K_C_stack, "KE": np.transpose(s.K_E_stack, (0, 2, 1)),
+        "AEE": np.transpose(M, (0, 2, 1)), "Kt": s.K_t_stack,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": Mb.T, "Ktb": s.K_t_bar,
+        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E.T, "E3": rt.E3,
         "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
         "ff": ff,
         "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
-        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E)),
+        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E) + 1),
         "th0": theta0, "om0": omega0,
     }
     offs, chunks, pos = {}, [], 0
@@ -450,7 +496,7 @@ class FastController:
     def install_pointer(self, history=None, decim: int = 1):
         """Serve this controller's MjData from the compiled callback; returns the ctypes callback.
 
-        ``history`` (rows, nsensordata + nu + n_E + nq) receives a row every ``decim`` steps.
+        ``history`` (rows, nsensordata + nu + n_E + nq + nv) receives a row every ``decim`` steps.
         Call :meth:`release` when done (the driver does, in ``finally``).
         """
         d = self.data
@@ -459,7 +505,8 @@ class FastController:
         self._slot = claim_row(_TABLE, d._address, [
             self.F.ctypes.data, self.F.size, self.I.ctypes.data, self.I.size,
             d.sensordata.ctypes.data, d.sensordata.size, d.ctrl.ctypes.data, d.ctrl.size,
-            H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size])
+            H.ctypes.data, H.shape[0], H.shape[1], decim, d.qpos.ctypes.data, d.qpos.size,
+            d.qvel.ctypes.data, d.qvel.size])
         return _callback.ctypes
 
     def release(self) -> None:
