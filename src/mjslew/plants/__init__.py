@@ -42,15 +42,18 @@ class LinearModel:
         the controller's compiled step inside), else the NumPy reference with the Python
         ``step``.  qpos is None; ``keep_qpos`` records the linear state instead, in
         ``Trajectory.state`` (the modal coordinates a render draws the model's beam from).
-        A tip beyond 2 L (the MuJoCo plant's divergence rule) raises
-        :class:`~mjslew.errors.SimulationError` with the time of the first such sample.
+        In closed loop a tip beyond 2 L (the MuJoCo plant's divergence rule) raises
+        :class:`~mjslew.errors.SimulationError` with the time of the first such sample; open
+        loop the linear model may legitimately predict any deflection (outside its validity:
+        ``mjslew validity``).
         """
         from mjslew.plants import linear
         s = self.scenario
         tr = linear.simulate(linear.LinearPlant(self.qm, maneuver), grid, scenario=s.name, I_C=s.inertia_cm,
                              d=s.cm_offset, progress=progress, controller=controller,
                              compiled=controller is None or bool(compiled), keep_state=keep_qpos)
-        _check_bounded(tr, s.beam.length)
+        if controller is not None:                 # open loop, a large tip is the linear model's answer
+            _check_bounded(tr, s.beam.length)
         return tr, None
 
 
