@@ -99,3 +99,20 @@ def test_paper_compensator_refuses_a_shaped_slew(tmp_path, capsys):
 def test_bad_maneuver_keys(over, needle):
     with pytest.raises(scenario.ScenarioError, match=needle.replace(".", r"\.")):
         scenario.load("paper-fig2", [over])
+
+
+def test_zv_zvd_cancel_mode_1_to_1e6_when_the_slew_does_not_detune_it():
+    """Issue 12's bar: ZV/ZVD residual vibration of mode 1 on the linear plant below 1e-6 of the
+    unshaped.  The only frequency error left is the slew's own centrifugal stiffening,
+    Omega0^2 K22 / omega^2 with Omega0_max^2 = c theta_f, so a 0.1 deg slew
+    keeps it at ~1e-7 (measured ZV 1.0e-7, ZVD 5.2e-9); at 1 deg ZV leaves 3.0e-6 - the ratio
+    grows with the slew angle, which is the detuning, not the shaper, at work."""
+    def rel(angle):
+        over = [f"maneuver.angle_deg={angle}", "maneuver.c=0.005", "model.n_modes=1", "compensator.n_modeled=1",
+                "compensator.n_controlled=1", "compensator.disturbance_modes=[1]", "maneuver.post_s=10"]
+        r = {k: run(scenario.load("paper-fig2", over + [f"maneuver.kind={k}"]), ("linear",))
+             .summary["linear"]["residual_tip_rms_m"] for k in ("bang-bang", "zv", "zvd")}
+        return {k: v / r["bang-bang"] for k, v in r.items()}
+    small, large = rel(0.1), rel(1.0)
+    assert small["zv"] < 1e-6 and small["zvd"] < 1e-6, small
+    assert large["zv"] > 5 * small["zv"]

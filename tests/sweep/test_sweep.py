@@ -244,3 +244,17 @@ def test_monte_carlo_rows_identical_under_the_same_seed(tmp_path):
     assert a.ran == b.ran == 2
     assert _strip(a.rows) == _strip(b.rows)
     assert len({r["mujoco.tip_at_tf_ft"] for r in a.rows}) == 2          # the draws moved the truth plant
+
+
+def test_keep_trajectories_writes_one_npz_per_point(tmp_path):
+    text = SMALL.replace('plants = ["linear", "mujoco"]', 'plants = ["linear"]')
+    sp = spec.load(_write(tmp_path, text))
+    o = engine.run_sweep(sp, tmp_path / "o", executor=engine.ProcessPool(1), quiet=True, keep_trajectories=True)
+    files = sorted((tmp_path / "o" / "trajectories").glob("point-*.npz"))
+    assert [f.name for f in files] == ["point-0000.npz", "point-0001.npz"]
+    for f, r in zip(files, sorted(o.rows, key=lambda r: r["point"])):
+        z = np.load(f)
+        assert z["linear_t"].shape == z["linear_tip_m"].shape
+        # the row's tip at t_f is the stored trajectory's sample nearest t_f (ft)
+        i = int(np.argmin(np.abs(z["linear_t"] - r["tf_s"])))
+        assert r["linear.tip_at_tf_ft"] == pytest.approx(z["linear_tip_m"][i] / 0.3048, rel=1e-12)
