@@ -24,7 +24,7 @@ from pathlib import Path
 from mjslew.errors import OutputError, ScenarioError
 from mjslew.sweep import spec as specmod
 from mjslew.sweep.results import ResultsFile, write_table
-from mjslew.sweep.worker import pin_blas, run_point
+from mjslew.sweep.worker import run_point, worker_env
 
 __all__ = ["ProcessPool", "DaskCluster", "Outcome", "plan", "run_sweep", "execute", "SWEEP_FILES"]
 
@@ -44,7 +44,7 @@ class ProcessPool:
         """Yield rows as points finish (any order)."""
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
-        env = pin_blas()
+        env = worker_env()
         saved = {k: os.environ.get(k) for k in env}
         os.environ.update(env)                  # spawned children inherit it before numpy loads
         ex = ProcessPoolExecutor(max_workers=min(self.workers, max(len(tasks), 1)),
@@ -97,7 +97,7 @@ class DaskCluster:
             except (OSError, TimeoutError) as e:
                 raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({e})".splitlines()[0]) from None
         cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
-                               dashboard_address=None, env=pin_blas(), silence_logs=logging.ERROR)
+                               dashboard_address=None, env=worker_env(), silence_logs=logging.ERROR)
         return Client(cluster), cluster
 
     def map(self, tasks):

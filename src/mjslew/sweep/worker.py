@@ -15,19 +15,17 @@ import socket
 import sys
 import time
 
-__all__ = ["run_point", "row_metrics", "STATUSES", "pin_blas"]
+__all__ = ["run_point", "row_metrics", "STATUSES", "worker_env"]
 
 STATUSES = ("ok", "diverged", "design_failed", "error")
-_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def pin_blas() -> dict:
+def worker_env() -> dict:
     """Environment for worker processes: BLAS on one thread unless the user chose a count.
 
     Small matrices (14-80 states) lose up to 100x to BLAS threading on few cores, and a sweep
-    already uses every core with one point per worker.  Returns the variables to set.
+    already uses every core with one point per worker (:mod:`mjslew.threads`).
     """
-    return {v: os.environ.get(v, "1") for v in _BLAS_VARS}
+    from mjslew.threads import BLAS_VARS
+    return {v: os.environ.get(v) or "1" for v in BLAS_VARS}
 
 
 _PINNED = []
@@ -35,14 +33,9 @@ _PINNED = []
 
 def _limit_threads() -> None:
     """Once per process: BLAS to one thread unless the user set a count (remote Dask workers)."""
-    if _PINNED or any(v in os.environ for v in _BLAS_VARS):
-        return
-    _PINNED.append(True)
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:                          # pragma: no cover - a declared dependency
-        return
-    _PINNED.append(threadpool_limits(limits=1, user_api="blas"))
+    if not _PINNED:
+        from mjslew.threads import pin_blas
+        _PINNED.append(pin_blas())
 
 
 def _finite(x):
