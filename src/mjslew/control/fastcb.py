@@ -78,37 +78,98 @@ O_OM0 = _IO + 22
 # scal = [dt, e1, e2, t0, t1, tf]
 SC_DT, SC_E1, SC_E2, SC_T0, SC_T1, SC_TF = range(6)
 
+# Indices into F are cast to unsigned: numba then emits no negative-index wrap-around
+# (a compare and select per access that blocks LLVM from combining neighbouring loads);
+# every offset here is >= 0 by construction (pack), and the arithmetic is unchanged.
+_u = np.uint64
+
 
 @njit(cache=True)
 def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
-    """Scratch floats of :func:`step_y` and :func:`kernel` (the slicing in both follows this order;
-    :func:`pack` adds one slot after them, the gain-schedule index of the last call):
-    y_m (m), the callback's y (6 + m) and u (3 + p), then K_C, M^T, K_t, b, g0, g1, pred,
-    u_e, K_E y_m, and the previous step's M^T and K_E y_m."""
-    return (m + (6 + m) + (3 + p) + p * n_C + n_E * n_E + 8 + 4 * n_E + p + n_E
-            + n_E * n_E + n_E)
+    """Scratch floats of :func:`step_y` and :func:`kernel`, in the order of :func:`_scratch`
+    (:func:`pack` adds two slots after them: the gain-schedule index of the last call and
+    which of the two M^T, K_E y_m buffers holds the previous step's):
+    the callback's y (6 + m) and u (3 + p), then K_C, K_t, b, g0, g1, pred, u_e, two M^T
+    and two K_E y_m (this step's and the previous one's, alternating), and K_E(t)^T
+    (m x n_E, for :func:`_lerp_mv`)."""
+    return ((6 + m) + (3 + p) + p * n_C + 8 + 4 * n_E + p + 2 * n_E * n_E + 2 * n_E
+            + n_E * m)
 
 
 @njit(cache=True)
-def _lerp_into(out, F, base, k, w, n, use_bar, bar):
-    # (slices first: indices from range() need no negative-index fix-up, so the loops vectorise)
+def _lerp_at(F, dst, src, k, w, n, use_bar, bar):
+    """F[dst:dst + n] = the schedule entry ``src`` (n per grid point) at interval k, weight w
+    ((1 - w) lo + w hi), or the constant entry at ``bar`` when ``use_bar``.
+
+    Offsets into F instead of slices: a view of F costs a reference-count increment and
+    decrement when F is a NumPy array (the linear loop)."""
     if use_bar:
-        src = F[bar:bar + n]
         for i in range(n):
-            out[i] = src[i]
+            F[_u(dst + i)] = F[_u(bar + i)]
     else:
-        a = base + k * n
-        lo, hi = F[a:a + n], F[a + n:a + 2 * n]
+        a = src + k * n
+        b = a + n
         v = 1.0 - w
         for i in range(n):
-            out[i] = v * lo[i] + w * hi[i]
+            F[_u(dst + i)] = v * F[_u(a + i)] + w * F[_u(b + i)]
+
 
 @njit(cache=True)
-def _gains(F, I, t, KC, ym, Ky, M, Kt):
-    """Fill KC, Ky = K_E y_m, M^T = (A_EE + K_E C_E)^T and K_t at t (the gains interpolated
-    linearly in the schedule); return the half-interval index (or -1 outside the maneuver)."""
+def _mv_acc(F, At, n_out, n_in, x, out):
+    """F[out + i] += sum_j A[i, j] F[x + j] for A stored transposed at F[At] (n_in x n_out).
+
+    Each sum starts from the value in ``out`` and adds the terms in index order j = 0, 1, ...
+    (no reassociation: deterministic to the last bit); four rows at a time in registers."""
+    i = 0
+    while i + 4 <= n_out:
+        a0, a1, a2, a3 = F[_u(out + i)], F[_u(out + i + 1)], F[_u(out + i + 2)], F[_u(out + i + 3)]
+        q = At + i
+        for j in range(n_in):
+            e = F[_u(x + j)]
+            a0 += F[_u(q)] * e
+            a1 += F[_u(q + 1)] * e
+            a2 += F[_u(q + 2)] * e
+            a3 += F[_u(q + 3)] * e
+            q += n_out
+        F[_u(out + i)] = a0
+        F[_u(out + i + 1)] = a1
+        F[_u(out + i + 2)] = a2
+        F[_u(out + i + 3)] = a3
+        i += 4
+    while i < n_out:
+        a0 = F[_u(out + i)]
+        q = At + i
+        for j in range(n_in):
+            a0 += F[_u(q)] * F[_u(x + j)]
+            q += n_out
+        F[_u(out + i)] = a0
+        i += 1
+
+
+@njit(cache=True)
+def _lerp_mv(F, src, k, w, n_out, n_in, use_bar, bar, x, out, tmp):
+    """F[out:out + n_out] = A(t) x for the schedule of A^T (n_in x n_out per grid point) at
+    ``src``, A interpolated at grid interval k with weight w (into the scratch F[tmp:tmp +
+    n_in n_out], then :func:`_mv_acc`; the same rounding as interpolating each entry on the
+    fly), x at F[x]; the constant entry at ``bar`` when ``use_bar``.  Every sum from 0.0 in
+    index order j = 0, 1, ..."""
+    for i in range(n_out):
+        F[_u(out + i)] = 0.0
+    if use_bar:
+        _mv_acc(F, bar, n_out, n_in, x, out)
+        return
+    _lerp_at(F, tmp, src, k, w, n_out * n_in, False, 0)
+    _mv_acc(F, tmp, n_out, n_in, x, out)
+
+
+@njit(cache=True)
+def _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint):
+    """Fill F[kc] = K_C, F[ky] = K_E y_m (y_m at F[ym]), F[mm] = M^T = (A_EE + K_E C_E)^T and
+    F[kt] = K_t at t (the gains interpolated linearly in the schedule); return the
+    half-interval index (or -1 outside the maneuver).  ``tmp``: scratch for K_E(t);
+    ``hint``: the slot of the last call's grid index."""
     sc = I[O_SCAL]
-    t0, t1, tf = F[sc + SC_T0], F[sc + SC_T1], F[sc + SC_TF]
+    t0, t1, tf = F[_u(sc + SC_T0)], F[_u(sc + SC_T1)], F[_u(sc + SC_TF)]
     nt = I[I_NT]
     p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
     inside = t0 <= t < tf
@@ -119,18 +180,17 @@ def _gains(F, I, t, KC, ym, Ky, M, Kt):
         # with t_grid[k] <= t < t_grid[k + 1] (unique: the grid is non-decreasing).  The
         # previous call's k (stored after the work area) and the next two are tried first
         # (time advances a step at a time), else a binary search: the same k either way.
-        hint = I[O_WORK] + work_size(m, p, nC, nE)
         k = -1
-        k0 = int(F[hint])
+        k0 = int(F[_u(hint)])
         for c in range(k0, k0 + 3):
-            if 0 <= c <= nt - 2 and F[ot + c] <= t < F[ot + c + 1]:
+            if 0 <= c <= nt - 2 and F[_u(ot + c)] <= t < F[_u(ot + c + 1)]:
                 k = c
                 break
         if k < 0:
             lo, hi = 0, nt
             while lo < hi:
                 mid = (lo + hi) // 2
-                if F[ot + mid] <= t:
+                if F[_u(ot + mid)] <= t:
                     lo = mid + 1
                 else:
                     hi = mid
@@ -139,49 +199,16 @@ def _gains(F, I, t, KC, ym, Ky, M, Kt):
                 k = 0
             if k > nt - 2:
                 k = nt - 2
-        F[hint] = k
-        w = (t - F[ot + k]) / (F[ot + k + 1] - F[ot + k])
+        F[_u(hint)] = k
+        w = (t - F[_u(ot + k)]) / (F[_u(ot + k + 1)] - F[_u(ot + k)])
         w = min(max(w, 0.0), 1.0)
-    _lerp_into(KC, F, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
-    _lerp_matvec(F, I[O_KE], k, w, nE, m, not inside, I[O_KEB], ym, Ky)
-    _lerp_into(M, F, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
-    _lerp_into(Kt, F, I[O_KT], k, w, 8, not inside, I[O_KTB])
+    _lerp_at(F, kc, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
+    _lerp_mv(F, I[O_KE], k, w, nE, m, not inside, I[O_KEB], ym, ky, tmp)
+    _lerp_at(F, mm, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
+    _lerp_at(F, kt, I[O_KT], k, w, 8, not inside, I[O_KTB])
     if not inside:
         return -1
     return 0 if t < t1 else 1
-
-@njit(cache=True)
-def _lerp_matvec(F, base, k, w, n_out, n_in, use_bar, bar, x, out):
-    """out = A(t) x for the schedule of A^T (n_in x n_out per grid point), A interpolated at
-    grid interval k with weight w entry by entry on the fly (the interpolated matrix is
-    never stored); the constant ``bar`` entry when ``use_bar``.  Column-outer, like
-    :func:`_matvec_t`."""
-    n = n_out * n_in
-    for i in range(n_out):
-        out[i] = 0.0
-    if use_bar:
-        _matvec_t(F[bar:bar + n], x, out, n_out, n_in)
-        return
-    a = base + k * n
-    lo, hi = F[a:a + n], F[a + n:a + 2 * n]
-    v = 1.0 - w
-    for j in range(n_in):
-        e = x[j]
-        for i in range(n_out):
-            out[i] += (v * lo[j * n_out + i] + w * hi[j * n_out + i]) * e
-
-
-@njit(cache=True)
-def _matvec_t(At, x, out, n_out, n_in):
-    """out[i] += sum_j A[i, j] x[j] for A stored transposed (At[j, i], n_in x n_out).
-
-    Column-outer: the rows' sums advance side by side over contiguous memory (vectorised),
-    each in index order j = 0, 1, ... (no reassociation: deterministic to the last bit).
-    """
-    for j in range(n_in):
-        e = x[j]
-        for i in range(n_out):
-            out[i] += At[j * n_out + i] * e
 
 
 @njit(cache=True)
@@ -197,6 +224,29 @@ def record(sd, ctrl, qpos, qvel, F, I, H, decim):
     oeta = I[O_ETA]
     record_row(H, row, sd, ctrl, F[oeta:oeta + I[I_NE]], qpos, qvel)
 
+
+@njit(cache=True)
+def _scratch(I):
+    """Offsets in F of the scratch arrays of :func:`step_y` (the order of :func:`work_size`):
+    the callback's y and u, K_C, K_t, b, g0, g1, pred, u_e, the two M^T buffers, the two
+    K_E y_m buffers, K_E(t)^T, the schedule-index hint and the buffer parity."""
+    p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
+    yf = I[O_WORK]
+    uu = yf + 6 + m
+    kc = uu + 3 + p
+    kt = kc + p * nC
+    b = kt + 8
+    g0 = b + nE
+    g1 = g0 + nE
+    pred = g1 + nE
+    ue = pred + nE
+    mbuf = ue + p
+    kybuf = mbuf + 2 * nE * nE
+    tmp = kybuf + 2 * nE
+    hint = tmp + nE * m
+    return yf, uu, kc, kt, b, g0, g1, pred, ue, mbuf, kybuf, tmp, hint, hint + 1
+
+
 @njit(cache=True)
 def step_y(t, y, u, F, I):
     """The compensator step (observer eq. 31 by Heun, control eq. 40, rigid-body control).
@@ -204,99 +254,93 @@ def step_y(t, y, u, F, I):
     ``y`` [MeasurementLayout] at time t [s] in, ``u`` = [T1, T2, T3, T_e] [N, N, N m, N m]
     perturbation inputs out; the observer state and the previous step live in ``F``.
     This one function is the compensator for both plants and both callback paths.
+    Every array is addressed by its offset in F (no views: see :func:`_lerp_at`).
     """
     p, nC, nO, nf, nE, m, m2, kk = I[I_P], I[I_NC], I[I_NO], I[I_NF], I[I_NE], I[I_M], I[I_M2], I[I_K]
     sc = I[O_SCAL]
-    dt, e1, e2, t1, tf = F[sc + SC_DT], F[sc + SC_E1], F[sc + SC_E2], F[sc + SC_T1], F[sc + SC_TF]
+    dt, e1, e2, t1, tf = F[_u(sc + SC_DT)], F[_u(sc + SC_E1)], F[_u(sc + SC_E2)], F[_u(sc + SC_T1)], F[_u(sc + SC_TF)]
     dx, dy, dth, ddx, ddy, dthr = y[0], y[1], y[2], y[3], y[4], y[5]
-    # beam measurements relative to the hub, eq. (3g)
-    wk = I[O_WORK]
-    ym = F[wk: wk + m]
+    yf, uu, kc, kt, b, g0, g1, pred, ue, mbuf, kybuf, tmp, hint, par = _scratch(I)
+    # this step's M^T and K_E y_m go to one buffer of each pair, the previous step's are in
+    # the other (the roles alternate: nothing is copied)
+    nn = nE * nE
+    P = int(F[_u(par)])
+    mm, mp = mbuf + (1 - P) * nn, mbuf + P * nn
+    ky, kyp = kybuf + (1 - P) * nE, kybuf + P * nE
+    # beam measurements relative to the hub, eq. (3g), straight into yprev (remembered for
+    # the next step: step_y itself does not read it back, store_previous_gains does)
+    ym = I[O_YPREV]
     for j in range(m2):
-        ym[j] = y[6 + j] - dth
-        ym[m2 + j] = y[6 + m2 + j] - dthr
-    # scratch (after ym and the callback's y, u: see work_size)
-    base = wk + m + 6 + m + 3 + p
-    KC = F[base: base + p * nC]; base += p * nC
-    M = F[base: base + nE * nE]; base += nE * nE        # (A_EE + K_E C_E)^T at t
-    Kt = F[base: base + 8]; base += 8
-    b = F[base: base + nE]; base += nE
-    g0 = F[base: base + nE]; base += nE
-    g1 = F[base: base + nE]; base += nE
-    pred = F[base: base + nE]; base += nE
-    ue = F[base: base + p]; base += p
-    Ky = F[base: base + nE]; base += nE                 # K_E(t) y_m
-    Mp = F[base: base + nE * nE]; base += nE * nE        # the previous step's M^T and K_E y_m
-    Kyp = F[base: base + nE]; base += nE
-    oeta, oyp, oup, ost = I[O_ETA], I[O_YPREV], I[O_UPREV], I[O_STATE]
-    eta = F[oeta: oeta + nE]
-    yprev = F[oyp: oyp + m]
-    uprev = F[oup: oup + p]
+        F[_u(ym + j)] = y[6 + j] - dth
+        F[_u(ym + m2 + j)] = y[6 + m2 + j] - dthr
+    oeta, oup, ost = I[O_ETA], I[O_UPREV], I[O_STATE]
     obe = I[O_BE]
-    has_prev = F[ost] > 0.5
-    half = _gains(F, I, t, KC, ym, Ky, M, Kt)
+    has_prev = F[_u(ost)] > 0.5
+    half = _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint)
     # observer, eq. (31): Heun from the previous step with y at both ends, as
     # g(eta, t, y) = M(t) eta + b - K_E(t) y,  M = A_EE + K_E C_E (tabulated per grid point;
     # C_E is constant, so interpolating M equals A_EE + K_E C_E of the interpolated gains)
     if has_prev:
-        tprev = F[ost + 1]
+        tprev = F[_u(ost + 1)]
         hh = t - tprev
         for i in range(nE):
             acc = 0.0
             for j in range(p):
-                acc += F[obe + i * p + j] * uprev[j]
-            b[i] = acc
+                acc += F[_u(obe + i * p + j)] * F[_u(oup + j)]
+            F[_u(b + i)] = acc
         for i in range(nE):
-            g0[i] = b[i] - Kyp[i]
-        _matvec_t(Mp, eta, g0, nE, nE)
+            F[_u(g0 + i)] = F[_u(b + i)] - F[_u(kyp + i)]
+        _mv_acc(F, mp, nE, nE, oeta, g0)
         for i in range(nE):
-            pred[i] = eta[i] + hh * g0[i]
+            F[_u(pred + i)] = F[_u(oeta + i)] + hh * F[_u(g0 + i)]
         for i in range(nE):
-            g1[i] = b[i] - Ky[i]
-        _matvec_t(M, pred, g1, nE, nE)
+            F[_u(g1 + i)] = F[_u(b + i)] - F[_u(ky + i)]
+        _mv_acc(F, mm, nE, nE, pred, g1)
         for i in range(nE):
-            eta[i] = eta[i] + 0.5 * hh * (g0[i] + g1[i])
+            F[_u(oeta + i)] = F[_u(oeta + i)] + 0.5 * hh * (F[_u(g0 + i)] + F[_u(g1 + i)])
         if I[I_FRESET]:
             if tprev < t1 <= t:
                 for i in range(nC + nO, nE):
-                    eta[i] = -eta[i]
+                    F[_u(oeta + i)] = -F[_u(oeta + i)]
             if tprev < tf <= t:
                 for i in range(nC + nO, nE):
-                    eta[i] = 0.0
+                    F[_u(oeta + i)] = 0.0
     # hold compensation: project the estimate to the step midpoint (into pred)
-    for i in range(nE):
-        pred[i] = eta[i]
     if I[I_HOLD] and has_prev:
         for i in range(nE):
-            g0[i] = b[i] - Ky[i]
-        _matvec_t(M, eta, g0, nE, nE)
+            F[_u(g0 + i)] = F[_u(b + i)] - F[_u(ky + i)]
+        _mv_acc(F, mm, nE, nE, oeta, g0)
         for i in range(nE):
-            pred[i] = eta[i] + 0.5 * dt * g0[i]
+            F[_u(pred + i)] = F[_u(oeta + i)] + 0.5 * dt * F[_u(g0 + i)]
+    else:
+        for i in range(nE):
+            F[_u(pred + i)] = F[_u(oeta + i)]
     # control, eq. (40)
     okd = I[O_KD]
+    acc_on = I[I_ACC] and half >= 0
     sum_ue = 0.0
     for i in range(p):
         acc = 0.0
         for j in range(nC):
-            acc += KC[i * nC + j] * pred[j]
-        if I[I_ACC] and half >= 0:
+            acc += F[_u(kc + i * nC + j)] * F[_u(pred + j)]
+        if acc_on:
             for j in range(nf):
-                acc += F[okd + half * p * nf + i * nf + j] * pred[nC + nO + j]
-        ue[i] = acc
+                acc += F[_u(okd + half * p * nf + i * nf + j)] * F[_u(pred + nC + nO + j)]
+        F[_u(ue + i)] = acc
         sum_ue += acc
     T1, T2 = 0.0, 0.0
     if I[I_RIG]:
         x0, x1, x2, x3 = dx / e1, dy / e1, ddx / e1, ddy / e1
-        T1 = Kt[0] * x0 + Kt[1] * x1 + Kt[2] * x2 + Kt[3] * x3
-        T2 = Kt[4] * x0 + Kt[5] * x1 + Kt[6] * x2 + Kt[7] * x3
+        T1 = F[_u(kt)] * x0 + F[_u(kt + 1)] * x1 + F[_u(kt + 2)] * x2 + F[_u(kt + 3)] * x3
+        T2 = F[_u(kt + 4)] * x0 + F[_u(kt + 5)] * x1 + F[_u(kt + 6)] * x2 + F[_u(kt + 7)] * x3
         oe3, oip, oir = I[O_E3], I[I_OIP], I[I_OIR]
         s1, s2 = 0.0, 0.0
         for j in range(kk):
-            s1 += F[oe3 + j] * pred[I[oip + j]]
-            s2 += F[oe3 + j] * pred[I[oir + j]]
+            s1 += F[_u(oe3 + j)] * F[_u(pred + I[oip + j])]
+            s2 += F[_u(oe3 + j)] * F[_u(pred + I[oir + j])]
         v3, v3d = (dth - s1) / e2, (dthr - s2) / e2
         okr = I[O_KR]
-        Tr = F[okr] * v3 + F[okr + 1] * v3d
+        Tr = F[_u(okr)] * v3 + F[_u(okr + 1)] * v3d
         T3 = Tr - sum_ue
     else:
         T3 = -sum_ue
@@ -304,66 +348,35 @@ def step_y(t, y, u, F, I):
     u[1] = T2
     u[2] = T3
     for i in range(p):
-        u[3 + i] = ue[i]
-    # remember (t, y_m, u_e) for the next step
-    for r in range(m):
-        yprev[r] = ym[r]
+        u[3 + i] = F[_u(ue + i)]
+    # remember (t, u_e) for the next step; this step's M^T, K_E y_m become the previous ones
     for i in range(p):
-        uprev[i] = ue[i]
-    for i in range(nE * nE):
-        Mp[i] = M[i]
-    for i in range(nE):
-        Kyp[i] = Ky[i]
-    F[ost] = 1.0
-    F[ost + 1] = t
+        F[_u(oup + i)] = F[_u(ue + i)]
+    F[_u(par)] = 1 - P
+    F[_u(ost)] = 1.0
+    F[_u(ost + 1)] = t
+
 
 @njit(cache=True)
 def store_previous_gains(F, I, t):
     """Set the 'previous step' terms :func:`step_y` starts its Heun step from to their values
     at t [s]: M = A_EE + K_E C_E and K_E y_m of the stored previous measurement (``yprev``:
     set it first)."""
-    p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
-    base = I[O_WORK] + m + 6 + m + 3 + p
-    KC = F[base: base + p * nC]; base += p * nC
-    M = F[base: base + nE * nE]; base += nE * nE
-    Kt = F[base: base + 8]; base += 8
-    base += 4 * nE + p + nE                              # b, g0, g1, pred, u_e, K_E y_m
-    Mp = F[base: base + nE * nE]; base += nE * nE
-    Kyp = F[base: base + nE]
-    oyp = I[O_YPREV]
-    _gains(F, I, t, KC, F[oyp:oyp + m], Kyp, M, Kt)
-    for i in range(nE * nE):
-        Mp[i] = M[i]
+    yf, uu, kc, kt, b, g0, g1, pred, ue, mbuf, kybuf, tmp, hint, par = _scratch(I)
+    nE = I[I_NE]
+    P = int(F[_u(par)])
+    _gains(F, I, t, kc, I[O_YPREV], kybuf + P * nE, mbuf + P * nE * nE, kt, tmp, hint)
 
 
 def _drop_stale_kernel_cache() -> None:
     """Delete this module's cached functions when ``plants/kernels.py`` is newer than them.
 
-    numba invalidates a cached function only when its own file changes, and ``kernel``,
-    ``record`` and ``_callback`` call :mod:`mjslew.plants.kernels` (measure_into,
-    record_row, the table intrinsics) from another file: after an edit there (a git pull in
-    an editable install) the cache would keep the old code.  Both cache places are checked:
-    ``__pycache__`` beside this file and, when set, ``NUMBA_CACHE_DIR``.
+    ``kernel``, ``record`` and ``_callback`` call :mod:`mjslew.plants.kernels` (measure_into,
+    record_row, the table intrinsics) from another file, which numba's cache does not track
+    (:func:`mjslew.plants.kernels.drop_stale_cache`).
     """
-    import os
-    from pathlib import Path
-
     from mjslew.plants import kernels as _k
-    dirs = [Path(__file__).parent / "__pycache__"]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        try:
-            from numba.core.caching import _CacheLocator
-            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]) / _CacheLocator.get_suitable_cache_subpath(__file__))
-        except (ImportError, AttributeError):     # numba moved it: fall back to __pycache__ only
-            pass
-    try:
-        dep = Path(_k.__file__).stat().st_mtime
-        for d in dirs:
-            for f in d.glob("fastcb.*.nb[ci]"):
-                if f.stat().st_mtime < dep:
-                    f.unlink()
-    except OSError:
-        pass                                    # read-only install: nothing stale to drop
+    _k.drop_stale_cache(__file__, "fastcb.", [_k.__file__])
 
 
 _drop_stale_kernel_cache()
@@ -386,8 +399,8 @@ def kernel(sd, qpos, qvel, ctrl, F, I):
     th0 = F[I[O_TH0] + kff]
     W = F[I[O_OM0] + kff]
     wk = I[O_WORK]
-    yf = F[wk + m: wk + m + 6 + m]
-    u = F[wk + m + 6 + m: wk + m + 6 + m + 3 + p]
+    yf = F[wk: wk + 6 + m]                         # (the first two scratch arrays: _scratch)
+    u = F[wk + 6 + m: wk + 6 + m + 3 + p]
     os_ = I[I_OS]
     measure_into(sd, qpos, qvel, I[os_:os_ + 6 + I[os_ + S_M2]], th0, W, yf)
     step_y(t, yf, u, F, I)
@@ -439,7 +452,7 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
         "ff": ff,
         "scal": np.array([rt.dt, rt.e1, rt.e2, s.t_switch[0], s.t_switch[1], s.t_switch[2]]),
-        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E) + 1),
+        "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E) + 2),
         "th0": theta0, "om0": omega0,
     }
     offs, chunks, pos = {}, [], 0

@@ -35,7 +35,7 @@ from numba.extending import intrinsic
 
 __all__ = ["measure_into", "record_row", "compiled_callback", "CompiledController", "MAX_SLOTS",
            "ptr_of", "addr_of", "find_row", "claim_row", "global_table", "passive_callback",
-           "openloop_callback", "PASSIVE_TABLE", "OPENLOOP_TABLE", "S_CM0", "S_HQ", "S_M2", "S_SEN"]
+           "openloop_callback", "drop_stale_cache", "PASSIVE_TABLE", "OPENLOOP_TABLE", "S_CM0", "S_HQ", "S_M2", "S_SEN"]
 
 MAX_SLOTS = 64
 
@@ -95,6 +95,35 @@ def global_table(symbol: str, cols: int):
             return builder.ptrtoint(gv, _ir.IntType(64))
         return sig, codegen
     return table, address
+
+
+def drop_stale_cache(module_file: str, prefix: str, deps) -> None:
+    """Delete numba's cached functions ``prefix*`` of ``module_file`` older than any file in ``deps``.
+
+    numba invalidates a cached function only when its own file changes; a function that
+    calls compiled code from another file keeps the old callee after an edit there (a git
+    pull in an editable install).  Both cache places are checked: ``__pycache__`` beside
+    the module and, when set, ``NUMBA_CACHE_DIR`` (numba's own sub-path for the module).
+    """
+    import os
+    from pathlib import Path
+
+    dirs = [Path(module_file).parent / "__pycache__"]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        try:
+            from numba.core.caching import _CacheLocator
+            dirs.append(Path(os.environ["NUMBA_CACHE_DIR"])
+                        / _CacheLocator.get_suitable_cache_subpath(str(module_file)))
+        except (ImportError, AttributeError):     # numba moved it: fall back to __pycache__ only
+            pass
+    try:
+        dep = max(Path(f).stat().st_mtime for f in deps)
+        for d in dirs:
+            for f in d.glob(prefix + "*.nb[ci]"):
+                if f.stat().st_mtime < dep:
+                    f.unlink()
+    except OSError:
+        pass                                    # read-only install: nothing stale to drop
 
 
 @njit(cache=True)

@@ -255,23 +255,14 @@ def generic_closed_loop(step):
 def _drop_stale_cache() -> None:
     """Delete this module's cached ``paper_closed_loop`` when ``control/fastcb.py`` is newer.
 
-    numba invalidates a cached function only when its own file changes; the closed loop
-    links :func:`mjslew.control.fastcb.step_y` from another file (as fastcb's ``kernel``
-    links ``measure_into``), so after an edit there the cache would keep the old compensator.
+    The closed loop links :func:`mjslew.control.fastcb.step_y` from another file, which
+    numba's cache does not track: without this, an edit there would leave the old
+    compensator in the loop (in ``__pycache__`` and in ``NUMBA_CACHE_DIR`` alike:
+    :func:`mjslew.plants.kernels.drop_stale_cache`).
     """
-    import os
-    from pathlib import Path
-
     from mjslew.control import fastcb as _f
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return                                  # a separate cache dir: the caller manages it
-    try:
-        dep = Path(_f.__file__).stat().st_mtime
-        for f in (Path(__file__).parent / "__pycache__").glob("linear_kernels.paper_closed_loop-*.nb[ci]"):
-            if f.stat().st_mtime < dep:
-                f.unlink()
-    except OSError:
-        pass                                    # read-only install: nothing stale to drop
+    from mjslew.plants.kernels import drop_stale_cache
+    drop_stale_cache(__file__, "linear_kernels.paper_closed_loop-", [_f.__file__])
 
 
 _drop_stale_cache()
