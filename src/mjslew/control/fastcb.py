@@ -212,20 +212,6 @@ def _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint):
 
 
 @njit(cache=True)
-def record(sd, ctrl, qpos, qvel, F, I, H, decim):
-    """Every decim-th step (by the clock sensor), store [sensordata | ctrl | eta | qpos | qvel] in H."""
-    dt = F[I[O_SCAL] + SC_DT]
-    k = int(np.floor(sd[I[I_CLOCK]] / dt + 0.5))
-    if k % decim != 0:
-        return
-    row = k // decim
-    if row >= H.shape[0]:
-        return
-    oeta = I[O_ETA]
-    record_row(H, row, sd, ctrl, F[oeta:oeta + I[I_NE]], qpos, qvel)
-
-
-@njit(cache=True)
 def _scratch(I):
     """Offsets in F of the scratch arrays of :func:`step_y` (the order of :func:`work_size`):
     the callback's y and u, K_C, K_t, b, g0, g1, pred, u_e, the two M^T buffers, the two
@@ -371,7 +357,7 @@ def store_previous_gains(F, I, t):
 def _drop_stale_kernel_cache() -> None:
     """Delete this module's cached functions when ``plants/kernels.py`` is newer than them.
 
-    ``kernel``, ``record`` and ``_callback`` call :mod:`mjslew.plants.kernels` (measure_into,
+    ``kernel`` and ``_callback`` call :mod:`mjslew.plants.kernels` (measure_into,
     record_row, the table intrinsics) from another file, which numba's cache does not track
     (:func:`mjslew.plants.kernels.drop_stale_cache`).
     """
@@ -384,20 +370,23 @@ _drop_stale_kernel_cache()
 
 @njit(cache=True)
 def kernel(sd, qpos, qvel, ctrl, F, I):
-    """One MuJoCo control step: measurement from sensor data and joint state, :func:`step_y`, the controls."""
+    """One MuJoCo control step: measurement from sensor data and joint state, :func:`step_y`,
+    the controls; returns the step index k = t / dt of the clock (unclamped: the callback
+    records a history row when k is a sample)."""
     m, p = I[I_M], I[I_P]
-    dt = F[I[O_SCAL] + SC_DT]
+    dt = F[_u(I[O_SCAL] + SC_DT)]
     t = sd[I[I_CLOCK]]
     ost = I[O_STATE]
-    if F[ost] > 0.5 and t < F[ost + 1] - 0.5 * dt and F[ost + 2] < 0.0:
+    if F[_u(ost)] > 0.5 and t < F[_u(ost + 1)] - 0.5 * dt and F[_u(ost + 2)] < 0.0:
         # MuJoCo reset the state (bad acceleration in the step that started at t_prev)
-        F[ost + 2] = F[ost + 1]
+        F[_u(ost + 2)] = F[_u(ost + 1)]
     # commanded motion at this step, from the maneuver's per-step tables
-    kff = int(np.floor(t / dt + 0.5))
+    k = int(np.floor(t / dt + 0.5))
+    kff = k
     if kff > I[I_NFF] - 1:
         kff = I[I_NFF] - 1
-    th0 = F[I[O_TH0] + kff]
-    W = F[I[O_OM0] + kff]
+    th0 = F[_u(I[O_TH0] + kff)]
+    W = F[_u(I[O_OM0] + kff)]
     wk = I[O_WORK]
     yf = F[wk: wk + 6 + m]                         # (the first two scratch arrays: _scratch)
     u = F[wk + 6 + m: wk + 6 + m + 3 + p]
@@ -407,7 +396,9 @@ def kernel(sd, qpos, qvel, ctrl, F, I):
     oact = I[I_OACT]
     for i in range(3 + p):
         ctrl[I[oact + i]] = u[i]
-    ctrl[I[oact + 2]] += F[I[O_FF] + kff]
+    ctrl[I[oact + 2]] += F[_u(I[O_FF] + kff)]
+    return k
+
 
 @cfunc(types.void(types.voidptr, types.voidptr), nopython=True, cache=True)
 def _callback(m_ptr, d_ptr):
@@ -421,10 +412,13 @@ def _callback(m_ptr, d_ptr):
     ctrl = carray(ptr_of(tab[row, S_CTRL]), (tab[row, S_NCTRL],), np.float64)
     qpos = carray(ptr_of(tab[row, S_QPOS]), (tab[row, S_NQ],), np.float64)
     qvel = carray(ptr_of(tab[row, S_QVEL]), (tab[row, S_NV],), np.float64)
-    kernel(sd, qpos, qvel, ctrl, F, I)
-    if tab[row, S_HROWS] > 0:
-        H = carray(ptr_of(tab[row, S_H]), (tab[row, S_HROWS], tab[row, S_HCOLS]), np.float64)
-        record(sd, ctrl, qpos, qvel, F, I, H, tab[row, S_DECIM])
+    k = kernel(sd, qpos, qvel, ctrl, F, I)
+    # every decim-th step: the history row [sensordata | ctrl | eta | qpos | qvel]
+    decim, rows = tab[row, S_DECIM], tab[row, S_HROWS]
+    if rows > 0 and k % decim == 0 and k // decim < rows:
+        H = carray(ptr_of(tab[row, S_H]), (rows, tab[row, S_HCOLS]), np.float64)
+        oeta = I[O_ETA]
+        record_row(H, k // decim, sd, ctrl, F[oeta:oeta + I[I_NE]], qpos, qvel)
 
 
 def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):

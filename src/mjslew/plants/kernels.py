@@ -197,22 +197,22 @@ def measure_into(sd, qpos, qvel, S, th0, W, y):
 @njit(cache=True)
 def record_row(H, r, sd, ctrl, extra, qpos, qvel):
     """H[r] = [sensordata | ctrl | extra | qpos | qvel] (the recording layout of every driver)."""
+    h = H[r]
     c = 0
     for i in range(sd.shape[0]):
-        H[r, c] = sd[i]
-        c += 1
+        h[np.uint64(c + i)] = sd[i]
+    c += sd.shape[0]
     for i in range(ctrl.shape[0]):
-        H[r, c] = ctrl[i]
-        c += 1
+        h[np.uint64(c + i)] = ctrl[i]
+    c += ctrl.shape[0]
     for i in range(extra.shape[0]):
-        H[r, c] = extra[i]
-        c += 1
+        h[np.uint64(c + i)] = extra[i]
+    c += extra.shape[0]
     for i in range(qpos.shape[0]):
-        H[r, c] = qpos[i]
-        c += 1
+        h[np.uint64(c + i)] = qpos[i]
+    c += qpos.shape[0]
     for i in range(qvel.shape[0]):
-        H[r, c] = qvel[i]
-        c += 1
+        h[np.uint64(c + i)] = qvel[i]
 
 
 # ------------------------------------------------------------------------------------------
@@ -238,12 +238,13 @@ def passive_callback(m_ptr, d_ptr):
     n, b = tab[row, P_N], tab[row, P_DOF]
     qvel = carray(ptr_of(tab[row, P_QVEL]), (b + n,), np.float64)
     qfrc = carray(ptr_of(tab[row, P_QFRC]), (b + n,), np.float64)
-    C = carray(ptr_of(tab[row, P_C]), (n, n), np.float64)
+    C = carray(ptr_of(tab[row, P_C]), (n * n,), np.float64)      # row-major C_bb
     for i in range(n):
         acc = 0.0
-        for j in range(n):
-            acc += C[i, j] * qvel[b + j]
-        qfrc[b + i] -= acc
+        r = i * n
+        for j in range(n):                     # (unsigned indices: no wrap-around checks)
+            acc += C[np.uint64(r + j)] * qvel[np.uint64(b + j)]
+        qfrc[np.uint64(b + i)] -= acc
 
 
 # ------------------------------------------------------------------------------------------

@@ -140,11 +140,26 @@ def _finite(x) -> bool:
 
 @njit(cache=True)
 def _spmv(ptr, idx, val, x, out):
-    """out = A x for A in compressed-row form (ptr, idx, val): C_y and B_u are mostly zeros."""
+    """out = A x for A in compressed-row form (ptr, idx, val): C_y and B_u are mostly zeros.
+
+    (Indices cast to unsigned: they are >= 0, and numba then skips its negative-index fix-up.)"""
     for i in range(ptr.shape[0] - 1):
         s = 0.0
         for q in range(ptr[i], ptr[i + 1]):
-            s += val[q] * x[idx[q]]
+            uq = np.uint64(q)
+            s += val[uq] * x[np.uint64(idx[uq])]
+        out[i] = s
+
+
+@njit(cache=True)
+def _spmv_row(ptr, idx, val, Z, r, out):
+    """out = A Z[r] (:func:`_spmv` on a row of Z, without a view of it: a view of a NumPy
+    array costs a reference-count increment and decrement per call)."""
+    for i in range(ptr.shape[0] - 1):
+        s = 0.0
+        for q in range(ptr[i], ptr[i + 1]):
+            uq = np.uint64(q)
+            s += val[uq] * Z[r, np.uint64(idx[uq])]
         out[i] = s
 
 
@@ -195,8 +210,9 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N
     oeta, nE = I[O_ETA], I[I_NE]
     for i in range(i0, i1):
         t = i * dt
-        _spmv(Cy[0], Cy[1], Cy[2], Z[ZX], y)
-        u[:] = 0.0
+        _spmv_row(Cy[0], Cy[1], Cy[2], Z, ZX, y)
+        for q in range(u.shape[0]):
+            u[q] = 0.0
         step_y(t, y, u, F, I)
         if i % decim == 0:
             k = i // decim

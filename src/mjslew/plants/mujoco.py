@@ -200,20 +200,21 @@ def _failure_time(d, dt: float, t_reset) -> float:
     return float(d.time)
 
 
-def _check_chunk(m, d, H, sm, nsd, L, t_reset=None, where=""):
+def _check_chunk(m, d, H, sm, nsd, L, t_reset=None, where="", rows=slice(None)):
     """After a chunk of compiled steps: report a warning, NaN or divergence with its time
     (:func:`_failure_time`); a divergence without a reset is found in the recorded history
-    (the first sample past the bound)."""
+    (the first sample past the bound) among ``rows``, the samples recorded since the last
+    check (earlier ones were checked then, and without a reset they are not rewritten)."""
     counts = d.warning.number
     bad = bool(counts.any()) or t_reset is not None or not np.isfinite(d.qvel.sum() + d.qpos.sum())
     if bad:
         what = f"MuJoCo warning {mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name}" if counts.any() \
             else "MuJoCo: non-finite state"
         raise SimulationError(_what(f"{what}{where}"), _failure_time(d, m.opt.timestep, t_reset))
-    rows = H[:, :nsd]
-    clock = rows[:, sm.clock]
+    part = H[rows]
+    clock = part[:, sm.clock]
     rec = ~np.isnan(clock)
-    diverged = rec & ~(np.abs(rows[:, sm.tip]) <= DIVERGED_TIP_OVER_L * L)
+    diverged = rec & ~(np.abs(part[:, sm.tip]) <= DIVERGED_TIP_OVER_L * L)
     if diverged.any():
         raise SimulationError(f"MuJoCo{where}: diverged (|tip| > 2 L)",
                               float(clock[np.flatnonzero(diverged)[0]]))
@@ -226,18 +227,24 @@ def _chunk_steps(grid: TimeGrid) -> int:
 
 
 def _run_chunks(m, d, grid, H, sm, L, progress, reset_time, where):
-    """mj_step in chunks with a check after each, then mj_step1 for the last sample."""
+    """mj_step in chunks with a check after each, then mj_step1 for the last sample.
+
+    After steps 0 .. done - 1 the callback has recorded the samples up to (done - 1) // decim;
+    each check looks at the rows recorded since the previous one (and one before, to spare
+    an off-by-one)."""
     chunk = _chunk_steps(grid)
-    done = 0
+    done, checked = 0, 0
     while done < grid.n_steps:
         n = min(chunk, grid.n_steps - done)
         mujoco.mj_step(m, d, n)
         done += n
-        _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where)
+        hi = (done - 1) // grid.decim + 1
+        _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where, slice(max(checked - 1, 0), hi))
+        checked = hi
         if progress is not None:
             progress.update(d.time)
     mujoco.mj_step1(m, d)                     # the last sample: the callback records it
-    _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where)
+    _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where, slice(max(checked - 1, 0), None))
 
 
 def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
