@@ -269,3 +269,33 @@ def test_non_finite_state_is_reported_with_its_time(fig6_design):
                          controller=Runtime(bad, dt=DT), compiled=compiled)
         times.append(e.value.t)
     assert times[0] == times[1] and 0 < times[0] < 1.0
+
+
+def test_stale_cache_guard_checks_both_cache_places(tmp_path, monkeypatch):
+    """kernels.drop_stale_cache deletes cached functions older than their cross-file callee,
+    in __pycache__ beside the module and in NUMBA_CACHE_DIR (the latter was once skipped,
+    and a stale compensator was loaded into the linear loop); newer entries and other
+    functions' entries stay."""
+    import os
+    from numba.core.caching import _CacheLocator
+    from mjslew.plants.kernels import drop_stale_cache
+    mod = tmp_path / "pkg" / "mod.py"
+    mod.parent.mkdir()
+    mod.write_text("")
+    dep = tmp_path / "dep.py"
+    dep.write_text("")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "nbcache"))
+    user = tmp_path / "nbcache" / _CacheLocator.get_suitable_cache_subpath(str(mod))
+    local = mod.parent / "__pycache__"
+    files = {}
+    for d in (user, local):
+        d.mkdir(parents=True)
+        for name, age in (("mod.loop-10.py311.nbi", -100), ("mod.loop-10.py311.1.nbc", -100),
+                          ("mod.loop-10.py311.2.nbc", +100), ("mod.other-3.py311.nbi", -100)):
+            f = d / name
+            f.write_text("")
+            t = dep.stat().st_mtime + age               # older / newer than the callee's file
+            os.utime(f, (t, t))
+            files[f] = age > 0 or not name.startswith("mod.loop-")
+    drop_stale_cache(str(mod), "mod.loop-", [str(dep)])
+    assert {f: f.exists() for f in files} == files
