@@ -140,11 +140,26 @@ def _finite(x) -> bool:
 
 @njit(cache=True)
 def _spmv(ptr, idx, val, x, out):
-    """out = A x for A in compressed-row form (ptr, idx, val): C_y and B_u are mostly zeros."""
+    """out = A x for A in compressed-row form (ptr, idx, val): C_y and B_u are mostly zeros.
+
+    (Indices cast to unsigned: they are >= 0, and numba then skips its negative-index fix-up.)"""
     for i in range(ptr.shape[0] - 1):
         s = 0.0
         for q in range(ptr[i], ptr[i + 1]):
-            s += val[q] * x[idx[q]]
+            uq = np.uint64(q)
+            s += val[uq] * x[np.uint64(idx[uq])]
+        out[i] = s
+
+
+@njit(cache=True)
+def _spmv_row(ptr, idx, val, Z, r, out):
+    """out = A Z[r] (:func:`_spmv` on a row of Z, without a view of it: a view of a NumPy
+    array costs a reference-count increment and decrement per call)."""
+    for i in range(ptr.shape[0] - 1):
+        s = 0.0
+        for q in range(ptr[i], ptr[i + 1]):
+            uq = np.uint64(q)
+            s += val[uq] * Z[r, np.uint64(idx[uq])]
         out[i] = s
 
 
@@ -195,8 +210,9 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N
     oeta, nE = I[O_ETA], I[I_NE]
     for i in range(i0, i1):
         t = i * dt
-        _spmv(Cy[0], Cy[1], Cy[2], Z[ZX], y)
-        u[:] = 0.0
+        _spmv_row(Cy[0], Cy[1], Cy[2], Z, ZX, y)
+        for q in range(u.shape[0]):
+            u[q] = 0.0
         step_y(t, y, u, F, I)
         if i % decim == 0:
             k = i // decim
@@ -255,23 +271,14 @@ def generic_closed_loop(step):
 def _drop_stale_cache() -> None:
     """Delete this module's cached ``paper_closed_loop`` when ``control/fastcb.py`` is newer.
 
-    numba invalidates a cached function only when its own file changes; the closed loop
-    links :func:`mjslew.control.fastcb.step_y` from another file (as fastcb's ``kernel``
-    links ``measure_into``), so after an edit there the cache would keep the old compensator.
+    The closed loop links :func:`mjslew.control.fastcb.step_y` from another file, which
+    numba's cache does not track: without this, an edit there would leave the old
+    compensator in the loop (in ``__pycache__`` and in ``NUMBA_CACHE_DIR`` alike:
+    :func:`mjslew.plants.kernels.drop_stale_cache`).
     """
-    import os
-    from pathlib import Path
-
     from mjslew.control import fastcb as _f
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return                                  # a separate cache dir: the caller manages it
-    try:
-        dep = Path(_f.__file__).stat().st_mtime
-        for f in (Path(__file__).parent / "__pycache__").glob("linear_kernels.paper_closed_loop-*.nb[ci]"):
-            if f.stat().st_mtime < dep:
-                f.unlink()
-    except OSError:
-        pass                                    # read-only install: nothing stale to drop
+    from mjslew.plants.kernels import drop_stale_cache
+    drop_stale_cache(__file__, "linear_kernels.paper_closed_loop-", [_f.__file__])
 
 
 _drop_stale_cache()
