@@ -88,6 +88,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     trajs, qpos = {}, None
     ctl = None
     if s.controller is not None:
+        loop_effects.check_rate(s.loop, grid.dt, grid.t[-1])
         k = loop_effects.sample_steps(s.loop, grid.dt)          # sampled-data: designed for k dt
         ctx = PlantContext(scenario=s, maneuver=man, dt=k * grid.dt,
                            layout=MeasurementLayout(len(s.sensors.positions)),

@@ -347,6 +347,7 @@ _RULES = ("calibrated", "plain")
 WEIGHT_RANGE = (1e-12, 1e12)   # LQR/filter weights: beyond this the Riccati solutions lose all digits
 RATE_MAX = 1e3                 # [1/s] largest convergence factor alpha, beta, rigid_alpha
 N_ELEMENTS_MAX = 400           # FEM elements (400 takes ~15 s; 40 is converged to 0.005 %)
+TRUTH_SCALE = (0.5, 2.0)       # [truth] scales: beyond, the nominal timestep is near its explicit limit
 LINKS_RANGE = (2, 400)      # beam links the truth plant supports (calibration is exact over all of it)
 
 
@@ -471,13 +472,18 @@ def validate(s: Scenario) -> Scenario:
     if s.truth is not None:
         for key in ("EI_scale", "rho_scale", "hub_inertia_scale"):
             v = getattr(s.truth, key)
-            if not (0.1 <= v <= 10.0):
-                raise ScenarioError(f"truth.{key} = {v!r}: must lie in [0.1, 10] (a scale on the nominal value)")
+            if not (TRUTH_SCALE[0] <= v <= TRUTH_SCALE[1]):
+                raise ScenarioError(f"truth.{key} = {v!r}: must lie in [{TRUTH_SCALE[0]:g}, {TRUTH_SCALE[1]:g}] "
+                                    "(a scale on the nominal value; the truth chain flies at the nominal "
+                                    "timestep, whose stability margin is (1/0.6)^2 = 2.8 in stiffness/mass)")
         if not (0.0 <= s.truth.zeta_scale and s.beam.zeta * s.truth.zeta_scale < 1.0):
             raise ScenarioError(f"truth.zeta_scale = {s.truth.zeta_scale!r}: must be >= 0 with "
                                 f"beam.zeta x scale < 1 (beam.zeta = {s.beam.zeta!r})")
     if s.loop is not None:
         _validate_loop(s)
+    if s.controller is not None and s.controller.kind == "paper" and m.kind != "bang-bang":
+        raise ScenarioError(f"controller.kind = 'paper' with maneuver.kind = {m.kind!r}: "
+                            "the compensator is designed for the bang-bang slew of eq. (10)")
     if s.controller is not None:
         if not s.controller.kind.strip():
             raise ScenarioError("controller.kind = '': must name a registered controller, FILE.py:Name "

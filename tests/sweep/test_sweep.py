@@ -69,6 +69,14 @@ def _strip(rows):
     ('base = "paper-fig6"\n[axes]\n"beam" = [1.0]\n', "is a table"),
     ('base = "paper-fig6"\n[axes]\n"compensator.alpha" = [1.0, -2.0]\n', "sweep point 1 (compensator.alpha = -2.0)"),
     ('base = "paper-fig6"\n[axes]\n"actuators.positions" = [[0.5], [1.5]]\n', "actuators.positions"),
+    ('base = "paper-fig6"\n[axes]\nstatus = [{"compensator.alpha" = 2.0}]\n', "row field"),
+    ('base = "paper-fig6"\n[axes]\nm = [{"compensator.alpha" = 2.0}]\n"compensator.alpha" = [3.0]\n',
+     "also set by"),
+    ('base = "paper-fig6"\n[axes]\n"controller.kind" = ["lqgg"]\n', "controller.kind"),
+    ('base = "paper-fig6"\n[axes]\n"maneuver.kind" = ["zvd"]\n', "bang-bang slew"),
+    ('base = "paper-fig6"\nmetric = "mujoco.bogus"\n[axes]\n"compensator.alpha" = [2.0]\n', "not a row metric"),
+    ('base = "paper-fig6"\n[set]\nmaneuver.post_s = 1.0\n[axes]\n"compensator.alpha" = [2.0]\n',
+     "quote a dotted key"),
 ])
 def test_bad_sweep_file_is_one_line_exit_2_before_work(tmp_path, capsys, body, needle):
     out = tmp_path / "out"
@@ -82,9 +90,11 @@ def test_bad_sweep_file_is_one_line_exit_2_before_work(tmp_path, capsys, body, n
 def test_bad_executor_options_exit_2(tmp_path, capsys):
     f = _write(tmp_path, SMALL)
     for extra in (["--workers", "0"], ["--dask-local", "0"], ["--workers", "2", "--dask-local", "2"],
-                  ["--limit", "0"]):
+                  ["--limit", "0"], ["--scheduler", "foo"], ["--scheduler", ""], ["--scheduler", "http://h:9"],
+                  ["--dry-run", "--workers", "0"]):
         assert main(["sweep", f, "--out", str(tmp_path / "o"), *extra]) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
     assert main(["sweep", f]) == 2                 # no --out
     assert "--out" in capsys.readouterr().err
 
@@ -132,7 +142,7 @@ def test_torn_last_line_is_dropped(tmp_path):
     assert list(f.latest()) == ["a"]
     f.append({"hash": "c", "status": "ok", "x": 1.5})
     assert [r["hash"] for r in ResultsFile(p).rows()] == ["a", "c"]
-    p.write_text('{"hash": "a"}\n{"hash": "b", "x": }\n')     # complete but unparsable last line
+    p.write_text('{"hash": "a", "status": "ok"}\n{"hash": "b", "x": }\n')   # complete, unparsable last line
     assert list(ResultsFile(p).latest()) == ["a"]
     with pytest.raises(ValueError):                             # JSON has no NaN: rows use None
         ResultsFile(p).append({"hash": "d", "x": float("nan")})
@@ -258,3 +268,31 @@ def test_keep_trajectories_writes_one_npz_per_point(tmp_path):
         # the row's tip at t_f is the stored trajectory's sample nearest t_f (ft)
         i = int(np.argmin(np.abs(z["linear_t"] - r["tf_s"])))
         assert r["linear.tip_at_tf_ft"] == pytest.approx(z["linear_tip_m"][i] / 0.3048, rel=1e-12)
+
+
+def test_malformed_results_and_other_folders_are_one_line(tmp_path, capsys):
+    f = _write(tmp_path, SMALL)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "sweep.toml").write_text(spec.load(f).to_toml())
+    for body in (b'{"hash": "a", "status": "ok"}\n5\n{"hash": "b", "status": "ok"}\n',
+                 b'{"hash": "a"}\n{"hash": "b", "status": "ok"}\n', b'\xff\xfe\n{"hash": "b", "status": "ok"}\n'):
+        (out / "results.jsonl").write_bytes(body)
+        for args in (["sweep", f, "--out", str(out)], ["sweep", "report", str(out)]):
+            assert main(args) == 2
+            err = capsys.readouterr().err.strip()
+            assert len(err.splitlines()) == 1 and "line " in err and "not a sweep row" in err, err
+    # a dry run never repairs: the torn tail stays until a real run takes the lock
+    torn = b'{"hash": "a", "status": "ok"}\n{"hash": "b", "st'
+    (out / "results.jsonl").write_bytes(torn)
+    assert main(["sweep", f, "--out", str(out), "--dry-run"]) == 0
+    assert (out / "results.jsonl").read_bytes() == torn
+    # another kind of sweep folder, or another sweep, is refused
+    cmp_dir = tmp_path / "c"
+    cmp_dir.mkdir()
+    (cmp_dir / "compare.toml").write_text("x = 1\n")
+    other = _write(tmp_path, SMALL, "other.toml")
+    for args in (["sweep", f, "--out", str(cmp_dir)], ["sweep", other, "--out", str(out)]):
+        assert main(args) == 2
+        assert "choose another folder" in capsys.readouterr().err
+    capsys.readouterr()

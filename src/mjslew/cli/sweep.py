@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from mjslew.cli.common import UserError
+from pathlib import Path
+
+from mjslew.cli.common import UserError, add_force
 
 
 def cmd_sweeps(args):
@@ -46,7 +48,8 @@ def cmd_sweep(args):
     args : argparse.Namespace
         ``sweep`` (built-in name, TOML path, or ``report`` followed by ``dir``), ``out``,
         ``workers`` / ``scheduler`` / ``dask_local`` (executor), ``retry_failed``, ``limit``,
-        ``dry_run``, ``keep_trajectories``, ``no_diagnostics``, ``quiet``.
+        ``dry_run``, ``keep_trajectories``, ``no_diagnostics``, ``quiet``, ``force`` (lift the
+        soft resource limits at every point).
 
     Returns
     -------
@@ -70,6 +73,9 @@ def cmd_sweep(args):
     if args.limit is not None and args.limit < 1:
         raise UserError(f"--limit = {args.limit}: must be >= 1")
     if args.dry_run:
+        if args.out:
+            engine.check_out(Path(args.out), {"sweep.toml": sp.to_toml()})
+        _executor(args)                                   # option errors even without running
         pts, todo, latest = engine.plan(sp, args.out or "/nonexistent-mjslew", retry_failed=args.retry_failed)
         run = {p.hash for p in todo}
         for p in pts:
@@ -84,7 +90,7 @@ def cmd_sweep(args):
     ex = _executor(args)
     o = engine.run_sweep(sp, args.out, executor=ex, retry_failed=args.retry_failed, limit=args.limit,
                          quiet=args.quiet, keep_trajectories=args.keep_trajectories,
-                         diagnostics=not args.no_diagnostics)
+                         diagnostics=not args.no_diagnostics, force=args.force)
     if not args.quiet:
         rate = f", {o.runs_per_min:.1f} runs/min" if o.ran else ""
         print(f"sweep {sp.name}: {o.total} points, {o.ran} run now, {o.skipped} already done, "
@@ -113,6 +119,7 @@ def add_parser(sub):
     q.add_argument("--no-diagnostics", action="store_true",
                    help="skip the spillover diagnostics of the truth plant (faster)")
     q.add_argument("--quiet", action="store_true", help="no progress output")
+    add_force(q)
     q.set_defaults(func=cmd_sweep)
     r = sub.add_parser("sweeps", help="list the built-in sweeps")
     r.set_defaults(func=cmd_sweeps)

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = ["LoopEffects", "sample_steps", "active"]
+__all__ = ["LoopEffects", "sample_steps", "check_rate", "active"]
 
 
 def active(lp) -> bool:
@@ -36,6 +36,29 @@ def active(lp) -> bool:
     return lp is not None and any(getattr(lp, k) for k in (
         "noise_angle", "noise_rate", "noise_position", "noise_velocity", "delay_steps", "rolloff_hz",
         "sample_hz", "beam_torque_limit", "modal_filter_modes"))
+
+
+def check_rate(lp, dt: float, duration: float) -> None:
+    """Refuse a controller rate above the physics rate 1/dt [Hz] or below two samples per run.
+
+    Raises :class:`~mjslew.errors.ScenarioError` naming ``loop.sample_hz`` and the range.
+    """
+    from mjslew.errors import ScenarioError
+    if lp is None or not lp.sample_hz:
+        return
+    hi, lo = 1.0 / dt, 2.0 / duration
+    if not (lo <= lp.sample_hz <= hi * (1 + 1e-9)):
+        raise ScenarioError(f"loop.sample_hz = {lp.sample_hz!r}: must lie in [{lo:.3g}, {hi:.6g}] Hz (at most "
+                            f"the physics rate 1/dt, dt = {dt:.4g} s; at least two samples in the "
+                            f"{duration:.3g} s run; 0: every step)")
+    k = sample_steps(lp, dt)
+    eff = 1.0 / (k * dt)
+    if abs(eff - lp.sample_hz) > 0.05 * lp.sample_hz:
+        near = sorted({max(1, k - 1), k, k + 1})
+        opts = " or ".join(f"{1.0 / (j * dt):.4g} Hz (every {j} step{'s' if j > 1 else ''})" for j in near)
+        raise ScenarioError(f"loop.sample_hz = {lp.sample_hz!r}: the controller runs every whole number of "
+                            f"physics steps (dt = {dt:.4g} s); the nearest rates are {opts}: choose one, or "
+                            "set mujoco.timestep")
 
 
 def sample_steps(lp, dt: float) -> int:

@@ -11,6 +11,10 @@ their perturbation torques, which the table reports) on both plants:
 * closed loop on the bang-bang: a time-invariant LQG on the non-rotating model
   (``controller.kind = "lqg"``) and the paper's compensator (``"paper"``).
 
+``--set`` overrides apply to every method; a ``[loop]`` table (noise, delay, sampling, ...)
+acts on the closed-loop methods, and a ``[truth]`` table is the truth plant the band is taken
+around.
+
 The robustness band flies each method again on a truth plant with beam.EI scaled by
 1 -+ ``band`` (the design keeps the nominal model) and reports the range of the MuJoCo
 residual tip RMS.  The points run through the sweep engine (process pool or Dask), so rows
@@ -81,9 +85,12 @@ def points(source: str, overrides=(), methods=None, band: float = 0.1) -> list:
             import dataclasses
             man = dataclasses.replace(base.maneuver, **{k: tuple(v) if isinstance(v, list) else v
                                                         for k, v in man_over.items()})
+            truth = base.truth or scn.Truth()
+            truth = dataclasses.replace(truth, EI_scale=truth.EI_scale * e)      # the band on top of any [truth]
             s = base.replace(maneuver=man, name=f"compare-{m}",
                              controller=None if ctl is None else dataclasses.replace(base_ctl, kind=ctl),
-                             truth=None if e == 1.0 else scn.Truth(EI_scale=e), loop=None)
+                             truth=None if truth == scn.Truth() else truth,
+                             loop=None if ctl is None else base.loop)           # [loop] acts on closed loops only
             try:
                 s = scn.validate(s)
             except ScenarioError as err:
@@ -130,9 +137,11 @@ def write_compare(pts, rows, out, *, plants=("linear", "mujoco"), band=0.1, sour
              f"Scenario `{source}`" + "".join(f" `--set {o}`" for o in overrides) + "; every method: slew angle "
              f"{s0.maneuver.angle_deg:g} deg, peak commanded hub acceleration c = {s0.maneuver.accel:.4g} rad/s^2 "
              f"(feedforward budget I_C c = {s0.inertia_cm * s0.maneuver.accel:.4g} N m). Settling: |tip| within "
-             "0.01 ft to the end of the run (simulated to t_f + maneuver.post_s). Band: MuJoCo residual RMS "
-             f"with beam.EI x (1 -+ {band:g}) on the truth plant only (the design keeps the nominal model)."
-             if band else "", "",
+             "0.01 ft to the end of the run (simulated to t_f + maneuver.post_s)."
+             + (f" Band: MuJoCo residual RMS with beam.EI x (1 -+ {band:g}) on the truth plant only (the design "
+                "keeps the nominal model)." if band else "")
+             + (" The scenario's [loop] acts on the closed-loop methods."
+                if any(p.scenario.loop is not None for p in pts) else ""), "",
              "| method | plant | slew time [s] | peak tip [ft] | tip at t_f [ft] | settling [s] | residual RMS [ft] "
              "| peak hub torque [N m] | peak beam torque [N m] | beam control energy [N² m² s] | band: residual RMS [ft] |",
              "|---" * 11 + "|"]

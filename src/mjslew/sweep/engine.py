@@ -40,6 +40,9 @@ class ProcessPool:
             raise ScenarioError(f"--workers = {workers!r}: must be >= 1")
         self.name = f"process pool, {self.workers} worker(s)"
 
+    def connect(self) -> None:
+        """Nothing to connect to (the pool starts with the first point)."""
+
     def map(self, tasks):
         """Yield rows as points finish (any order)."""
         import multiprocessing as mp
@@ -56,8 +59,8 @@ class ProcessPool:
                 try:
                     row = f.result()
                 except BrokenProcessPool:
-                    raise OutputError("sweep: a worker process died (killed, or out of memory); every "
-                                      "finished row is kept in results.jsonl: run the same command to "
+                    raise OutputError("sweep: a worker process died (killed, or out of memory); the rows "
+                                      "finished before it are in results.jsonl: run the same command to "
                                       "resume") from None
                 yield row
         finally:
@@ -81,8 +84,19 @@ class DaskCluster:
             raise ValueError("give exactly one of address, local")
         if local is not None and int(local) < 1:
             raise ScenarioError(f"--dask-local = {local!r}: must be >= 1 worker")
+        if address is not None:
+            import re
+            if not re.fullmatch(r"((tcp|tls|ucx|inproc)://)?[A-Za-z0-9_.\-\[\]:]+:\d+", address or ""):
+                raise ScenarioError(f"--scheduler {address!r}: not a Dask scheduler address; expected "
+                                    "tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786)")
         self.address, self.local = address, local
         self.name = f"Dask scheduler {address}" if address else f"Dask LocalCluster, {local} worker(s)"
+        self._open = None
+
+    def connect(self) -> None:
+        """Open the client (and the LocalCluster) now, so a bad address fails before any output."""
+        if self._open is None:
+            self._open = self._client()
 
     def _client(self):
         try:
@@ -91,10 +105,10 @@ class DaskCluster:
             raise ScenarioError("Dask executor: dask.distributed is not installed "
                                 "(pip install 'mjslew[dist]')") from None
         import logging
-        if self.address:
+        if self.address is not None:
             try:
                 return Client(self.address, timeout="10s"), None
-            except (OSError, TimeoutError) as e:
+            except (OSError, TimeoutError, ValueError) as e:
                 raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({e})".splitlines()[0]) from None
         cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
                                dashboard_address=None, env=worker_env(), silence_logs=logging.ERROR)
@@ -103,7 +117,8 @@ class DaskCluster:
     def map(self, tasks):
         """Yield rows as points finish (any order); a task that raised becomes an error row."""
         from dask.distributed import as_completed
-        client, cluster = self._client()
+        self.connect()
+        (client, cluster), self._open = self._open, None
         futs = []
         try:
             futs = client.map(run_point, tasks, pure=False)
@@ -153,9 +168,9 @@ def plan(sp, out, *, retry_failed: bool = False):
     return (pts, *_todo(pts, out, retry_failed))
 
 
-def _todo(pts, out, retry_failed):
+def _todo(pts, out, retry_failed, repair=False):
     path = Path(out) / "results.jsonl"
-    latest = ResultsFile(path).latest() if path.exists() else {}
+    latest = ResultsFile(path, repair=repair).latest() if path.exists() else {}
     todo, seen = [], set()
     for p in pts:
         if p.hash in seen:
@@ -167,14 +182,37 @@ def _todo(pts, out, retry_failed):
     return todo, latest
 
 
-def _check_out(out: Path) -> None:
+def check_out(out, files=None) -> None:
+    """Refuse an output folder that is a file, holds other things, or holds another kind of sweep.
+
+    ``files`` (name -> text) are the spec files the sweep will write: a folder holding a
+    ``compare.toml`` is not a sweep's and the reverse, and a ``sweep.toml`` of a sweep with
+    another name is another sweep (rows are keyed by scenario, so mixing them would be silent).
+    """
+    out = Path(out)
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {str(out)!r}: is a file, not a directory")
-    if out.is_dir():
-        names = {p.name for p in out.iterdir()}
-        if names and not (names & set(SWEEP_FILES)):
-            raise OutputError(f"--out {str(out)!r}: holds other files and no sweep; a sweep folder "
-                              "holds sweep.toml and results.jsonl (choose a new or empty folder)")
+    if not out.is_dir():
+        return
+    names = {p.name for p in out.iterdir()}
+    if names and not (names & set(SWEEP_FILES)):
+        raise OutputError(f"--out {str(out)!r}: holds other files and no sweep; a sweep folder "
+                          "holds sweep.toml and results.jsonl (choose a new or empty folder)")
+    mine = set(files or ())
+    other = (names & {"sweep.toml", "compare.toml"}) - mine
+    if mine and other:
+        raise OutputError(f"--out {str(out)!r}: holds a {'compare' if 'compare.toml' in other else 'sweep'} "
+                          f"({sorted(other)[0]}), not this one; choose another folder")
+    if "sweep.toml" in mine and "sweep.toml" in names:
+        import tomllib
+        try:
+            old = tomllib.loads((out / "sweep.toml").read_text()).get("name")
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            old = None
+        new = tomllib.loads(files["sweep.toml"]).get("name")
+        if old is not None and old != new:
+            raise OutputError(f"--out {str(out)!r}: holds sweep {old!r}, not {new!r}; choose another folder "
+                              "(a sweep folder holds one sweep; extending its axes keeps the name)")
 
 
 class _Progress:
@@ -206,7 +244,7 @@ class _Progress:
 
 def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int | None = None,
               quiet: bool = False, keep_trajectories: bool = False, diagnostics: bool = True,
-              report: bool = True) -> Outcome:
+              report: bool = True, force: bool = False) -> Outcome:
     """Run the unfinished points of sweep ``sp`` into folder ``out``.
 
     Parameters
@@ -239,12 +277,12 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
         return None
     return execute(pts, out, plants=sp.plants, label=f"sweep {sp.name}", files={"sweep.toml": sp.to_toml()},
                    executor=executor, retry_failed=retry_failed, limit=limit, quiet=quiet,
-                   keep_trajectories=keep_trajectories, diagnostics=diagnostics, finish=finish)
+                   keep_trajectories=keep_trajectories, diagnostics=diagnostics, finish=finish, force=force)
 
 
 def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_failed: bool = False,
             limit: int | None = None, quiet: bool = False, keep_trajectories: bool = False,
-            diagnostics: bool = True, finish=None) -> Outcome:
+            diagnostics: bool = True, finish=None, force: bool = False) -> Outcome:
     """Run resolved points into ``out``: skip finished ones, append each row as it arrives.
 
     Parameters
@@ -265,22 +303,26 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
     Outcome
     """
     out = Path(out)
-    todo, latest = _todo(pts, out, retry_failed)
-    if limit is not None:
-        if limit < 1:
-            raise ScenarioError(f"--limit = {limit}: must be >= 1")
-        todo = todo[:limit]
-    _check_out(out)
+    if limit is not None and limit < 1:
+        raise ScenarioError(f"--limit = {limit}: must be >= 1")
+    check_out(out, files)
     from mjslew.io import _check_parent_writable, _locked, write_text
     _check_parent_writable(out, "--out")
     executor = executor or ProcessPool()
+    _todo(pts, out, retry_failed)                     # a malformed results.jsonl fails before any work
     with _locked(out, "--out"):
+        store = ResultsFile(out / "results.jsonl") if (out / "results.jsonl").exists() else None
+        if store is not None and store.dropped and not quiet:
+            print(f"{label}: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
+        todo, latest = _todo(pts, out, retry_failed)
+        if limit is not None:
+            todo = todo[:limit]
+        if todo:
+            executor.connect()                        # a bad scheduler fails before anything is written
         out.mkdir(parents=True, exist_ok=True)
         for name, text in files.items():
             write_text(out / name, text)
         store = ResultsFile(out / "results.jsonl")
-        if store.dropped and not quiet:
-            print(f"{label}: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
         distinct = len({p.hash for p in pts})
         running = {p.hash for p in todo}
         before = sum(1 for h in {p.hash for p in pts} if h in latest and h not in running)
@@ -289,7 +331,7 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
                   f"{len(todo)} to run on {executor.name}", file=sys.stderr)
         prog = _Progress(len(todo), before, quiet, label=label.split()[0])
         tasks = [dict(index=p.index, values=p.values, hash=p.hash, scenario=p.scenario, plants=tuple(plants),
-                      diagnostics=diagnostics, keep=keep_trajectories) for p in todo]
+                      diagnostics=diagnostics, keep=keep_trajectories, force=force) for p in todo]
         t0 = time.perf_counter()
         if tasks:
             for row in executor.map(tasks):

@@ -26,9 +26,10 @@ class ResultsFile:
         ``DIR/results.jsonl``; created when missing.
     """
 
-    def __init__(self, path):
+    def __init__(self, path, *, repair: bool = True):
         self.path = Path(path)
-        self.dropped = self._repair()
+        self.repairable = False
+        self.dropped = self._repair() if repair else 0
 
     def _repair(self) -> int:
         """Cut off a torn last line; returns how many bytes were dropped."""
@@ -53,19 +54,35 @@ class ResultsFile:
         return len(data) - good
 
     def rows(self) -> list:
-        """Every stored row, in the order written (lines that do not parse are an error)."""
+        """Every stored row, in the order written.
+
+        A line that is not a JSON object with a string ``hash`` and ``status`` is an error
+        (:class:`~mjslew.errors.OutputError`, one line naming the line), except the last line
+        when it is torn: without ``repair`` it is skipped here and cut off by the next writer.
+        """
+        from mjslew.errors import OutputError
         if not self.path.exists():
             return []
+        if not self.path.is_file():
+            raise OutputError(f"{self.path}: is not a file")
+        lines = self.path.read_bytes().split(b"\n")
+        last = max((i for i, raw in enumerate(lines) if raw.strip()), default=-1)
         out = []
-        with open(self.path, encoding="utf-8") as f:
-            for i, line in enumerate(f, 1):
-                if line.strip():
-                    try:
-                        out.append(json.loads(line))
-                    except ValueError:
-                        from mjslew.errors import OutputError
-                        raise OutputError(f"{self.path}: line {i} is not JSON; the file was edited "
-                                          "by hand? (only a torn last line is repaired)") from None
+        for i, raw in enumerate(lines, 1):
+            if not raw.strip():
+                continue
+            try:
+                row = json.loads(raw.decode("utf-8"))
+                ok = isinstance(row, dict) and isinstance(row.get("hash"), str) and isinstance(row.get("status"), str)
+            except (ValueError, UnicodeDecodeError):
+                row, ok = None, False
+            if not ok:
+                if i - 1 == last and row is None:
+                    continue                    # a torn last line: the next writer cuts it off
+                raise OutputError(f"{self.path}: line {i} is not a sweep row (a JSON object with "
+                                  "'hash' and 'status'); was the file edited by hand? (only a torn last "
+                                  "line is repaired)")
+            out.append(row)
         return out
 
     def latest(self) -> dict:

@@ -51,7 +51,9 @@ __all__ = ["SweepSpec", "Point", "builtin_names", "load", "points", "scenario_ha
            "MAX_POINTS"]
 
 MODES = ("grid", "zip", "random")
-MAX_POINTS = 100_000          # a sweep over this many points is almost surely a typo in an axis
+MAX_POINTS = 20_000           # resolving is ~1.3 ms a point: beyond this, split the sweep
+RESERVED = ("point", "hash", "status", "message", "failed_plant", "t_fail", "condition", "wall_s", "host",
+            "tf_s", "worker_peak_rss_MiB", "diagnostics_error")       # row fields an axis cannot be named
 _TOP_KEYS = {"base", "plants", "mode", "set", "axes", "random", "description", "metric", "name"}
 
 
@@ -194,6 +196,9 @@ def load(source: str) -> SweepSpec:
         if not v:
             raise ScenarioError(f"axes.{k!r}: empty axis; give at least one value")
         if all(isinstance(x, dict) for x in v):          # a compound axis: each value sets several keys
+            if k in RESERVED or k.split(".")[0] in ("linear", "mujoco", "design"):
+                raise ScenarioError(f"axes.{k!r}: a row field of that name exists; name the axis otherwise "
+                                    f"(reserved: {', '.join(RESERVED)}, linear.*, mujoco.*, design.*)")
             if "." in k:
                 raise ScenarioError(f"axes.{k!r}: a compound axis (a list of tables) needs a plain name "
                                     "without dots, e.g. method = [{...}, {...}]")
@@ -249,12 +254,23 @@ def load(source: str) -> SweepSpec:
         if len(set(lens.values())) > 1:
             raise ScenarioError("axes: mode = 'zip' needs equal-length axes, got "
                                 + ", ".join(f"{k}: {n_}" for k, n_ in lens.items()))
-    dup = set(axes) & set(ranges)
-    if dup:
-        raise ScenarioError(f"axes.{sorted(dup)[0]!r}: also in random.ranges; a key is swept one way")
+    seen = {}
+    for where, keys in ([("axes", k) for k, v in axes.items() if not all(isinstance(x, dict) for x in v)]
+                        + [(f"axes.{k}", kk) for k, v in axes.items() if all(isinstance(x, dict) for x in v)
+                           for kk in {kk for x in v for kk in x if kk != "label"}]
+                        + [("random.ranges", k) for k in ranges]
+                        + [("set", k) for k in fixed]):
+        if keys in seen:
+            raise ScenarioError(f"{where}: {keys!r} is also set by {seen[keys]}; a key is swept (or set) one way")
+        seen[keys] = where
     metric = data.get("metric", "")
     if not isinstance(metric, str):
         raise ScenarioError(f"metric = {metric!r}: must be a row key (string)")
+    if metric:
+        from mjslew.sweep.worker import metric_keys
+        known = metric_keys(plants)
+        if metric not in known:
+            raise ScenarioError(f"metric = {metric!r}: not a row metric; one of {', '.join(sorted(known))}")
     desc = data.get("description", "")
     return SweepSpec(name=str(data.get("name", name)), base=base, plants=tuple(plants), mode=mode,
                      axes=tuple((k, tuple(_freeze(x) for x in v)) for k, v in axes.items()),
@@ -302,7 +318,8 @@ def _check_key(key: str, where: str) -> None:
         last = i == len(parts) - 1
         if dataclasses.is_dataclass(tp) or tp is dict:
             if last and tp is not dict:
-                raise ScenarioError(f"{where}.{key!r}: is a table; sweep one of its keys ({key}.<key>)")
+                raise ScenarioError(f"{where}.{key!r}: is a table; sweep one of its keys ({key}.<key>); in TOML "
+                                    f"quote a dotted key: \"{key}.<key>\" = ...")
             cls = tp
         elif not last:
             raise ScenarioError(f"{where}.{key!r}: {'.'.join(parts[:i + 1])!r} is a value, not a table")
@@ -373,6 +390,7 @@ def points(spec: SweepSpec) -> list:
         raise ScenarioError(f"axes: {n} points; at most {MAX_POINTS} per sweep (split it)")
     base = scn._read_source(spec.base)
     out = []
+    resolved = set()
     for i, vals in enumerate(_value_sets(spec)):
         data = json.loads(json.dumps(base))              # deep copy of plain TOML data
         try:
@@ -390,6 +408,14 @@ def points(spec: SweepSpec) -> list:
         except ScenarioError as e:
             what = ", ".join(f"{k} = {_show(v)}" for k, v in vals.items())
             raise ScenarioError(f"sweep point {i} ({what}): {e}") from None
+        if s.controller is not None and s.controller.kind not in resolved:
+            from mjslew.controllers import resolve
+            try:
+                resolve(s.controller.kind)
+            except ScenarioError as e:
+                what = ", ".join(f"{k} = {_show(v)}" for k, v in vals.items())
+                raise ScenarioError(f"sweep point {i} ({what}): {e}") from None
+            resolved.add(s.controller.kind)
         out.append(Point(index=i, values={k: (_compound_label(v) if isinstance(v, dict) else _thaw(v))
                                           for k, v in vals.items()}, scenario=s,
                          hash=scenario_hash(s)))

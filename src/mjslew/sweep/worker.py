@@ -44,6 +44,21 @@ def _finite(x):
     return x
 
 
+_PLANT_METRICS = ("max_abs_tip_ft", "tip_at_tf_ft", "tip_at_t1_ft", "residual_tip_rms_m", "residual_tip_rms_ft",
+                  "observer_tip_error_at_t1_m", "observer_tip_error_at_tf_m", "settling_time_s",
+                  "control_energy_beam_N2m2s", "control_energy_hub_N2m2s", "wall_s", "peak_hub_torque_Nm",
+                  "peak_beam_torque_Nm")
+
+
+def metric_keys(plants) -> set:
+    """Every numeric row column a report can colour by, for these plants."""
+    from mjslew.analysis.spillover import ROW_KEYS
+    out = {f"{p}.{k}" for p in plants for k in _PLANT_METRICS} | {"wall_s", "tf_s", "design.alpha", "design.beta"}
+    if len(plants) == 2:
+        out.add("tip_nrmse")
+    return out | {k for k in ROW_KEYS if k not in ("residual_energy_qvel", "predicted_stable_post")}
+
+
 def row_metrics(summary: dict, plants) -> dict:
     """Flatten a run summary into the row's metric columns (``"<plant>.<metric>"``, SI unless _ft)."""
     out = {}
@@ -111,7 +126,8 @@ def run_point(task: dict) -> dict:
     task : dict
         ``index`` (int), ``values`` (swept dotted key -> value), ``hash`` (scenario hash),
         ``scenario`` (:class:`~mjslew.scenario.Scenario`), ``plants`` (tuple of plant names),
-        ``diagnostics`` (bool: spillover diagnostics on the truth plant), ``keep`` (bool: return
+        ``diagnostics`` (bool: spillover diagnostics on the truth plant), ``force`` (bool: lift the
+        soft resource limits, ``mjslew sweep --force``), ``keep`` (bool: return
         the sampled tip and time arrays for an npz written by the client).
 
     Returns
@@ -131,7 +147,7 @@ def run_point(task: dict) -> dict:
     plants = tuple(task["plants"])
     arrays = None
     try:
-        res = run(task["scenario"], plants, quiet=True, failures="record",
+        res = run(task["scenario"], plants, quiet=True, failures="record", force=bool(task.get("force")),
                   keep_qpos=bool(task.get("diagnostics", True)) and "mujoco" in plants)
         row.update(row_metrics(res.summary, plants))
         from mjslew import maneuvers
