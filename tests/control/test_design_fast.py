@@ -199,3 +199,47 @@ def test_design_sweep_reuses_the_plant_model():
     d2 = cp.design(scenario.load("paper-fig6", ["compensator.alpha=6.0"]))
     assert d1.model.qm is d2.model.qm
     assert not np.allclose(d1.K_C_bar, d2.K_C_bar)      # and the controller did change
+
+
+def test_tableau_is_scipys_element_for_element():
+    # dop853_tableau is written out so that a design does not import scipy.integrate; a
+    # mistyped coefficient would still give a convergent but different method, so compare
+    # exactly (parsed literals, no arithmetic: equality is the right test here)
+    from scipy.integrate import DOP853
+    from mjslew.control import dop853_tableau as T
+    assert T.N_STAGES == DOP853.n_stages and T.ERROR_ESTIMATOR_ORDER == DOP853.error_estimator_order
+    for name in ("A", "B", "C", "E3", "E5", "D", "A_EXTRA", "C_EXTRA"):
+        ours, theirs = getattr(T, name), np.asarray(getattr(DOP853, name), dtype=float)
+        assert ours.shape == theirs.shape and np.array_equal(ours, theirs), name
+
+
+@pytest.mark.parametrize("n", [1, 3, 4, 5, 8, 10])
+def test_blocked_rhs_equals_the_riccati_form(n):
+    # the register-blocked right-hand side (blocks of 4 plus a remainder) against the form
+    # sigma (Q + X G + G^T X - X M X) in NumPy, for sizes with and without a remainder;
+    # 1e-12 of the scale: a few ulps of n-term sums (a wrong index or block edge is O(1))
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, n)); X = X + X.T
+    G0, G1, G2 = (rng.normal(size=(n, n)) for _ in range(3))
+    Q = rng.normal(size=(n, n)); Q = Q + Q.T
+    M = rng.normal(size=(n, n)); M = M @ M.T
+    om_dot, t_z, t, sigma = 0.7, 0.2, 1.3, -1.0
+    iu = np.triu_indices(n)
+    out = np.empty(len(iu[0]))
+    scratch = [np.empty((n, n)) for _ in range(4)]
+    dop853._rhs(t, X[iu], out, n, G0, G1, G2, Q, M, sigma, om_dot, t_z, *scratch)
+    Om = om_dot * (t - t_z)
+    G = G0 + Om * G1 + Om**2 * G2
+    ref = sigma * (Q + X @ G + G.T @ X - X @ M @ X)
+    assert np.max(np.abs(out - ref[iu])) < 1e-12 * np.max(np.abs(ref))
+
+
+def test_unpack_restores_symmetric_matrices_in_either_order():
+    rng = np.random.default_rng(0)
+    n, k = 5, 7
+    Xs = rng.normal(size=(k, n, n)); Xs = Xs + Xs.transpose(0, 2, 1)
+    iu = np.triu_indices(n)
+    Y = np.stack([X[iu] for X in Xs])
+    assert np.array_equal(dop853.unpack(Y, n, False), Xs)          # a copy, no arithmetic
+    assert np.array_equal(dop853.unpack(Y, n, True), Xs[::-1])
+    assert dop853.unpack(Y, n, True).flags.c_contiguous

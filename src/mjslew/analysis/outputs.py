@@ -10,7 +10,7 @@ __all__ = ["write_run_outputs"]
 
 def write_run_outputs(res, out):
     """Trajectories, summary.json and PNG plots of a run; every file written atomically."""
-    from mjslew.analysis import plots
+    from mjslew.analysis import pngplot               # Pillow, not matplotlib: ~50 ms, not ~0.6 s
     from mjslew.io import write_json
     from mjslew.maneuvers import from_scenario
     out.mkdir(parents=True, exist_ok=True)
@@ -21,8 +21,8 @@ def write_run_outputs(res, out):
         _fault_injection("write")
     m = res.scenario.maneuver
     title = f"{res.scenario.name}: {m.angle_deg:g} deg {m.kind} slew, c = {m.accel:.3g} rad/s^2"
-    plots.save(plots.tip_plot(res.trajectories, t1=t1, tf=man.tf, title=title), out / "tip.png")
-    plots.save(plots.hub_plot(res.trajectories, t1=t1, tf=man.tf, title=title), out / "hub.png")
+    pngplot.tip_png(out / "tip.png", res.trajectories, t1=t1, tf=man.tf, title=title)
+    pngplot.hub_png(out / "hub.png", res.trajectories, t1=t1, tf=man.tf, title=title)
     write_json(out / "summary.json", {"scenario": res.scenario.name, "t1_s": t1, "tf_s": man.tf,
                                       **res.summary})
 

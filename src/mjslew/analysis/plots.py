@@ -1,15 +1,16 @@
-"""Matplotlib figures (Agg backend; files only, never a window)."""
+"""Matplotlib figures (Agg canvas; files only, never a window).
+
+Figures are made as ``matplotlib.figure.Figure`` on an Agg canvas, not through pyplot: no
+global figure manager, no backend selection, and matplotlib is imported only when a figure
+is drawn (the per-run tip/hub plots use :mod:`mjslew.analysis.pngplot` instead).
+"""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from mjslew.io import atomic_path  # noqa: E402
-from mjslew.units import m_to_ft  # noqa: E402
+from mjslew.io import atomic_path
+from mjslew.units import m_to_ft
 
 __all__ = ["tip_plot", "hub_plot", "tip_angle_plot", "validity_plot", "save"]
 
@@ -17,8 +18,17 @@ COLORS = {"linear": "tab:blue", "mujoco": "tab:red"}
 STYLE = {"linear": "--", "mujoco": "-"}
 
 
+def _subplots(nrows=1, *, figsize, sharex=False):
+    """A Figure on its own Agg canvas and its axes (pyplot.subplots without pyplot)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, 1, sharex=sharex)
+
+
 def save(fig, path) -> None:
-    """Write a figure as PNG (120 dpi) atomically, then close it.
+    """Write a figure as PNG (120 dpi) atomically.
 
     Parameters
     ----------
@@ -28,7 +38,6 @@ def save(fig, path) -> None:
     """
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
-    plt.close(fig)
 
 
 def _marks(ax, t1, tf):
@@ -41,7 +50,7 @@ def _marks(ax, t1, tf):
 
 def tip_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
     """Tip displacement [ft] of every plant on one axis (the paper's Figs. 2, 3, 6, 7)."""
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = _subplots(figsize=(7, 3.6))
     for name, tr in trajs.items():
         ax.plot(tr.t, m_to_ft(tr.tip), STYLE.get(name, "-"), color=COLORS.get(name), lw=1.2, label=name)
     _marks(ax, t1, tf)
@@ -55,7 +64,7 @@ def tip_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
 
 def _angle_panels(trajs: dict, angle, *, t1, tf, label, ideal_label, title):
     """Top: an angle against the commanded slew; bottom: its deviation from it."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig, (a1, a2) = _subplots(2, figsize=(7, 5), sharex=True)
     any_tr = next(iter(trajs.values()))
     a1.plot(any_tr.t, np.degrees(any_tr.theta0), color="0.5", lw=3, alpha=0.4, label=ideal_label)
     for name, tr in trajs.items():
@@ -90,7 +99,7 @@ def validity_plot(rows: list, *, L: float, targets=((0.02, 0.01), (0.1, 0.02))):
     e = np.array([r["tip_nrmse"] for r in rows])
     pk = np.array([r["mujoco_max_abs_tip_m"] for r in rows]) / L
     pl = np.array([r["linear_max_abs_tip_m"] for r in rows]) / L
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
+    fig, (a1, a2) = _subplots(2, figsize=(6.5, 6), sharex=True)
     a1.loglog(c, 100 * e, "o-", color="k")
     for tc, tv in targets:
         a1.plot([tc], [100 * tv], "v", color="tab:green", ms=9, label=f"target at c = {tc}")

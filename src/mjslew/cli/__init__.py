@@ -23,6 +23,7 @@ from mjslew.errors import MjslewError  # noqa: E402
 __all__ = ["main", "build_parser"]
 
 _COMMANDS = (scenarios, modes, model, run, render, validity, figures, design, sweep, compare)
+_NO_GL = ("run",)          # commands that never render: MuJoCo's GL (glfw, ~0.1 s) is not loaded
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,11 +45,23 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _skip_gl(command: str) -> None:
+    """A process started for a command that never renders does not load MuJoCo's GL context
+    (``import mujoco`` loads glfw unless ``MUJOCO_GL=disable``): only from the command line
+    (``main()`` without ``argv``, a process of one command), only if the user chose no
+    backend and MuJoCo is not loaded yet."""
+    import os
+    if command in _NO_GL and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "disable"
+
+
 def main(argv=None) -> int:
     """Entry point of the ``mjslew`` command; returns the exit code (2: user error)."""
     import warnings
     parser = build_parser()
     args = parser.parse_args(argv)
+    if argv is None:
+        _skip_gl(args.command)
     prev = signal.getsignal(signal.SIGTERM)
     try:
         signal.signal(signal.SIGTERM, _on_sigterm)

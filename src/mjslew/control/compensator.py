@@ -553,7 +553,8 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
                          P_i=P_start, beta=beta, t_eval=t, P_bar=P_bar0, method=integrator)
     # Eq. (36), with the printed factor 1/2
     # (n_t, n_E, m) as one 2-D product; scaling by -1/2 first is exact (a power of 2)
-    np.matmul(P.X.reshape(-1, model.n_E), -0.5 * model.C_E.T, out=K_E.reshape(-1, model.m))
+    # (C-ordered right factor: OpenBLAS's plain NN kernel, measured ~1.5x faster than NT here)
+    np.matmul(P.X.reshape(-1, model.n_E), np.ascontiguousarray(-0.5 * model.C_E.T), out=K_E.reshape(-1, model.m))
     # Eq. (3a): finite-time LQR for v_t, end condition the algebraic solution.
     # rigid_translation_A is affine in Omega0' and quadratic in Omega0: split into the three terms
     r0 = rigid_translation_A(0.0, Omega0_dot)

@@ -31,25 +31,26 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.integrate import DOP853 as _SCIPY_DOP853
 
-__all__ = ["integrate", "STATUS_OK", "STATUS_STEP_TOO_SMALL"]
+from mjslew.control import dop853_tableau as _T
+
+__all__ = ["integrate", "unpack", "STATUS_OK", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = -1
 
-# scipy's tableau (module-level arrays are compiled in as constants)
-_N_STAGES = int(_SCIPY_DOP853.n_stages)                      # 12
-_A = np.ascontiguousarray(_SCIPY_DOP853.A, dtype=np.float64)  # (12, 12)
-_B = np.ascontiguousarray(_SCIPY_DOP853.B, dtype=np.float64)  # (12,)
-_C = np.ascontiguousarray(_SCIPY_DOP853.C, dtype=np.float64)  # (12,)
-_E3 = np.ascontiguousarray(_SCIPY_DOP853.E3, dtype=np.float64)  # (13,)
-_E5 = np.ascontiguousarray(_SCIPY_DOP853.E5, dtype=np.float64)  # (13,)
-_D = np.ascontiguousarray(_SCIPY_DOP853.D, dtype=np.float64)  # (4, 16) dense-output coefficients
-_A_EXTRA = np.ascontiguousarray(_SCIPY_DOP853.A_EXTRA, dtype=np.float64)  # (3, 16)
-_C_EXTRA = np.ascontiguousarray(_SCIPY_DOP853.C_EXTRA, dtype=np.float64)  # (3,)
+# scipy's tableau, written out in dop853_tableau (module-level arrays are compiled in as constants)
+_N_STAGES = _T.N_STAGES                                       # 12
+_A = np.ascontiguousarray(_T.A, dtype=np.float64)             # (12, 12)
+_B = np.ascontiguousarray(_T.B, dtype=np.float64)             # (12,)
+_C = np.ascontiguousarray(_T.C, dtype=np.float64)             # (12,)
+_E3 = np.ascontiguousarray(_T.E3, dtype=np.float64)           # (13,)
+_E5 = np.ascontiguousarray(_T.E5, dtype=np.float64)           # (13,)
+_D = np.ascontiguousarray(_T.D, dtype=np.float64)             # (4, 16) dense-output coefficients
+_A_EXTRA = np.ascontiguousarray(_T.A_EXTRA, dtype=np.float64)  # (3, 16)
+_C_EXTRA = np.ascontiguousarray(_T.C_EXTRA, dtype=np.float64)  # (3,)
 _N_EXT = _D.shape[1]                                          # 16 stages with the dense extras
-_ERR_EXP = -1.0 / (int(_SCIPY_DOP853.error_estimator_order) + 1)   # -1/8
+_ERR_EXP = -1.0 / (_T.ERROR_ESTIMATOR_ORDER + 1)              # -1/8
 # scipy.integrate._ivp.rk: SAFETY, MIN_FACTOR, MAX_FACTOR
 _SAFETY = 0.9
 _MIN_FACTOR = 0.2
@@ -58,7 +59,13 @@ _MAX_FACTOR = 10.0
 
 @njit(cache=True)
 def _rhs(t, y, out, n, G0, G1, G2, Q, M, sigma, om_dot, t_z, X, G, XG, XM):
-    """Packed dX/dt of the Riccati form above at time t (scratch X, G, XG, XM are (n, n))."""
+    """Packed dX/dt of the Riccati form above at time t (scratch X, G, XG, XM are (n, n)).
+
+    The products are register-blocked: four entries of a row at a time, each in its own
+    accumulator (four independent add chains instead of one), so the loop is bound by
+    throughput rather than by the latency of one serial sum.  Each entry still sums over l
+    in increasing order from 0.0, so the result is that of plain dot products bit for bit.
+    """
     Om = om_dot * (t - t_z)
     Om2 = Om * Om
     k = 0
@@ -70,8 +77,36 @@ def _rhs(t, y, out, n, G0, G1, G2, Q, M, sigma, om_dot, t_z, X, G, XG, XM):
     for i in range(n):
         for j in range(n):
             G[i, j] = G0[i, j] + Om * G1[i, j] + Om2 * G2[i, j]
+    n4 = n - n % 4
     for i in range(n):
-        for j in range(n):
+        for j in range(0, n4, 4):
+            g0 = 0.0
+            g1 = 0.0
+            g2 = 0.0
+            g3 = 0.0
+            m0 = 0.0
+            m1 = 0.0
+            m2 = 0.0
+            m3 = 0.0
+            for l in range(n):
+                x = X[i, l]
+                g0 += x * G[l, j]
+                g1 += x * G[l, j + 1]
+                g2 += x * G[l, j + 2]
+                g3 += x * G[l, j + 3]
+                m0 += x * M[l, j]
+                m1 += x * M[l, j + 1]
+                m2 += x * M[l, j + 2]
+                m3 += x * M[l, j + 3]
+            XG[i, j] = g0
+            XG[i, j + 1] = g1
+            XG[i, j + 2] = g2
+            XG[i, j + 3] = g3
+            XM[i, j] = m0
+            XM[i, j + 1] = m1
+            XM[i, j + 2] = m2
+            XM[i, j + 3] = m3
+        for j in range(n4, n):
             a = 0.0
             b = 0.0
             for l in range(n):
@@ -81,12 +116,48 @@ def _rhs(t, y, out, n, G0, G1, G2, Q, M, sigma, om_dot, t_z, X, G, XG, XM):
             XM[i, j] = b
     k = 0
     for i in range(n):
-        for j in range(i, n):
+        # row i of (X M) X, j >= i; X is symmetric, so X[l, j] is read as X[j, l] (a row)
+        j = i
+        while j + 4 <= n:
+            c0 = 0.0
+            c1 = 0.0
+            c2 = 0.0
+            c3 = 0.0
+            for l in range(n):
+                x = XM[i, l]
+                c0 += x * X[j, l]
+                c1 += x * X[j + 1, l]
+                c2 += x * X[j + 2, l]
+                c3 += x * X[j + 3, l]
+            out[k] = sigma * (Q[i, j] + XG[i, j] + XG[j, i] - c0)
+            out[k + 1] = sigma * (Q[i, j + 1] + XG[i, j + 1] + XG[j + 1, i] - c1)
+            out[k + 2] = sigma * (Q[i, j + 2] + XG[i, j + 2] + XG[j + 2, i] - c2)
+            out[k + 3] = sigma * (Q[i, j + 3] + XG[i, j + 3] + XG[j + 3, i] - c3)
+            k += 4
+            j += 4
+        while j < n:
             c = 0.0
             for l in range(n):
-                c += XM[i, l] * X[l, j]
+                c += XM[i, l] * X[j, l]
             out[k] = sigma * (Q[i, j] + XG[i, j] + XG[j, i] - c)
             k += 1
+            j += 1
+
+
+@njit(cache=True)
+def _combine(K, a, s, y, h, out, acc):
+    """out = y + (sum_{r < s} a[r] K[r]) h, r outer, i inner (independent, vectorisable); each
+    component sums over r in increasing order from 0.0 and is scaled by h after, exactly as
+    ``y[i] + h * sum(...)`` componentwise (the same bits as the scalar loop it replaces)."""
+    m = y.shape[0]
+    for i in range(m):
+        acc[i] = 0.0
+    for r in range(s):
+        c = a[r]
+        for i in range(m):
+            acc[i] += K[r, i] * c
+    for i in range(m):
+        out[i] = y[i] + acc[i] * h
 
 
 @njit(cache=True)
@@ -140,6 +211,7 @@ def integrate(G0, G1, G2, Q, M, sigma, om_dot, t_z, y0, t0, t_bound, t_eval, rto
     e5 = np.empty(m)
     e3 = np.empty(m)
     F = np.empty((7, m))
+    acc_v = np.empty(m)
     direction = 1.0 if t_bound >= t0 else -1.0
     nfev = 0
     _rhs(t0, y, f, n, G0, G1, G2, Q, M, sigma, om_dot, t_z, X, G, XG, XM)
@@ -198,18 +270,10 @@ def integrate(G0, G1, G2, Q, M, sigma, om_dot, t_z, y0, t0, t_bound, t_eval, rto
             for i in range(m):
                 K[0, i] = f[i]
             for s in range(1, _N_STAGES):
-                for i in range(m):
-                    acc = 0.0
-                    for r in range(s):
-                        acc += K[r, i] * _A[s, r]
-                    ys[i] = y[i] + acc * h
+                _combine(K, _A[s], s, y, h, ys, acc_v)
                 _rhs(t + _C[s] * h, ys, K[s], n, G0, G1, G2, Q, M, sigma, om_dot, t_z, X, G, XG, XM)
                 nfev += 1
-            for i in range(m):
-                acc = 0.0
-                for r in range(_N_STAGES):
-                    acc += K[r, i] * _B[r]
-                y_new[i] = y[i] + h * acc
+            _combine(K, _B, _N_STAGES, y, h, y_new, acc_v)
             _rhs(t + h, y_new, K[_N_STAGES], n, G0, G1, G2, Q, M, sigma, om_dot, t_z, X, G, XG, XM)
             nfev += 1
             # DOP853._estimate_error_norm
@@ -253,11 +317,7 @@ def integrate(G0, G1, G2, Q, M, sigma, om_dot, t_z, y0, t0, t_bound, t_eval, rto
         if ptr < n_eval and direction * (t_eval[ptr] - t) <= 0.0:
             for s in range(_N_STAGES + 1, _N_EXT):
                 c_row = s - _N_STAGES - 1
-                for i in range(m):
-                    acc = 0.0
-                    for r in range(s):
-                        acc += K[r, i] * _A_EXTRA[c_row, r]
-                    ys[i] = y[i] + acc * h
+                _combine(K, _A_EXTRA[c_row], s, y, h, ys, acc_v)
                 _rhs(t_old + _C_EXTRA[c_row] * h, ys, K[s], n, G0, G1, G2, Q, M, sigma, om_dot, t_z,
                      X, G, XG, XM)
                 nfev += 1
@@ -289,3 +349,22 @@ def integrate(G0, G1, G2, Q, M, sigma, om_dot, t_z, y0, t0, t_bound, t_eval, rto
             f[i] = K[_N_STAGES, i]
         if direction * (t - t_bound) >= 0.0:
             return Y, nfev, STATUS_OK, t
+
+
+@njit(cache=True)
+def unpack(Y, n, reverse):
+    """(n_eval, n (n + 1) / 2) packed upper triangles (row by row, as :func:`integrate` packs
+    them) -> (n_eval, n, n) symmetric matrices, C-contiguous; ``reverse`` flips the sample
+    order (a backward integration's output in increasing time)."""
+    n_eval = Y.shape[0]
+    X = np.empty((n_eval, n, n))
+    for p in range(n_eval):
+        row = n_eval - 1 - p if reverse else p
+        k = 0
+        for i in range(n):
+            for j in range(i, n):
+                v = Y[row, k]
+                X[p, i, j] = v
+                X[p, j, i] = v
+                k += 1
+    return X

@@ -36,7 +36,6 @@ from typing import Callable, Optional
 
 import numpy as np
 import scipy.linalg
-from scipy.integrate import solve_ivp
 
 from mjslew.errors import DesignConditionError
 
@@ -226,6 +225,7 @@ def _scale(*mats) -> float:
 
 
 def _integrate(rhs, y0, t_span, t_eval, rtol, atol):
+    from scipy.integrate import solve_ivp              # the reference path only (~0.3 s import)
     sol = solve_ivp(rhs, t_span, y0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
     if not sol.success:  # pragma: no cover - solve_ivp failure is a numerical bug, not a user error
         raise DesignConditionError("riccati", f"Riccati integration failed: {sol.message}")
@@ -316,7 +316,8 @@ def solve_control_rde(A, B, Q, R, *, t_i: float, t_h: float, S_h: np.ndarray, al
     if method == "compiled":
         Y, nfev = _integrate_compiled(A_struct, alpha, False, Q, BRB, -1.0, pk.pack(S_h), t_h, t_i,
                                       t_eval[::-1], rtol, atol)
-        X = Y[::-1][:, pk.full]
+        from mjslew.control import dop853
+        X = dop853.unpack(Y, n, True)                   # increasing time, C-contiguous (n_t, n, n)
     else:
         sol = _integrate(rhs, pk.pack(S_h), (t_h, t_i), t_eval[::-1], rtol, atol)
         X, nfev = pk.unpack(sol.y[:, ::-1]), sol.nfev
@@ -359,7 +360,8 @@ def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta
         # eq. (37a) as the shared form: G = (A + beta I)^T, so X G + G^T X = P A_b^T + A_b P
         Y, nfev = _integrate_compiled(A_struct, beta, True, Q_E, CRC, 1.0, pk.pack(P_i), t_i, t_h,
                                       t_eval, rtol, atol)
-        X = Y[:, pk.full]
+        from mjslew.control import dop853
+        X = dop853.unpack(Y, n, False)
     else:
         sol = _integrate(rhs, pk.pack(P_i), (t_i, t_h), t_eval, rtol, atol)
         X, nfev = pk.unpack(sol.y), sol.nfev

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment, minimize_scalar
 
 __all__ = [
     "unit_eigen", "match_eigenvectors", "C_a_matrix", "STC", "supremum_time_constant_of",
@@ -59,6 +58,7 @@ def match_eigenvectors(U_ref: np.ndarray, U: np.ndarray):
     min_overlap : smallest |u_ref_i^H u_i| of the matching (1 = identical directions)
     """
     O = np.abs(U_ref.conj().T @ U)
+    from scipy.optimize import linear_sum_assignment
     rows, cols = linear_sum_assignment(-O)
     order = cols[np.argsort(rows)]
     Um = U[:, order]
@@ -254,6 +254,7 @@ def optimal_alpha(scenario, *, alphas: Optional[Sequence[float]] = None, refine:
         k = int(np.searchsorted(srt, a_best))
         lo, hi = srt[max(k - 1, 0)], srt[min(k + 1, len(srt) - 1)]
         if hi > lo:
+            from scipy.optimize import minimize_scalar
             big = 10.0 * max(p for p, _ in good)
             minimize_scalar(lambda a: ev(a) if ev(a) is not None else big, bounds=(lo, hi),
                             method="bounded", options={"xatol": xatol})

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from mjslew.model.massprops import mass_properties
 
@@ -340,6 +339,7 @@ def exact_frequencies(hb: HubBeam, n_modes: int = 7) -> np.ndarray:
     """First ``n_modes`` elastic natural frequencies [rad/s] from the transcendental equation."""
     def f(beta):
         return np.linalg.det(_exact_matrix(hb, beta))
+    import scipy.optimize                             # the exact frequencies only (~0.2 s import)
     roots = []
     # roots in beta L are ~ spaced by pi; scan finely from a small positive value
     grid = np.linspace(1e-3, (n_modes + 3) * np.pi, 4000 * (n_modes + 3)) / hb.L
