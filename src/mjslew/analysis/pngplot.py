@@ -12,6 +12,7 @@ widths and font sizes in points.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import math
 from dataclasses import dataclass, field
@@ -59,6 +60,7 @@ def _px(pt: float) -> float:
     return pt * DPI / 72.0 * SUPERSAMPLE
 
 
+@functools.lru_cache(maxsize=None)
 def _font(size_pt: float):
     from PIL import ImageFont
     size = max(1, int(round(_px(size_pt))))
@@ -122,7 +124,7 @@ def _polyline(draw, px, py, color, width, style):
             on, off = (f * width for f in _DASH[style])
             s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
             fine = np.arange(0.0, s[-1], max(off / 3.0, 0.5)) if s[-1] > 0 else np.zeros(1)
-            fine = np.union1d(fine, s)                # densified so dashes start and end nearly on time
+            fine = np.sort(np.concatenate((fine, s)))  # densified so dashes start and end nearly on time
             x, y = np.interp(fine, s, x), np.interp(fine, s, y)
             seg_on = (0.5 * (fine[1:] + fine[:-1])) % (on + off) < on
             for c, d in _runs(seg_on):
@@ -216,7 +218,25 @@ def write_png(path, panels: list, *, size_in=(7.0, 3.6), xlabel: str = "t [s]") 
         if p.legend:
             _legend(draw, p.series, X, Y, (left, t0, right, t1), f_leg)
     with atomic_path(path, suffix=".png") as tmp:
-        img.reduce(S).save(tmp, format="PNG", compress_level=3)
+        _save_png(tmp, np.asarray(img.reduce(S)))
+
+
+def _save_png(path, rgb: np.ndarray) -> None:
+    """An 8-bit RGB PNG of an (H, W, 3) uint8 array (PNG spec: IHDR, one zlib IDAT with
+    filter 0 rows, IEND).  Pillow's own writer would first import its JPEG, GIF, BMP and PPM
+    plugins (~25 ms in a fresh process)."""
+    import struct
+    import zlib
+    h, w, _ = rgb.shape
+    raw = np.empty((h, 1 + 3 * w), dtype=np.uint8)
+    raw[:, 0] = 0                                     # filter type 0 (None) on every row
+    raw[:, 1:] = rgb.reshape(h, 3 * w)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+                + chunk(b"IDAT", zlib.compress(raw.tobytes(), 3)) + chunk(b"IEND", b""))
 
 
 def _legend(draw, series, X, Y, box, font):

@@ -24,8 +24,10 @@ controls are [T1, T2] = K_t(t) [v_t; v_t'] and T_r = K_r [v3; v3'].
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Optional
 
 import numpy as np
@@ -422,8 +424,18 @@ class RigidLQR:
 
 
 def _rigid_lqr(qm, c) -> RigidLQR:
-    B_t = np.vstack([np.zeros((2, 2)), qm.e1 * np.eye(2)])
-    B_r = np.array([[0.0], [qm.e2]])
+    """The rigid-body LQR of the eq. (3a)/(3b) motion; it depends on five numbers only, so a
+    sweep over the elastic compensator (alpha, beta, weights, devices) reuses it (cached,
+    arrays read-only)."""
+    return _rigid_lqr_cached(float(qm.e1), float(qm.e2), float(c.rigid_q), float(c.rigid_r),
+                             float(c.rigid_alpha))
+
+
+@functools.lru_cache(maxsize=64)
+def _rigid_lqr_cached(e1: float, e2: float, rigid_q: float, rigid_r: float, rigid_alpha: float) -> RigidLQR:
+    c = SimpleNamespace(rigid_q=rigid_q, rigid_r=rigid_r, rigid_alpha=rigid_alpha)
+    B_t = np.vstack([np.zeros((2, 2)), e1 * np.eye(2)])
+    B_r = np.array([[0.0], [e2]])
     Q_t, R_t = c.rigid_q * np.eye(4), c.rigid_r * np.eye(2)
     A_r = np.array([[0.0, 1.0], [0.0, 0.0]])      # eq. (3b)
     try:
@@ -432,8 +444,11 @@ def _rigid_lqr(qm, c) -> RigidLQR:
     except (np.linalg.LinAlgError, ValueError) as e:
         raise ScenarioError(f"compensator.rigid_q = {c.rigid_q!r}, compensator.rigid_r = {c.rigid_r!r}: "
                             f"the rigid-body Riccati equation has no finite solution ({e})") from None
-    return RigidLQR(alpha=c.rigid_alpha, B_t=B_t, B_r=B_r, S_t_bar=S_t, K_t_bar=-B_t.T @ S_t / c.rigid_r,
-                    S_r=S_r, K_r=-B_r.T @ S_r / c.rigid_r)
+    out = RigidLQR(alpha=c.rigid_alpha, B_t=B_t, B_r=B_r, S_t_bar=S_t, K_t_bar=-B_t.T @ S_t / c.rigid_r,
+                   S_r=S_r, K_r=-B_r.T @ S_r / c.rigid_r)
+    for a in (out.B_t, out.B_r, out.S_t_bar, out.K_t_bar, out.S_r, out.K_r):
+        a.setflags(write=False)                       # shared by every design that hits the cache
+    return out
 
 
 def _lerp_index(t_grid: np.ndarray, t: float):
