@@ -1,7 +1,8 @@
 """A name -> implementation table filled by the modules of one package (maneuvers, controllers).
 
 Each module of the package registers its kinds with a decorator; the table imports every
-module of the package the first time it is read, so adding a kind is adding one file.
+module of the package the first time a kind is not found in the module of its own name, so
+adding a kind is adding one file.
 """
 
 from __future__ import annotations
@@ -36,8 +37,22 @@ class Registry:
                     importlib.import_module(f"{self.package}.{info.name}")
 
     def get(self, kind: str):
-        """The implementation of ``kind``, or None."""
-        self._discover()
+        """The implementation of ``kind``, or None.
+
+        A kind that lives in the module of its own name (``"lqg"`` in ``lqg.py``, ``"bang-bang"``
+        in ``bangbang.py``) is found by importing that module alone, so a run loads only the
+        kinds it uses; anything else imports the whole package once.
+        """
+        if kind not in self._table and not self._discovered and isinstance(kind, str):
+            name = kind.replace("-", "").replace(" ", "")
+            if name.isidentifier() and name != "base":
+                try:
+                    importlib.import_module(f"{self.package}.{name}")
+                except ModuleNotFoundError as e:
+                    if e.name != f"{self.package}.{name}":
+                        raise
+        if kind not in self._table:
+            self._discover()
         return self._table.get(kind)
 
     def kinds(self) -> list:

@@ -435,8 +435,14 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     # The observer's matrices per grid point: K_E and the closed matrix M = A_EE + K_E C_E
     # (slots "KE", "AEE"), stored transposed so _matvec_t runs over contiguous memory;
     # every other matrix row-major as given
-    M = s.A_EE_stack + np.einsum("tij,jk->tik", s.K_E_stack, s.C_E)
-    Mb = s.A_EE_bar + s.K_E_bar @ s.C_E
+    cached = getattr(s, "_closed_observer", None)        # one schedule flies both plants: M once
+    if cached is None:
+        cached = (s.A_EE_stack + np.einsum("tij,jk->tik", s.K_E_stack, s.C_E), s.A_EE_bar + s.K_E_bar @ s.C_E)
+        try:
+            object.__setattr__(s, "_closed_observer", cached)
+        except (AttributeError, TypeError):           # a schedule that takes no attributes: recompute
+            pass
+    M, Mb = cached
     arrays = {
         "t": s.t, "KC": s.K_C_stack, "KE": np.transpose(s.K_E_stack, (0, 2, 1)),
         "AEE": np.transpose(M, (0, 2, 1)), "Kt": s.K_t_stack,
