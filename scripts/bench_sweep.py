@@ -40,7 +40,7 @@ def _measure(ex, pts, plants, workers):
     return wall, 60.0 * len(arrivals) / wall, steady, rss
 
 
-def sweep_bench(n: int = 16) -> dict:
+def sweep_bench(n: int = 40) -> dict:
     """Runs/min per executor and worker count; returns the table it prints."""
     out = {}
     with tempfile.TemporaryDirectory() as d:
@@ -59,4 +59,4 @@ def sweep_bench(n: int = 16) -> dict:
 
 
 if __name__ == "__main__":
-    sweep_bench(int(sys.argv[1]) if len(sys.argv) > 1 else 16)
+    sweep_bench(int(sys.argv[1]) if len(sys.argv) > 1 else 40)
