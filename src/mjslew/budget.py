@@ -108,7 +108,7 @@ def estimate_run(s, dt: float, plants, *, n_dofs: int, n_sensor_data: int, n_con
     per_step = 8 * 5
     nbytes = len(plants) * (steps * per_step + samples * per_sample)
     grid = 0
-    if s.controller is not None:
+    if s.controller is not None and s.controller.kind == "paper":   # only the paper's design has a schedule
         c = s.compensator
         grid = int(math.ceil(s.maneuver.duration / c.grid_dt)) + 2
         n_c = 2 * c.n_controlled
@@ -134,7 +134,7 @@ def check_design(s, *, force: bool = False) -> int:
 def check_run(s, est: Estimate, *, force: bool = False, stiffest_hz: float | None = None) -> None:
     """Raise :class:`ResourceError` when ``est`` exceeds a limit (``force`` lifts the soft ones)."""
     check_resolution(s, est.dt)
-    if s.controller is not None:
+    if s.controller is not None and s.controller.kind == "paper":
         check_design(s, force=force)
     if est.steps > MAX_STEPS and not force:
         dkey, dval = _duration_key(s)
