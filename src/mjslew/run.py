@@ -30,6 +30,7 @@ class RunResult:
     design: object = None       # compensator Design of a closed-loop scenario
     controller: object = None   # the Controller that flew the plants (closed loop)
     failures: dict = None       # plant name -> SimulationError, when run(..., failures="record")
+    qvel: object = None         # MuJoCo joint velocities per sample (with keep_qpos)
 
 
 def truth_chain(s):
@@ -82,7 +83,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
                               slew_s=man.duration)
     budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
     if "mujoco" in plants:
-        budget.check_wall(s, est, budget.measure_step_s(m), force=force, quiet=quiet)
+        budget.check_wall(s, est, budget.measure_step_s(getattr(chain, "sim_model", m)), force=force, quiet=quiet)
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None
@@ -117,5 +118,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None))
     if ctl is not None and callable(getattr(ctl, "summary", None)):
         sm["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
+    mj = trajs.get("mujoco")
     return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
+                     qvel=getattr(mj, "qvel", None),
                      design=getattr(ctl, "design", None), controller=ctl, failures=failed)

@@ -17,6 +17,8 @@ definitions, so comparison and plotting never care where a trajectory came from:
 * ``theta0``     (T,)    commanded hub angle [rad]
 * ``tip_est``    (T,)    closed loop only: tip deflection implied by the observer's estimate [m]
 * ``f_est``      (T, n_W/2) closed loop only: the observer's disturbance estimate f_E_hat
+* ``qvel``       (T, nv) MuJoCo plant only, when asked for (``keep_qpos``): the joint velocities
+                         at the samples [m/s, rad/s] (exact rates for the modal-energy diagnostics)
 * ``state``      (T, 6 + 2N) linear plant only, when asked for (``keep_state``): the quasimodal
                          state x = [v_t, v_t', v3, v3', v_e, v_e'] [kg^1/2 m, kg^1/2 m/s]
 """
@@ -35,7 +37,7 @@ from mjslew.io import atomic_path
 __all__ = ["Trajectory"]
 
 _ARRAYS = ("t", "hub", "hub_rate", "v_hub", "tip", "tip_angle", "sensors", "controls", "theta0")
-_OPTIONAL = ("tip_est", "f_est", "state")
+_OPTIONAL = ("tip_est", "f_est", "state", "qvel")
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,7 @@ class Trajectory:
     tip_est: Optional[np.ndarray] = None
     f_est: Optional[np.ndarray] = None
     state: Optional[np.ndarray] = None
+    qvel: Optional[np.ndarray] = None
 
     def __post_init__(self):
         T = len(self.t)
@@ -92,7 +95,7 @@ class Trajectory:
         Returns
         -------
         Trajectory
-            Optional arrays (``tip_est``, ``f_est``, ``state``) are None when the file lacks them.
+            Optional arrays (``tip_est``, ``f_est``, ``state``, ``qvel``) are None when the file lacks them.
         """
         with np.load(Path(path), allow_pickle=False) as z:
             kw = {k: z[k] for k in _ARRAYS + _OPTIONAL if k in z.files}

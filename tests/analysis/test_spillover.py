@@ -347,7 +347,11 @@ def test_diagnostics_row_of_a_short_closed_loop_run():
     res = run(s, ("mujoco",), keep_qpos=True, output_dt=ch_dt)
     row = sp.diagnostics(res)
     assert set(row) == set(sp.ROW_KEYS)
-    assert row["residual_energy_qvel"] == "exact"
+    # the run records MuJoCo's qvel at every sample; sampled every step, the rates rebuilt from
+    # qpos (Euler: qpos_{k+1} = qpos_k + dt qvel_{k+1}) are the same numbers to round-off
+    assert row["residual_energy_qvel"] == "recorded"
+    rebuilt, how = sp.qvel_from_qpos(res.qpos, ch_dt, res.chain.timestep)
+    assert how == "exact" and np.allclose(rebuilt, res.qvel, rtol=0, atol=1e-9 * np.abs(res.qvel).max())
     assert 0.0 < row["residual_energy_peak_frac"] < 1.0
     assert 0.0 < row["residual_energy_post_frac"] < 1.0
     assert row["n_modeled_modes"] == 7 and row["n_residual_modes"] == s.mujoco.links - 7

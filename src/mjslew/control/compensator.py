@@ -40,7 +40,8 @@ from mjslew.errors import DesignConditionError, ScenarioError
 
 __all__ = [
     "DesignConditionError", "ReducedModel", "reduced_model", "F_matrix", "closed_loop_matrix",
-    "Accommodation", "accommodation", "L_y_matrix", "rigid_translation_A", "RigidLQR", "HalfInterval",
+    "Accommodation", "accommodation", "L_y_matrix", "rigid_translation_A", "RigidLQR", "rigid_lqr",
+    "HalfInterval",
     "GainSchedule",
     "Design", "design", "bench_design",
 ]
@@ -423,10 +424,22 @@ class RigidLQR:
     K_r: np.ndarray           # (1, 2)
 
 
-def _rigid_lqr(qm, c) -> RigidLQR:
-    """The rigid-body LQR of the eq. (3a)/(3b) motion; it depends on five numbers only, so a
-    sweep over the elastic compensator (alpha, beta, weights, devices) reuses it (cached,
-    arrays read-only)."""
+def rigid_lqr(qm, c) -> RigidLQR:
+    """The rigid-body LQR of the eq. (3a)/(3b) motion at Omega0 = 0 (also the LQG baseline's).
+
+    Parameters
+    ----------
+    qm : mjslew.model.quasimodal.Quasimodal
+        Gives e1, e2 (eqs. 1a, 1b).
+    c : mjslew.scenario.Compensator
+        Gives rigid_q, rigid_r, rigid_alpha [1/s].
+
+    Returns
+    -------
+    RigidLQR
+        It depends on those five numbers only, so a sweep over the elastic compensator (alpha,
+        beta, weights, devices) reuses it (cached, arrays read-only).
+    """
     return _rigid_lqr_cached(float(qm.e1), float(qm.e2), float(c.rigid_q), float(c.rigid_r),
                              float(c.rigid_alpha))
 
@@ -876,7 +889,7 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
     P_bar0 = _are_or_raise(filter_are, "observability", "sensors.positions, compensator.disturbance_modes",
                            model.A_EE(0.0), model.C_E, Q_E, beta=beta)
     K_E_bar = -0.5 * P_bar0 @ model.C_E.T                   # eq. (70a)
-    rigid = _rigid_lqr(model.qm, c)
+    rigid = rigid_lqr(model.qm, c)
     # Sec. VI first: it depends only on the quasi-constant gains, and failing conditions
     # (52)/(58)/(61) should fail fast.  F_0 has Omega0 = 0, so Sec. VI is the same on both
     # half-intervals (only f_E changes sign with Omega0'): one Accommodation serves both.

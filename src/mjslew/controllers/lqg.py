@@ -26,7 +26,7 @@ is ignored), and is discretised exactly at the physics step ``ctx.dt``:
   steady covariance), then u_k = K x_hat.  A predictor form would add a step of delay
   (it destabilises the paper's own design at 1 ms, see :mod:`mjslew.control.runtime`).
 * **Rigid body**: the paper's rigid-body perturbation LQR, time-invariant part (its
-  Omega0 = 0 algebraic gains K_t_bar, K_r; :func:`mjslew.control.compensator._rigid_lqr`):
+  Omega0 = 0 algebraic gains K_t_bar, K_r; :func:`mjslew.control.compensator.rigid_lqr`):
   [T1, T2] = K_t_bar [v_t; v_t'], T_r = K_r [v3; v3'] with v3 from the hub angle minus the
   estimated elastic part E3^T v_hat, T3 = T_r - sum T_e.  At Omega0 = 0 the rigid motion
   does not depend on the elastic states (A0 is block triangular), so the rigid loop
@@ -207,7 +207,7 @@ def design_lqg(scenario, dt: float, *, maneuver=None, qm=None) -> LQGDesign:
         For a bad ``controller.params`` entry or missing devices; :class:`DesignConditionError`
         when a discrete Riccati equation has no stabilising solution.
     """
-    from mjslew.control.compensator import _rigid_lqr
+    from mjslew.control.compensator import rigid_lqr
     from mjslew.model import quasimodal
     from mjslew.plants.linear import LinearPlant
     t_start = time.perf_counter()
@@ -279,7 +279,7 @@ def design_lqg(scenario, dt: float, *, maneuver=None, qm=None) -> LQGDesign:
                                    f"solution ({e}); check sensors.positions, controller.params") from None
     P = 0.5 * (P + P.T)
     Mg = np.linalg.solve(C @ P @ C.T + Rv, C @ P).T        # P C^T (C P C^T + R)^-1
-    rig = _rigid_lqr(qm, c)
+    rig = rigid_lqr(qm, c)
     d = LQGDesign(dt=dt, alpha=alpha, q=q, r=r, qn=qn, rn=rn, rn_rate=rn_rate, N=N, n_ctrl=nc, p=p,
                   A=A, B=B, C=C, Ad=Ad, Bd=Bd, Ad_C=Ad_C, Bd_C=Bd_C, Qd=Qd, Nd=Nd, Rd=Rd, S=S, K_C=K_C,
                   K=K, G=G, Qw=Qw, Rv=Rv, P=P, M=Mg, K_t=rig.K_t_bar, K_r=rig.K_r, e1=qm.e1, e2=qm.e2,

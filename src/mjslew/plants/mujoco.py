@@ -284,7 +284,7 @@ def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
     S, U = H[:, :nsd], H[:, nsd:nsd + nu]
     Q, V = H[:, nsd + nu:nsd + nu + nq], H[:, nsd + nu + nq:]
     traj = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall)
-    return (traj, Q) if keep_qpos else traj
+    return (replace(traj, qvel=V.copy()), Q) if keep_qpos else traj
 
 
 def _trajectory(chain, man, grid, S, U, Q, V, sm, *, scenario, wall, extra_meta=None):
@@ -427,7 +427,8 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     Q, V = H[:, -(nq + nv):-nv], H[:, -nv:]
     traj = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall,
                        extra_meta={"closed_loop": True, "compiled_callback": bool(compiled)})
-    traj = replace(traj, tip_est=est.get("tip_est"), f_est=est.get("f_est"))
+    traj = replace(traj, tip_est=est.get("tip_est"), f_est=est.get("f_est"),
+                   qvel=V.copy() if keep_qpos else None)
     return (traj, Q) if keep_qpos else traj
 
 

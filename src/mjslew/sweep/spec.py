@@ -144,7 +144,7 @@ def _read(source: str) -> tuple:
         raise ScenarioError(f"sweep = {source!r}: not a built-in sweep ({', '.join(builtin_names())}) "
                             "and not a TOML file")
     try:
-        return p.stem, p.read_bytes().decode("utf-8")
+        return p.stem, p.read_bytes().decode("utf-8-sig")       # a BOM (Windows editors) is not TOML
     except UnicodeDecodeError:
         raise ScenarioError(f"sweep = {source!r}: not UTF-8 text; TOML files must be UTF-8") from None
     except OSError as e:
