@@ -11,6 +11,7 @@ overrides win over it.  For example::
 
 from __future__ import annotations
 
+from mjslew.errors import MjslewError
 from mjslew.cli.common import UserError, add_force, run_or_fail
 
 COMPARE_SYNTAX = "NAME_OR_TOML [KEY=VALUE ...] in one quoted word"
@@ -80,7 +81,9 @@ def _sides(args):
         except scn.ScenarioError as e:
             if args.compare is None:
                 raise
-            raise UserError(f"--compare {text!r}: {e}") from None
+            side = "A" if text == args.compare[0] else "B"
+            blame = f" (with --set {' '.join(sets)})" if sets and not own else ""
+            raise UserError(f"--compare {text!r} (side {side}){blame}: {e}") from None
         out.append((text, s))
     return out
 
@@ -141,7 +144,14 @@ def cmd_render(args):
     from mjslew.units import m_to_ft
     rd.check_gl(args.width, args.height)            # fail on the GL backend before simulating
     with output_file(args.out) as tmp:
-        flown = [(label, s, *_fly(s, args)) for label, s in sides]
+        flown = []
+        for i, (label, s) in enumerate(sides):
+            try:
+                flown.append((label, s, *_fly(s, args)))
+            except MjslewError as e:
+                if args.compare is None:
+                    raise
+                raise UserError(f"--compare {label!r} (side {'AB'[i]}): {e}") from None
         # one factor and one tip axis for every panel: the largest peak (relative to its beam length)
         ratio = max(rd.peak_tip(res.trajectories["mujoco"], lin) / s.beam.length
                     for _, s, res, lin, _ in flown)
