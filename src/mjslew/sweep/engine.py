@@ -204,7 +204,7 @@ def check_out(out, files=None) -> None:
         raise OutputError(f"--out {str(out)!r}: holds a {'compare' if 'compare.toml' in other else 'sweep'} "
                           f"({sorted(other)[0]}), not this one; choose another folder")
     if "sweep.toml" in mine and "sweep.toml" in names:
-        import tomllib
+        from mjslew.sweep.spec import tomllib
         try:
             old = tomllib.loads((out / "sweep.toml").read_text()).get("name")
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
