@@ -28,27 +28,20 @@ class ResultsFile:
 
     def __init__(self, path, *, repair: bool = True):
         self.path = Path(path)
-        self.repairable = False
         self.dropped = self._repair() if repair else 0
 
     def _repair(self) -> int:
-        """Cut off a torn last line; returns how many bytes were dropped."""
+        """Cut off a torn last line (and end a complete one with its newline); returns the bytes dropped."""
         if not self.path.exists():
             return 0
         data = self.path.read_bytes()
-        good = len(data)
-        if data and not data.endswith(b"\n"):
-            good = data.rfind(b"\n") + 1
-        else:                                          # a complete last line that does not parse
-            start = data.rfind(b"\n", 0, max(len(data) - 1, 0)) + 1
-            if data[start:].strip():
-                try:
-                    json.loads(data[start:])
-                except ValueError:
-                    good = start
-        if good < len(data):
+        good = _torn_tail(data)
+        if good < len(data) or (data and not data.endswith(b"\n")):
             with open(self.path, "r+b") as f:
                 f.truncate(good)
+                if good and not data[:good].endswith(b"\n"):
+                    f.seek(good)
+                    f.write(b"\n")                    # a whole row that lost only its newline
                 f.flush()
                 os.fsync(f.fileno())
         return len(data) - good
@@ -57,28 +50,23 @@ class ResultsFile:
         """Every stored row, in the order written.
 
         A line that is not a JSON object with a string ``hash`` and ``status`` is an error
-        (:class:`~mjslew.errors.OutputError`, one line naming the line), except the last line
-        when it is torn: without ``repair`` it is skipped here and cut off by the next writer.
+        (:class:`~mjslew.errors.OutputError`, one line naming the line), except a torn last
+        line (:func:`_torn_tail`): without ``repair`` it is skipped here and cut off by the next
+        writer.
         """
         from mjslew.errors import OutputError
         if not self.path.exists():
             return []
         if not self.path.is_file():
             raise OutputError(f"{self.path}: is not a file")
-        lines = self.path.read_bytes().split(b"\n")
-        last = max((i for i, raw in enumerate(lines) if raw.strip()), default=-1)
+        data = self.path.read_bytes()
         out = []
-        for i, raw in enumerate(lines, 1):
+        for i, raw in enumerate(data[:_torn_tail(data)].split(b"\n"), 1):
             if not raw.strip():
                 continue
-            try:
-                row = json.loads(raw.decode("utf-8"))
-                ok = isinstance(row, dict) and isinstance(row.get("hash"), str) and isinstance(row.get("status"), str)
-            except (ValueError, UnicodeDecodeError):
-                row, ok = None, False
-            if not ok:
-                if i - 1 == last and row is None:
-                    continue                    # a torn last line: the next writer cuts it off
+            row = _parse(raw)
+            if not (isinstance(row, dict) and isinstance(row.get("hash"), str)
+                    and isinstance(row.get("status"), str)):
                 raise OutputError(f"{self.path}: line {i} is not a sweep row (a JSON object with "
                                   "'hash' and 'status'); was the file edited by hand? (only a torn last "
                                   "line is repaired)")
@@ -96,6 +84,24 @@ class ResultsFile:
             f.write(line)
             f.flush()
             os.fsync(f.fileno())
+
+
+def _parse(raw: bytes):
+    """A line's JSON value, or None when it is not JSON (or not UTF-8)."""
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError):
+        return None
+
+
+def _torn_tail(data: bytes) -> int:
+    """Where the intact part of a results file ends: before its last non-empty line when that
+    line does not parse (a write cut short by a kill), else at the end."""
+    body = data.rstrip(b"\n")
+    start = body.rfind(b"\n") + 1
+    if body[start:].strip() and _parse(body[start:]) is None:
+        return start
+    return len(data)
 
 
 def table(rows: list) -> dict:
