@@ -438,10 +438,7 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     cached = getattr(s, "_closed_observer", None)        # one schedule flies both plants: M once
     if cached is None:
         cached = (s.A_EE_stack + np.einsum("tij,jk->tik", s.K_E_stack, s.C_E), s.A_EE_bar + s.K_E_bar @ s.C_E)
-        try:
-            object.__setattr__(s, "_closed_observer", cached)
-        except (AttributeError, TypeError):           # a schedule that takes no attributes: recompute
-            pass
+        object.__setattr__(s, "_closed_observer", cached)   # GainSchedule is frozen, not slotted
     M, Mb = cached
     arrays = {
         "t": s.t, "KC": s.K_C_stack, "KE": np.transpose(s.K_E_stack, (0, 2, 1)),

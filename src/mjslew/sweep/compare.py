@@ -73,16 +73,13 @@ def points(source: str, overrides=(), methods=None, band: float = 0.1) -> list:
     if not (0.0 <= band <= 0.5):
         raise ScenarioError(f"--band = {band!r}: must lie in [0, 0.5] (a relative error of beam.EI)")
     base = scn.load(source, list(overrides))
-    if base.controller is None and any(METHODS[m][1] for m in methods):
-        base_ctl = scn.Controller()
-    else:
-        base_ctl = base.controller or scn.Controller()
+    base_ctl = base.controller or scn.Controller()      # the closed-loop methods' table
     scales = [1.0] + ([1.0 - band, 1.0 + band] if band > 0 else [])
+    import dataclasses
     out = []
     for m in methods:
         man_over, ctl = METHODS[m]
         for e in scales:
-            import dataclasses
             man = dataclasses.replace(base.maneuver, **{k: tuple(v) if isinstance(v, list) else v
                                                         for k, v in man_over.items()})
             truth = base.truth or scn.Truth()

@@ -309,12 +309,11 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
     from mjslew.io import _check_parent_writable, _locked, write_text
     _check_parent_writable(out, "--out")
     executor = executor or ProcessPool()
-    _todo(pts, out, retry_failed)                     # a malformed results.jsonl fails before any work
     with _locked(out, "--out"):
         store = ResultsFile(out / "results.jsonl") if (out / "results.jsonl").exists() else None
         if store is not None and store.dropped and not quiet:
             print(f"{label}: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
-        todo, latest = _todo(pts, out, retry_failed)
+        todo, latest = _todo(pts, out, retry_failed)    # a malformed results.jsonl fails here, before any work
         if limit is not None:
             todo = todo[:limit]
         if todo:

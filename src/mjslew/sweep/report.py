@@ -75,7 +75,7 @@ def _cell_status(r, plant: str) -> str:
     return st
 
 
-def _heatmap(ax, sp, rows, key, kx, ky, xs, ys, title, log=True, limits=None, plant=""):
+def _heatmap(ax, rows, key, kx, ky, xs, ys, title, log=True, limits=None, plant=""):
     import matplotlib.colors as mcolors
     Z = np.full((len(ys), len(xs)), np.nan)
     status = {}
@@ -159,7 +159,7 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
         for ax, (plant, key) in zip(axes[0], panels):
             title = (f"{plant}: {key.split('.', 1)[-1]}" if plant not in ("", "agreement")
                      else ("plant agreement: tip NRMSE" if plant == "agreement" else key))
-            im = _heatmap(ax, sp, rows, key, kx, ky, xs, ys, title,
+            im = _heatmap(ax, rows, key, kx, ky, xs, ys, title,
                           limits=limits if plant != "agreement" else None, plant=plant)
             fig.colorbar(im, ax=ax, shrink=0.85)
         fig.suptitle(f"sweep {sp.name}: hatched = run not ok, red frame = linearised truth plant "
