@@ -55,9 +55,29 @@ def _skip_gl(command: str) -> None:
         os.environ["MUJOCO_GL"] = "disable"
 
 
+def _gc_for_one_command(start: bool) -> None:
+    """Garbage collection tuned for a process that runs one command and exits (``main()``
+    without ``argv`` only; embedded calls keep Python's defaults).
+
+    * start: the youngest generation collects every 50 000 allocations instead of 700.
+      Importing numba, scipy and MuJoCo allocates ~10^6 objects and no cycles worth freeing;
+      the default thresholds spend ~0.15 s in ~300 collections of a paper-fig6 run.
+    * end: :func:`gc.freeze` moves every live object to the permanent generation, so the
+      interpreter's shutdown collections do not traverse them one last time (measured
+      0.3-0.5 s of a 1.8 s run).  Exit handlers (``atexit``, open files) still run as usual.
+    """
+    import gc
+    if start:
+        gc.set_threshold(50_000, 20, 20)
+    else:
+        gc.freeze()
+
+
 def main(argv=None) -> int:
     """Entry point of the ``mjslew`` command; returns the exit code (2: user error)."""
     import warnings
+    if argv is None:
+        _gc_for_one_command(start=True)
     parser = build_parser()
     args = parser.parse_args(argv)
     if argv is None:
@@ -92,4 +112,6 @@ def main(argv=None) -> int:
     finally:
         if prev is not None:
             signal.signal(signal.SIGTERM, prev)
+        if argv is None:
+            _gc_for_one_command(start=False)
     return rc or 0

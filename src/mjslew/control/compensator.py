@@ -484,12 +484,18 @@ class HalfInterval:
     S: RiccatiSolution          # controller, eq. (19)
     P: RiccatiSolution          # observer, eq. (37a)
     K_C: np.ndarray             # (n_t, p, n_C) eq. (18b)
-    K_E: np.ndarray             # (n_t, n_E, m) eq. (36)
+    C_E: np.ndarray             # (m, n_E) eq. (30), for K_E
     S_t: RiccatiSolution        # rigid translation
     K_t: np.ndarray             # (n_t, 2, 4)
     f_E_bar: np.ndarray         # (n_W/2,) the estimated disturbance -Omega0' Psi_bar components
     accommodation: Accommodation
     K_D: np.ndarray             # (p, n_W/2) eq. (60)
+
+    @functools.cached_property
+    def K_E(self) -> np.ndarray:
+        """(n_t, n_E, m) eq. (36), K_E = -P C_E^T / 2 with the printed factor 1/2 (formed on
+        first use: the compiled step builds its tables from P directly, :func:`observer_tables`)."""
+        return self.P.times(-0.5 * self.C_E, transpose=True)
 
     @property
     def max_riccati_deviation(self) -> float:
@@ -554,13 +560,14 @@ class HalfInterval:
 def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float, *, alpha, beta,
                    S_bar0, P_bar0, P_start, rigid: RigidLQR, acc: Accommodation,
                    integrator: str = "auto", out=None) -> HalfInterval:
-    """Gains of one half-interval; ``out`` = (K_C, K_E, K_t) arrays to write them into
-    (views of the schedule's stacks, so the design copies no stack), else new arrays."""
+    """Gains of one half-interval; ``out`` = (K_C, K_t) arrays to write them into (views of
+    the schedule's stacks, so the design copies no stack), else new arrays.  K_E = -P C_E^T / 2
+    (eq. 36) is formed where it is used (:attr:`HalfInterval.K_E`, :func:`observer_tables`)."""
     t = gain_grid(t_i, t_h, c.grid_dt)
     n_t = len(t)
     if out is None:
-        out = (np.empty((n_t, model.p, model.n_C)), np.empty((n_t, model.n_E, model.m)), np.empty((n_t, 2, 4)))
-    K_C, K_E, K_t = out
+        out = (np.empty((n_t, model.p, model.n_C)), np.empty((n_t, 2, 4)))
+    K_C, K_t = out
     Omega0_dot = float(bb.accel(0.5 * (t_i + t_h)))
     # Eq. (10b) on this interval: Omega0 = Omega0_dot (t - t_zero), affine
     t_zero = bb.t0 if Omega0_dot * bb.sign > 0 else bb.tf       # where Omega0 = 0 on this line
@@ -573,16 +580,12 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
     S = solve_control_rde(A_CC, model.B_C, Q, R, t_i=t_i, t_h=t_h,
                           S_h=c.S1_scale * S_bar0, alpha=alpha, t_eval=t, S_bar=S_bar0, method=integrator)
     # Eq. (18b)
-    np.matmul(-(model.B_C.T / c.r_weight), S.X, out=K_C)        # (n_t, p, n_C)
+    S.times(-(model.B_C.T / c.r_weight), out=K_C)               # (n_t, p, n_C)
     # Eq. (37a) forward from P(t_i) = P_start (P_bar_0 unless the observer continues across t_1)
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)
     A_EE = RateMatrix(e0, np.zeros_like(e0), e2, Omega0_dot, t_zero)          # eq. (28)
     P = solve_filter_rde(A_EE, model.C_E, Q_E, t_i=t_i, t_h=t_h,
                          P_i=P_start, beta=beta, t_eval=t, P_bar=P_bar0, method=integrator)
-    # Eq. (36), with the printed factor 1/2
-    # (n_t, n_E, m) as one 2-D product; scaling by -1/2 first is exact (a power of 2)
-    # (C-ordered right factor: OpenBLAS's plain NN kernel, measured ~1.5x faster than NT here)
-    np.matmul(P.X.reshape(-1, model.n_E), np.ascontiguousarray(-0.5 * model.C_E.T), out=K_E.reshape(-1, model.m))
     # Eq. (3a): finite-time LQR for v_t, end condition the algebraic solution.
     # rigid_translation_A is affine in Omega0' and quadratic in Omega0: split into the three terms
     r0 = rigid_translation_A(0.0, Omega0_dot)
@@ -591,9 +594,9 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
     S_t = solve_control_rde(A_t, rigid.B_t,
                             c.rigid_q * np.eye(4), c.rigid_r * np.eye(2), t_i=t_i, t_h=t_h,
                             S_h=rigid.S_t_bar, alpha=rigid.alpha, t_eval=t, method=integrator)
-    np.matmul(-(rigid.B_t.T / c.rigid_r), S_t.X, out=K_t)
+    S_t.times(-(rigid.B_t.T / c.rigid_r), out=K_t)
     return HalfInterval(t_i=t_i, t_h=t_h, Omega0_dot=Omega0_dot, t=t, Omega0=np.asarray(bb.rate(t), dtype=float),
-                        S=S, P=P, K_C=K_C, K_E=K_E, S_t=S_t, K_t=K_t, f_E_bar=model.f_E(Omega0_dot),
+                        S=S, P=P, K_C=K_C, C_E=model.C_E, S_t=S_t, K_t=K_t, f_E_bar=model.f_E(Omega0_dot),
                         accommodation=acc, K_D=acc.K_D)
 
 
@@ -612,8 +615,10 @@ class GainSchedule:
     """
     t: np.ndarray               # (n_t,)
     K_C_stack: np.ndarray       # (n_t, p, n_C)
-    K_E_stack: np.ndarray       # (n_t, n_E, m)
-    A_EE_stack: np.ndarray      # (n_t, n_E, n_E)
+    P_halves: tuple             # the two observer RiccatiSolutions P(t), eq. (37a), on t's halves
+    Omega0: np.ndarray          # (n_t,) eq. (10b) at t
+    A_EE_0: np.ndarray          # (n_E, n_E) A_EE(Omega0 = 0); A_EE = A_EE_0 + Omega0^2 A_EE_2 (eq. 28)
+    A_EE_2: np.ndarray          # (n_E, n_E)
     K_t_stack: np.ndarray       # (n_t, 2, 4)
     K_D_stack: np.ndarray       # (2, p, n_W/2), one per half-interval
     t_switch: np.ndarray        # (3,) [t_0, t_1, t_f]
@@ -624,6 +629,36 @@ class GainSchedule:
     K_r: np.ndarray             # (1, 2) constant
     B_E: np.ndarray             # (n_E, p) constant
     C_E: np.ndarray             # (m, n_E) constant
+
+    @functools.cached_property
+    def K_E_stack(self) -> np.ndarray:
+        """(n_t, n_E, m) eq. (36) at the grid points, -P C_E^T / 2 (formed on first use)."""
+        return np.concatenate([P.times(-0.5 * self.C_E, transpose=True) for P in self.P_halves])
+
+    @functools.cached_property
+    def A_EE_stack(self) -> np.ndarray:
+        """(n_t, n_E, n_E) eq. (28) at the grid points: A_EE depends on t only through Omega0^2."""
+        return self.A_EE_0[None] + (self.Omega0**2)[:, None, None] * self.A_EE_2[None]
+
+    def observer_tables(self, KE_T: np.ndarray, M_T: np.ndarray) -> None:
+        """Fill the compiled step's observer tables at the grid points straight from P(t):
+        ``KE_T[k] = K_E(t_k)^T = -C_E P_k / 2`` (m, n_E) and ``M_T[k] = (A_EE + K_E C_E)(t_k)^T =
+        A_EE(t_k)^T - (C_E^T C_E) P_k / 2`` (n_E, n_E) (P, C_E^T C_E symmetric), eqs. (28), (31), (36).
+
+        Parameters
+        ----------
+        KE_T : (n_t, m, n_E) C-contiguous array, written
+        M_T : (n_t, n_E, n_E) C-contiguous array, written
+        """
+        CRC = self.C_E.T @ self.C_E
+        k = 0
+        for P in self.P_halves:
+            n = len(P.t)
+            P.times(-0.5 * self.C_E, out=KE_T[k:k + n])
+            P.times(-0.5 * CRC, out=M_T[k:k + n])
+            k += n
+        M_T += self.A_EE_0.T[None]
+        M_T += (self.Omega0**2)[:, None, None] * self.A_EE_2.T[None]
 
     def _lerp(self, stack, bar, t):
         if not (self.t_switch[0] <= t < self.t_switch[2]):
@@ -902,7 +937,6 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
     n_ts = [len(gain_grid(t_i, t_h, c.grid_dt)) for t_i, t_h in bb.half_intervals]
     n_t = sum(n_ts)
     K_C_stack = np.empty((n_t, model.p, n_C))
-    K_E_stack = np.empty((n_t, model.n_E, model.m))
     K_t_stack = np.empty((n_t, 2, 4))
     halves = []
     k0 = 0
@@ -913,19 +947,17 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
         sl = slice(k0, k0 + k)
         halves.append(_half_interval(model, c, bb, t_i, t_h, alpha=alpha, beta=beta, S_bar0=S_bar0,
                                      P_bar0=P_bar0, P_start=P_start, rigid=rigid, acc=acc,
-                                     integrator=integrator, out=(K_C_stack[sl], K_E_stack[sl], K_t_stack[sl])))
+                                     integrator=integrator, out=(K_C_stack[sl], K_t_stack[sl])))
         k0 += k
     halves = tuple(halves)
-    # A_EE depends on t only through Omega0^2: build it by the affine form instead of per sample
+    # A_EE depends on t only through Omega0^2 (eq. 28): the schedule keeps the affine form
     e0, e2 = model.A_EE(0.0), model.A_EE(1.0) - model.A_EE(0.0)
-    Om2 = np.concatenate([h.Omega0**2 for h in halves])
-    A_EE_stack = np.multiply(Om2[:, None, None], e2[None], out=np.empty((n_t,) + e2.shape))
-    A_EE_stack += e0[None]
     sched = GainSchedule(
         t=np.concatenate([h.t for h in halves]),
         K_C_stack=K_C_stack,
-        K_E_stack=K_E_stack,
-        A_EE_stack=A_EE_stack,
+        P_halves=tuple(h.P for h in halves),
+        Omega0=np.concatenate([h.Omega0 for h in halves]),
+        A_EE_0=e0, A_EE_2=e2,
         K_t_stack=K_t_stack,
         K_D_stack=np.stack([h.K_D for h in halves]),
         t_switch=np.array([bb.t0, bb.t1, bb.tf]),

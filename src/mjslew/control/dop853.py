@@ -34,7 +34,7 @@ from numba import njit
 
 from mjslew.control import dop853_tableau as _T
 
-__all__ = ["integrate", "unpack", "STATUS_OK", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["integrate", "unpack", "packed_product", "STATUS_OK", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = -1
@@ -349,6 +349,51 @@ def integrate(G0, G1, G2, Q, M, sigma, om_dot, t_z, y0, t0, t_bound, t_eval, rto
             f[i] = K[_N_STAGES, i]
         if direction * (t - t_bound) >= 0.0:
             return Y, nfev, STATUS_OK, t
+
+
+@njit(cache=True)
+def packed_product(Y, n, reverse, G, transpose, out):
+    """``out[p] = G X_p`` (``transpose``: ``(G X_p)^T = X_p G^T``) for every sample X_p of
+    packed symmetric rows ``Y`` (as :func:`unpack` reads them), without unpacking the stack.
+
+    G : (r, n) C-contiguous; out : (n_eval, r, n), or (n_eval, n, r) with ``transpose``.
+    The gains of eqs. (18b) and (36) straight from the integrator's output: the design then
+    allocates (and first touches, ~0.4 ms/MB here) no (n_eval, n, n) stack.  Summation order:
+    over the inner index i ascending, one product at a time (no FMA contraction asked for).
+    """
+    n_eval = Y.shape[0]
+    r = G.shape[0]
+    X = np.empty((n, n))
+    GT = np.ascontiguousarray(G.T)                     # (n, r)
+    for p in range(n_eval):
+        row = n_eval - 1 - p if reverse else p
+        k = 0
+        for i in range(n):
+            for j in range(i, n):
+                v = Y[row, k]
+                X[i, j] = v
+                X[j, i] = v
+                k += 1
+        o = out[p]
+        if transpose:
+            # out[p, j, a] = sum_i X[j, i] G[a, i]: the inner loop runs along a row of out
+            for j in range(n):
+                for a in range(r):
+                    o[j, a] = 0.0
+                for i in range(n):
+                    x = X[j, i]
+                    for a in range(r):
+                        o[j, a] += x * GT[i, a]
+        else:
+            # out[p, a, j] = sum_i G[a, i] X[i, j]
+            for a in range(r):
+                for j in range(n):
+                    o[a, j] = 0.0
+                for i in range(n):
+                    g = G[a, i]
+                    for j in range(n):
+                        o[a, j] += g * X[i, j]
+    return out
 
 
 @njit(cache=True)

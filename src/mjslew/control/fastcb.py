@@ -432,18 +432,16 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     s = rt.sched
     if not (len(theta0) == len(omega0) == len(ff)):
         raise ValueError("theta0, omega0 and ff must have one entry per physics step")
-    # The observer's matrices per grid point: K_E and the closed matrix M = A_EE + K_E C_E
-    # (slots "KE", "AEE"), stored transposed so _matvec_t runs over contiguous memory;
-    # every other matrix row-major as given
-    cached = getattr(s, "_closed_observer", None)        # one schedule flies both plants: M once
-    if cached is None:
-        cached = (s.A_EE_stack + np.einsum("tij,jk->tik", s.K_E_stack, s.C_E), s.A_EE_bar + s.K_E_bar @ s.C_E)
-        object.__setattr__(s, "_closed_observer", cached)   # GainSchedule is frozen, not slotted
-    M, Mb = cached
+    # The observer's matrices per grid point, K_E^T and the closed matrix M^T = (A_EE + K_E C_E)^T
+    # (slots "KE", "AEE", transposed so _matvec_t runs over contiguous memory), are formed
+    # straight into F from the Riccati solution P(t) (GainSchedule.observer_tables); every
+    # other matrix is copied row-major as given
+    n_t = len(s.t)
+    tables = {"KE": (n_t, rt.m, rt.n_E), "AEE": (n_t, rt.n_E, rt.n_E)}
     arrays = {
-        "t": s.t, "KC": s.K_C_stack, "KE": np.transpose(s.K_E_stack, (0, 2, 1)),
-        "AEE": np.transpose(M, (0, 2, 1)), "Kt": s.K_t_stack,
-        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": Mb.T, "Ktb": s.K_t_bar,
+        "t": s.t, "KC": s.K_C_stack, "Kt": s.K_t_stack,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": (s.A_EE_bar + s.K_E_bar @ s.C_E).T,
+        "Ktb": s.K_t_bar,
         "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E.T, "E3": rt.E3,
         "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
@@ -452,13 +450,17 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
         "work": np.zeros(work_size(rt.m, rt.p, rt.n_C, rt.n_E) + 2),
         "th0": theta0, "om0": omega0,
     }
-    offs, chunks, pos = {}, [], 0
+    offs, pos = {}, 0
     for name in F_NAMES:
-        a = np.ascontiguousarray(arrays[name], dtype=np.float64).reshape(-1)
         offs[name] = pos
-        chunks.append(a)
-        pos += a.size
-    F = np.concatenate(chunks)
+        pos += int(np.prod(tables[name])) if name in tables else np.size(arrays[name])
+    F = np.empty(pos)
+    for name in F_NAMES:
+        if name not in tables:
+            a = np.asarray(arrays[name], dtype=np.float64).reshape(-1)
+            F[offs[name]:offs[name] + a.size] = a
+    view = {k: F[offs[k]:offs[k] + int(np.prod(sh))].reshape(sh) for k, sh in tables.items()}
+    s.observer_tables(view["KE"], view["AEE"])
     head = np.zeros(_IO + len(F_NAMES), dtype=np.int64)
     head[[I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF]] = [
         len(s.t), rt.p, rt.n_C, rt.n_O, rt.n_f, rt.n_E, rt.m, rt.m2, rt.n_est, len(ff)]

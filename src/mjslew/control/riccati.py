@@ -110,21 +110,66 @@ class _SymPacker:
         return np.moveaxis(y[self.full], -1, 0)
 
 
-@dataclass(frozen=True)
 class RiccatiSolution:
     """A Riccati DE solution sampled on a time grid.
 
     Attributes
     ----------
     t : (n_t,) increasing sample times [s]
-    X : (n_t, n, n) symmetric solution S(t) or P(t) at ``t``
+    X : (n_t, n, n) symmetric solution S(t) or P(t) at ``t``.  From the compiled
+        integrator it is unpacked on first use; :meth:`times` forms the gains from the
+        packed upper triangles either way (one arithmetic, whether X was unpacked or not)
     X_bar : (n, n) the algebraic solution it is compared with (S_bar_0 or P_bar_0)
     nfev : right-hand-side evaluations used by the integrator
     """
-    t: np.ndarray
-    X: np.ndarray
-    X_bar: np.ndarray
-    nfev: int
+
+    def __init__(self, t: np.ndarray, X_bar: np.ndarray, nfev: int, *, X: Optional[np.ndarray] = None,
+                 packed: Optional[np.ndarray] = None, reverse: bool = False):
+        if (X is None) == (packed is None):
+            raise ValueError("RiccatiSolution needs exactly one of X and packed")
+        if packed is None:                  # one arithmetic for products either way (times)
+            packed, reverse = X[(slice(None),) + np.triu_indices(X.shape[1])], False
+        self.t, self.X_bar, self.nfev = t, X_bar, nfev
+        self._X, self._packed, self._reverse = X, np.ascontiguousarray(packed), bool(reverse)
+
+    @property
+    def n(self) -> int:
+        """Order of the solution matrix."""
+        return len(self.X_bar)
+
+    @property
+    def X(self) -> np.ndarray:
+        """(n_t, n, n) S(t_k) or P(t_k), symmetric; unpacked from the integrator's rows on first use."""
+        if self._X is None:
+            from mjslew.control import dop853
+            self._X = dop853.unpack(self._packed, self.n, self._reverse)   # C-contiguous (n_t, n, n)
+        return self._X
+
+    def times(self, G: np.ndarray, *, out: Optional[np.ndarray] = None, transpose: bool = False) -> np.ndarray:
+        """``G X(t_k)`` for every sample, or ``X(t_k) G^T`` with ``transpose`` (X is symmetric).
+
+        Parameters
+        ----------
+        G : (r, n)
+        out : (n_t, r, n) (or (n_t, n, r) with ``transpose``) C-contiguous array to write, else new
+
+        Returns
+        -------
+        np.ndarray
+            ``out``.  Eq. (18b) is ``S.times(-B^T / r)``, eq. (36) ``P.times(-C_E / 2, transpose=True)``.
+        """
+        G = np.ascontiguousarray(G, dtype=np.float64)
+        r, n = G.shape
+        shape = (len(self.t), n, r) if transpose else (len(self.t), r, n)
+        if out is None:
+            out = np.empty(shape)
+        elif out.shape != shape:
+            raise ValueError(f"out has shape {out.shape}, expected {shape}")
+        from mjslew.control import dop853
+        if out.flags.c_contiguous:
+            return dop853.packed_product(self._packed, n, self._reverse, G, transpose, out)
+        out[...] = dop853.packed_product(self._packed, n, self._reverse, G, transpose, np.empty(shape))
+        return out
 
     def deviation(self) -> np.ndarray:
         """(n_t,) worst scaled entry of X(t) - X_bar (see :func:`relative_deviation`)."""
@@ -316,12 +361,10 @@ def solve_control_rde(A, B, Q, R, *, t_i: float, t_h: float, S_h: np.ndarray, al
     if method == "compiled":
         Y, nfev = _integrate_compiled(A_struct, alpha, False, Q, BRB, -1.0, pk.pack(S_h), t_h, t_i,
                                       t_eval[::-1], rtol, atol)
-        from mjslew.control import dop853
-        X = dop853.unpack(Y, n, True)                   # increasing time, C-contiguous (n_t, n, n)
-    else:
-        sol = _integrate(rhs, pk.pack(S_h), (t_h, t_i), t_eval[::-1], rtol, atol)
-        X, nfev = pk.unpack(sol.y[:, ::-1]), sol.nfev
-    return RiccatiSolution(t=t_eval, X=X, X_bar=S_h if S_bar is None else S_bar, nfev=nfev)
+        # rows in decreasing time: unpacked (reversed) on first use of .X
+        return RiccatiSolution(t_eval, S_h if S_bar is None else S_bar, nfev, packed=Y, reverse=True)
+    sol = _integrate(rhs, pk.pack(S_h), (t_h, t_i), t_eval[::-1], rtol, atol)
+    return RiccatiSolution(t_eval, S_h if S_bar is None else S_bar, sol.nfev, X=pk.unpack(sol.y[:, ::-1]))
 
 
 def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta: float = 0.0,
@@ -360,12 +403,9 @@ def solve_filter_rde(A, C, Q_E, *, t_i: float, t_h: float, P_i: np.ndarray, beta
         # eq. (37a) as the shared form: G = (A + beta I)^T, so X G + G^T X = P A_b^T + A_b P
         Y, nfev = _integrate_compiled(A_struct, beta, True, Q_E, CRC, 1.0, pk.pack(P_i), t_i, t_h,
                                       t_eval, rtol, atol)
-        from mjslew.control import dop853
-        X = dop853.unpack(Y, n, False)
-    else:
-        sol = _integrate(rhs, pk.pack(P_i), (t_i, t_h), t_eval, rtol, atol)
-        X, nfev = pk.unpack(sol.y), sol.nfev
-    return RiccatiSolution(t=t_eval, X=X, X_bar=P_i if P_bar is None else P_bar, nfev=nfev)
+        return RiccatiSolution(t_eval, P_i if P_bar is None else P_bar, nfev, packed=Y)
+    sol = _integrate(rhs, pk.pack(P_i), (t_i, t_h), t_eval, rtol, atol)
+    return RiccatiSolution(t_eval, P_i if P_bar is None else P_bar, sol.nfev, X=pk.unpack(sol.y))
 
 
 # --------------------------------------------------------------------------------------
