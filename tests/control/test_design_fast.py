@@ -243,3 +243,48 @@ def test_unpack_restores_symmetric_matrices_in_either_order():
     assert np.array_equal(dop853.unpack(Y, n, False), Xs)          # a copy, no arithmetic
     assert np.array_equal(dop853.unpack(Y, n, True), Xs[::-1])
     assert dop853.unpack(Y, n, True).flags.c_contiguous
+
+
+# ------------------------------------------------------------------ gains from packed rows
+# G X_k summed in one fixed order (dop853.packed_product) against numpy's BLAS product of the
+# unpacked X: the same n-term sums in different orders, so they agree to ~n eps of
+# |G| |X|; entries here are up to ~1e3 with n <= 10, 1e-13 of the scale is ~100x that.
+RTOL_PRODUCT = 1e-13
+
+
+@pytest.mark.parametrize("transpose", [False, True])
+def test_packed_products_equal_the_products_of_the_unpacked_solution(fig6_pair, transpose):
+    fast, ref = fig6_pair
+    for h, hr in zip(fast.intervals, ref.intervals):
+        for sol in (h.S, h.P, hr.S, hr.P):          # compiled (packed rows) and scipy (full X)
+            rng = np.random.default_rng(7)
+            G = rng.standard_normal((5, sol.n))
+            got = sol.times(G, transpose=transpose)
+            X = sol.X
+            want = np.einsum("ij,tjk->tki" if transpose else "ij,tjk->tik", G, X)
+            assert got.shape == want.shape
+            assert _scaled_diff(got, want) < RTOL_PRODUCT
+            # the same bits whether or not X was unpacked first (one arithmetic)
+            again = riccati.RiccatiSolution(sol.t, sol.X_bar, sol.nfev, X=X).times(G, transpose=transpose)
+            assert np.array_equal(got, again)
+            # a strided out array gets the same values
+            out = np.empty((got.shape[0],) + got.shape[2:] + got.shape[1:2]).transpose(0, 2, 1)
+            assert np.array_equal(sol.times(G, transpose=transpose, out=out), got)
+
+
+def test_observer_tables_are_eqs_28_31_36_at_the_grid_points(fig6_pair):
+    fast, _ = fig6_pair
+    sc, m = fast.schedule, fast.model
+    n_t = len(sc.t)
+    KE_T, M_T = np.empty((n_t, m.m, m.n_E)), np.empty((n_t, m.n_E, m.n_E))
+    sc.observer_tables(KE_T, M_T)
+    P = np.concatenate([h.P.X for h in fast.intervals])
+    K_E = -0.5 * P @ m.C_E.T                                            # eq. (36)
+    A_EE = np.stack([m.A_EE(float(w)) for w in sc.Omega0])              # eq. (28), exact per sample
+    assert _scaled_diff(np.transpose(KE_T, (0, 2, 1)), K_E) < RTOL_PRODUCT
+    assert _scaled_diff(sc.K_E_stack, K_E) < RTOL_PRODUCT
+    assert _scaled_diff(np.transpose(M_T, (0, 2, 1)), A_EE + K_E @ m.C_E) < RTOL_PRODUCT   # eq. (31)
+    assert _scaled_diff(sc.A_EE_stack, A_EE) < RTOL_PRODUCT
+    # K_E at t_1 is the second interval's first sample (t_1 is on both grids)
+    k1 = len(fast.intervals[0].t)
+    assert np.array_equal(sc.K_E_stack[k1], fast.intervals[1].K_E[0])

@@ -237,6 +237,24 @@ def test_build_cache_returns_independent_copies_and_skips_calibration(monkeypatc
     assert e.timestep == f.timestep and mjcf.to_xml(e) == mjcf.to_xml(f)
 
 
+def test_sweep_points_named_apart_share_one_compiled_chain(monkeypatch):
+    # a sweep names every point (<sweep>-0000, -0001, ...); varying only the controller must
+    # not rebuild the plant (the name once was part of the cache key: every point compiled
+    # its own chain, and a long sweep's worker grew by ~30 MiB a point past the cache size)
+    mjcf.clear_cache()
+    builds = []
+    real = mjcf._build
+    monkeypatch.setattr(mjcf, "_build", lambda *a, **k: builds.append(1) or real(*a, **k))
+    s = scenario.load("paper-fig6")
+    chains = [mjcf.build(s.replace(name=f"sweep-{i:04d}")) for i in range(3)]
+    chains.append(mjcf.build(scenario.load("paper-fig6", ["compensator.alpha=4"]).replace(name="sweep-0003")))
+    assert len(builds) == 1
+    for i, ch in enumerate(chains):
+        assert f'<mujoco model="mjslew_sweep-{i:04d}">' in mjcf.to_xml(ch)      # each keeps its name
+    mjcf.build(scenario.load("paper-fig6", ["beam.zeta=0.006"]))                # the physics differs
+    assert len(builds) == 2
+
+
 def test_passive_form_is_refused_under_implicit_integrators(paper):
     s = scenario.load("paper", ["mujoco.integrator=implicitfast"])
     assert mjcf.build(s).damping_form == "tendons"

@@ -444,10 +444,13 @@ def _calibrated(hb: HubBeam, n: int, target: np.ndarray):
     return hit[0].copy(), dict(hit[1])
 
 
-def _copy_chain(ch: Chain) -> Chain:
-    """A chain whose mutable parts (spec, both models, arrays, info) are its own."""
+def _copy_chain(ch: Chain, name: str) -> Chain:
+    """A chain whose mutable parts (spec, both models, arrays, info) are its own; its spec
+    (what :func:`to_xml` writes) carries the model name ``name``."""
     import copy
-    return replace(ch, spec=ch.spec.copy(), model=copy.copy(ch.model),
+    spec = ch.spec.copy()
+    spec.modelname = name
+    return replace(ch, spec=spec, model=copy.copy(ch.model),
                    sim_model=ch.model if ch.sim_model is None else copy.copy(ch.sim_model),
                    hinge_s=ch.hinge_s.copy(), stiffness=ch.stiffness.copy(),
                    plain_stiffness=ch.plain_stiffness.copy(), damping_matrix=ch.damping_matrix.copy(),
@@ -485,7 +488,7 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
         raise ValueError(f"damping_form = 'passive' needs mujoco.integrator = 'euler' (got {integ!r}): "
                          "an implicit integrator must see the damping inside the model")
     key = (HubBeam.from_scenario(scenario), links or scenario.mujoco.links, rule or scenario.mujoco.rule,
-           timestep, with_damping, form, tendon_factor, scenario.name, scenario.beam.zeta,
+           timestep, with_damping, form, tendon_factor, scenario.beam.zeta,
            scenario.model.n_modes, scenario.model.n_elements, scenario.mujoco.timestep, integ,
            tuple(scenario.actuators.positions), tuple(scenario.sensors.positions))
     ch = _CACHE.get(key)
@@ -497,7 +500,13 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
             _CACHE.popitem(last=False)
     else:
         _CACHE.move_to_end(key)
-    return _copy_chain(ch)
+    return _copy_chain(ch, _model_name(scenario))
+
+
+def _model_name(scenario) -> str:
+    """The MJCF model name of a scenario's chain (not part of the cache key: sweep points
+    named apart share one compiled chain)."""
+    return f"mjslew_{scenario.name}"
 
 
 def _build(scenario, *, links, rule, timestep, with_damping, form, factor) -> Chain:
@@ -523,7 +532,7 @@ def _build(scenario, *, links, rule, timestep, with_damping, form, factor) -> Ch
     if not dt:
         dt = auto_timestep(cm.omega.max(), scenario.beam.zeta if with_damping else 0.0)
     common = dict(act_s=act_s, sen_s=sen_s, dt=dt, integrator=scenario.mujoco.integrator,
-                  name=f"mjslew_{scenario.name}", factor=factor)
+                  name=_model_name(scenario), factor=factor)
     spec, hinge, an, sn = _make_spec(hb, n, k, damping=C, **common)
     model = _compile(spec)
     sim_spec, *_ = _make_spec(hb, n, k, damping=C if form == "tendons" else None,
