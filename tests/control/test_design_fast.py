@@ -276,13 +276,14 @@ def test_observer_tables_are_eqs_28_31_36_at_the_grid_points(fig6_pair):
     fast, _ = fig6_pair
     sc, m = fast.schedule, fast.model
     n_t = len(sc.t)
-    KE_T, M_T = np.empty((n_t, m.m, m.n_E)), np.empty((n_t, m.n_E, m.n_E))
-    sc.observer_tables(KE_T, M_T)
+    P_tab, M_T = np.empty((n_t, m.n_E, m.n_E)), np.empty((n_t, m.n_E, m.n_E))
+    sc.observer_tables(P_tab, M_T)
     P = np.concatenate([h.P.X for h in fast.intervals])
+    assert np.array_equal(P_tab, P)                                     # eq. (37a) as solved
     K_E = -0.5 * P @ m.C_E.T                                            # eq. (36)
     A_EE = np.stack([m.A_EE(float(w)) for w in sc.Omega0])              # eq. (28), exact per sample
-    assert _scaled_diff(np.transpose(KE_T, (0, 2, 1)), K_E) < RTOL_PRODUCT
     assert _scaled_diff(sc.K_E_stack, K_E) < RTOL_PRODUCT
+    assert np.allclose(sc.K_E_bar, -0.5 * sc.P_bar @ m.C_E.T, rtol=RTOL_PRODUCT)   # eq. (70a)
     assert _scaled_diff(np.transpose(M_T, (0, 2, 1)), A_EE + K_E @ m.C_E) < RTOL_PRODUCT   # eq. (31)
     assert _scaled_diff(sc.A_EE_stack, A_EE) < RTOL_PRODUCT
     # K_E at t_1 is the second interval's first sample (t_1 is on both grids)

@@ -624,6 +624,7 @@ class GainSchedule:
     t_switch: np.ndarray        # (3,) [t_0, t_1, t_f]
     K_C_bar: np.ndarray
     K_E_bar: np.ndarray
+    P_bar: np.ndarray           # (n_E, n_E) P_bar_0 of eq. (72): K_E_bar = -P_bar C_E^T / 2 (eq. 70a)
     A_EE_bar: np.ndarray
     K_t_bar: np.ndarray
     K_r: np.ndarray             # (1, 2) constant
@@ -640,21 +641,22 @@ class GainSchedule:
         """(n_t, n_E, n_E) eq. (28) at the grid points: A_EE depends on t only through Omega0^2."""
         return self.A_EE_0[None] + (self.Omega0**2)[:, None, None] * self.A_EE_2[None]
 
-    def observer_tables(self, KE_T: np.ndarray, M_T: np.ndarray) -> None:
+    def observer_tables(self, P_out: np.ndarray, M_T: np.ndarray) -> None:
         """Fill the compiled step's observer tables at the grid points straight from P(t):
-        ``KE_T[k] = K_E(t_k)^T = -C_E P_k / 2`` (m, n_E) and ``M_T[k] = (A_EE + K_E C_E)(t_k)^T =
-        A_EE(t_k)^T - (C_E^T C_E) P_k / 2`` (n_E, n_E) (P, C_E^T C_E symmetric), eqs. (28), (31), (36).
+        ``P_out[k] = P(t_k)`` (eq. 37a; the step applies K_E = -P C_E^T / 2 of eq. 36 as
+        P (-C_E^T y / 2)) and ``M_T[k] = (A_EE + K_E C_E)(t_k)^T = A_EE(t_k)^T - (C_E^T C_E) P_k / 2``
+        (P, C_E^T C_E symmetric), eqs. (28), (31), (36).
 
         Parameters
         ----------
-        KE_T : (n_t, m, n_E) C-contiguous array, written
+        P_out : (n_t, n_E, n_E) C-contiguous array, written
         M_T : (n_t, n_E, n_E) C-contiguous array, written
         """
         CRC = self.C_E.T @ self.C_E
         k = 0
         for P in self.P_halves:
             n = len(P.t)
-            P.times(-0.5 * self.C_E, out=KE_T[k:k + n])
+            P.unpack_into(P_out[k:k + n])
             P.times(-0.5 * CRC, out=M_T[k:k + n])
             k += n
         M_T += self.A_EE_0.T[None]
@@ -961,7 +963,7 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
         K_t_stack=K_t_stack,
         K_D_stack=np.stack([h.K_D for h in halves]),
         t_switch=np.array([bb.t0, bb.t1, bb.tf]),
-        K_C_bar=K_C_bar, K_E_bar=K_E_bar, A_EE_bar=model.A_EE(0.0), K_t_bar=rigid.K_t_bar, K_r=rigid.K_r,
+        K_C_bar=K_C_bar, K_E_bar=K_E_bar, P_bar=P_bar0, A_EE_bar=model.A_EE(0.0), K_t_bar=rigid.K_t_bar, K_r=rigid.K_r,
         B_E=model.B_E, C_E=model.C_E)
     return Design(scenario_name=scenario.name, model=model, maneuver=bb, alpha=alpha, beta=beta,
                   observer_start=observer_start,

@@ -34,7 +34,7 @@ from numba import njit
 
 from mjslew.control import dop853_tableau as _T
 
-__all__ = ["integrate", "unpack", "packed_product", "STATUS_OK", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["integrate", "unpack", "unpack_into", "packed_product", "STATUS_OK", "STATUS_STEP_TOO_SMALL"]
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = -1
@@ -401,8 +401,13 @@ def unpack(Y, n, reverse):
     """(n_eval, n (n + 1) / 2) packed upper triangles (row by row, as :func:`integrate` packs
     them) -> (n_eval, n, n) symmetric matrices, C-contiguous; ``reverse`` flips the sample
     order (a backward integration's output in increasing time)."""
+    return unpack_into(Y, n, reverse, np.empty((Y.shape[0], n, n)))
+
+
+@njit(cache=True)
+def unpack_into(Y, n, reverse, X):
+    """:func:`unpack` into a given (n_eval, n, n) array ``X``; returns X."""
     n_eval = Y.shape[0]
-    X = np.empty((n_eval, n, n))
     for p in range(n_eval):
         row = n_eval - 1 - p if reverse else p
         k = 0

@@ -48,23 +48,25 @@ _TABLE, _table_addr = global_table("mjslew_fastcb_table", _NTAB)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
  I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(19)
 _IO = 19
-# ("KE", "KEb": K_E^T; "AEE", "AEEb": the observer's closed matrix (A_EE + K_E C_E)^T; see pack)
-F_NAMES = ("t", "KC", "KE", "AEE", "Kt", "KD", "KCb", "KEb", "AEEb", "Ktb", "Kr", "BE", "CE", "E3",
+# ("PE", "PEb": the observer Riccati solution P(t) and P_bar_0 (K_E = -P C_E^T / 2 is applied as
+# P (-C_E^T y / 2), "CEh" = -C_E / 2); "AEE", "AEEb": the observer's closed matrix
+# (A_EE + K_E C_E)^T; see pack)
+F_NAMES = ("t", "KC", "PE", "AEE", "Kt", "KD", "KCb", "PEb", "AEEb", "Ktb", "Kr", "BE", "CEh", "E3",
            "eta", "yprev", "uprev", "state", "ff", "scal", "work", "th0", "om0")
 # slot in I of each float array's offset inside F (numba reads module-level ints as constants)
 O_T = _IO + 0
 O_KC = _IO + 1
-O_KE = _IO + 2
+O_PE = _IO + 2
 O_AEE = _IO + 3
 O_KT = _IO + 4
 O_KD = _IO + 5
 O_KCB = _IO + 6
-O_KEB = _IO + 7
+O_PEB = _IO + 7
 O_AEEB = _IO + 8
 O_KTB = _IO + 9
 O_KR = _IO + 10
 O_BE = _IO + 11
-O_CE = _IO + 12
+O_CEH = _IO + 12
 O_E3 = _IO + 13
 O_ETA = _IO + 14
 O_YPREV = _IO + 15
@@ -90,10 +92,10 @@ def work_size(m: int, p: int, n_C: int, n_E: int) -> int:
     (:func:`pack` adds two slots after them: the gain-schedule index of the last call and
     which of the two M^T, K_E y_m buffers holds the previous step's):
     the callback's y (6 + m) and u (3 + p), then K_C, K_t, b, g0, g1, pred, u_e, two M^T
-    and two K_E y_m (this step's and the previous one's, alternating), and K_E(t)^T
-    (m x n_E, for :func:`_lerp_mv`)."""
+    and two K_E y_m (this step's and the previous one's, alternating), P(t) (n_E x n_E, for
+    :func:`_lerp_mv`) and -C_E^T y_m / 2 (n_E)."""
     return ((6 + m) + (3 + p) + p * n_C + 8 + 4 * n_E + p + 2 * n_E * n_E + 2 * n_E
-            + n_E * m)
+            + n_E * n_E + n_E)
 
 
 @njit(cache=True)
@@ -166,8 +168,8 @@ def _lerp_mv(F, src, k, w, n_out, n_in, use_bar, bar, x, out, tmp):
 def _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint):
     """Fill F[kc] = K_C, F[ky] = K_E y_m (y_m at F[ym]), F[mm] = M^T = (A_EE + K_E C_E)^T and
     F[kt] = K_t at t (the gains interpolated linearly in the schedule); return the
-    half-interval index (or -1 outside the maneuver).  ``tmp``: scratch for K_E(t);
-    ``hint``: the slot of the last call's grid index."""
+    half-interval index (or -1 outside the maneuver).  ``tmp``: scratch for P(t) and
+    -C_E^T y_m / 2; ``hint``: the slot of the last call's grid index."""
     sc = I[O_SCAL]
     t0, t1, tf = F[_u(sc + SC_T0)], F[_u(sc + SC_T1)], F[_u(sc + SC_TF)]
     nt = I[I_NT]
@@ -203,7 +205,14 @@ def _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint):
         w = (t - F[_u(ot + k)]) / (F[_u(ot + k + 1)] - F[_u(ot + k)])
         w = min(max(w, 0.0), 1.0)
     _lerp_at(F, kc, I[O_KC], k, w, p * nC, not inside, I[O_KCB])
-    _lerp_mv(F, I[O_KE], k, w, nE, m, not inside, I[O_KEB], ym, ky, tmp)
+    # K_E(t) y_m = P(t) c, c = -C_E^T y_m / 2 (eq. 36): C_E is constant, so y_m is reduced to
+    # n_E numbers first and only the n_E x n_E P(t) is interpolated (K_E(t) has n_E x m
+    # entries: at m = 32 its table streamed 2.5 kB from memory every step, P's 0.8 kB)
+    c = tmp + nE * nE
+    for i in range(nE):
+        F[_u(c + i)] = 0.0
+    _mv_acc(F, I[O_CEH], nE, m, ym, c)
+    _lerp_mv(F, I[O_PE], k, w, nE, nE, not inside, I[O_PEB], c, ky, tmp)
     _lerp_at(F, mm, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
     _lerp_at(F, kt, I[O_KT], k, w, 8, not inside, I[O_KTB])
     if not inside:
@@ -215,7 +224,7 @@ def _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint):
 def _scratch(I):
     """Offsets in F of the scratch arrays of :func:`step_y` (the order of :func:`work_size`):
     the callback's y and u, K_C, K_t, b, g0, g1, pred, u_e, the two M^T buffers, the two
-    K_E y_m buffers, K_E(t)^T, the schedule-index hint and the buffer parity."""
+    K_E y_m buffers, P(t) and -C_E^T y_m / 2, the schedule-index hint and the buffer parity."""
     p, nC, nE, m = I[I_P], I[I_NC], I[I_NE], I[I_M]
     yf = I[O_WORK]
     uu = yf + 6 + m
@@ -229,7 +238,7 @@ def _scratch(I):
     mbuf = ue + p
     kybuf = mbuf + 2 * nE * nE
     tmp = kybuf + 2 * nE
-    hint = tmp + nE * m
+    hint = tmp + nE * nE + nE
     return yf, uu, kc, kt, b, g0, g1, pred, ue, mbuf, kybuf, tmp, hint, hint + 1
 
 
@@ -432,17 +441,17 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     s = rt.sched
     if not (len(theta0) == len(omega0) == len(ff)):
         raise ValueError("theta0, omega0 and ff must have one entry per physics step")
-    # The observer's matrices per grid point, K_E^T and the closed matrix M^T = (A_EE + K_E C_E)^T
-    # (slots "KE", "AEE", transposed so _matvec_t runs over contiguous memory), are formed
-    # straight into F from the Riccati solution P(t) (GainSchedule.observer_tables); every
-    # other matrix is copied row-major as given
+    # The observer's matrices per grid point, P(t) and the closed matrix M^T = (A_EE + K_E C_E)^T
+    # (slots "PE", "AEE"; transposed so _mv_acc runs over contiguous memory; P is symmetric),
+    # are formed straight into F from the Riccati solution (GainSchedule.observer_tables);
+    # every other matrix is copied row-major as given
     n_t = len(s.t)
-    tables = {"KE": (n_t, rt.m, rt.n_E), "AEE": (n_t, rt.n_E, rt.n_E)}
+    tables = {"PE": (n_t, rt.n_E, rt.n_E), "AEE": (n_t, rt.n_E, rt.n_E)}
     arrays = {
         "t": s.t, "KC": s.K_C_stack, "Kt": s.K_t_stack,
-        "KD": s.K_D_stack, "KCb": s.K_C_bar, "KEb": s.K_E_bar.T, "AEEb": (s.A_EE_bar + s.K_E_bar @ s.C_E).T,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "PEb": s.P_bar, "AEEb": (s.A_EE_bar + s.K_E_bar @ s.C_E).T,
         "Ktb": s.K_t_bar,
-        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CE": s.C_E.T, "E3": rt.E3,
+        "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CEh": -0.5 * s.C_E, "E3": rt.E3,
         "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
         "state": np.array([0.0, 0.0, -1.0]),          # [has_prev, t_prev, first reset time]
         "ff": ff,
@@ -460,7 +469,7 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
             a = np.asarray(arrays[name], dtype=np.float64).reshape(-1)
             F[offs[name]:offs[name] + a.size] = a
     view = {k: F[offs[k]:offs[k] + int(np.prod(sh))].reshape(sh) for k, sh in tables.items()}
-    s.observer_tables(view["KE"], view["AEE"])
+    s.observer_tables(view["PE"], view["AEE"])
     head = np.zeros(_IO + len(F_NAMES), dtype=np.int64)
     head[[I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF]] = [
         len(s.t), rt.p, rt.n_C, rt.n_O, rt.n_f, rt.n_E, rt.m, rt.m2, rt.n_est, len(ff)]

@@ -145,6 +145,16 @@ class RiccatiSolution:
             self._X = dop853.unpack(self._packed, self.n, self._reverse)   # C-contiguous (n_t, n, n)
         return self._X
 
+    def unpack_into(self, out: np.ndarray) -> np.ndarray:
+        """Write X (n_t, n, n) into ``out`` (C-contiguous) without keeping a copy; returns ``out``."""
+        if out.shape != (len(self.t), self.n, self.n) or not out.flags.c_contiguous:
+            raise ValueError(f"out must be C-contiguous of shape {(len(self.t), self.n, self.n)}")
+        if self._X is not None:
+            out[...] = self._X
+            return out
+        from mjslew.control import dop853
+        return dop853.unpack_into(self._packed, self.n, self._reverse, out)
+
     def times(self, G: np.ndarray, *, out: Optional[np.ndarray] = None, transpose: bool = False) -> np.ndarray:
         """``G X(t_k)`` for every sample, or ``X(t_k) G^T`` with ``transpose`` (X is symmetric).
 
