@@ -123,7 +123,7 @@ def linear_closed_loop(name="paper-fig6"):
     mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
                           I_C=s.inertia_cm, compiled=True)
     mj, fast = [], []
-    for _ in range(3):                       # interleaved, so load changes hit both alike
+    for _ in range(5):                       # interleaved, so load changes hit both alike
         tr = mjsim.simulate_closed(chain, man, grid, Runtime(des, dt=grid.dt), scenario=s.name,
                                    I_C=s.inertia_cm, compiled=True)
         mj.append(tr.meta["steps_per_s"])
@@ -132,14 +132,14 @@ def linear_closed_loop(name="paper-fig6"):
     tr = lin.simulate(plant, grid, controller=Runtime(des, dt=grid.dt), compiled=False, **kw)
     py = grid.n_steps / tr.meta["wall_s"]
     mj_b, fast_b = max(mj), max(fast)
-    print(f"linear plant, closed loop, scenario {s.name} (observer order {des.model.n_E}, best of 3):")
+    print(f"linear plant, closed loop, scenario {s.name} (observer order {des.model.n_E}, best of 5):")
     print(f"  MuJoCo, compiled callback    {mj_b:10.0f} steps/s   {mj_b * chain.timestep:6.1f}x real time")
     print(f"  linear, compiled loop        {fast_b:10.0f} steps/s   {fast_b * chain.timestep:6.1f}x real time")
     print(f"  ratio linear / MuJoCo        {fast_b / mj_b:10.1f}   (target >= 5)")
     print(f"  linear, NumPy + Runtime.step {py:10.0f} steps/s   ratio compiled / Python {fast_b / py:.0f}")
 
 
-def closed_loop(name="paper-fig6", reps=5):
+def closed_loop(name="paper-fig6", reps=9):
     """MuJoCo closed loop (compiled callback): today's step (passive damping, joint-state
     angles) against v0.2's (tendon dampers and angle tendons, :func:`legacy_chain`) and
     against the raw rate of its own model; all interleaved, best of ``reps``."""
@@ -174,9 +174,10 @@ def closed_loop(name="paper-fig6", reps=5):
     print(f"  Python callback                {py:10.0f} steps/s   ratio to raw {py / b['raw_new']:.3f}")
 
 
-def design(name="paper-fig6"):
+def design(name="paper-fig6", reps=7):
     """Design wall time (warm: plant model cached; and with the FE/quasimodal build) over the
-    wall time of one MuJoCo closed-loop run of the same scenario, interleaved, best of 3."""
+    wall time of one MuJoCo closed-loop run of the same scenario, interleaved, best of ``reps``
+    (this VM's speed swings by up to 2x within seconds: best-of needs several draws)."""
     from mjslew.control import compensator
     from mjslew.control.runtime import Runtime
     from mjslew.model import beam
@@ -204,13 +205,13 @@ def design(name="paper-fig6"):
 
     loop()                                            # warm-up
     warm, cold_model, ref, cl = [], [], [], []
-    for _ in range(3):                                # interleaved, so load changes hit all alike
+    for _ in range(reps):                             # interleaved, so load changes hit all alike
         cl.append(loop())
         warm.append(timed())
         cold_model.append(rebuilt())
         ref.append(timed(integrator="scipy"))
     cl_b, w_b = min(cl), min(warm)
-    print(f"design, scenario {s.name} (observer order {des.model.n_E}), best of 3:")
+    print(f"design, scenario {s.name} (observer order {des.model.n_E}), best of {reps}:")
     print(f"  MuJoCo closed loop (compiled) {cl_b:9.3f} s wall")
     print(f"  design                        {w_b:9.3f} s   ratio design / closed loop {w_b / cl_b:6.3f}"
           f"   (target <= 0.25)")
@@ -219,7 +220,7 @@ def design(name="paper-fig6"):
           f"   compiled speed-up {min(ref) / w_b:5.1f}x")
 
 
-def end_to_end(reps=3):
+def end_to_end(reps=5):
     """Fresh processes: the CLI's commands that do not simulate, and ``mjslew run paper-fig6``
     on both plants (numba cache warm; best of ``reps``); then runs per minute per core from
     the CPU time of warm in-process runs (caches filled: the sweep's steady state)."""

@@ -218,7 +218,7 @@ def test_compensator_maps_are_exactly_its_step(fig6_design, fig6_chain):
     rng = np.random.default_rng(5)
     for t in (man.t1, man.tf + dt, 0.3):
         F, G, H, J = sp.compensator_maps(rt, t, t + dt)
-        nE, m, p = rt.n_E, rt.m, rt.p
+        nE, m = rt.n_E, rt.m
         z, y = rng.standard_normal(F.shape[0]), rng.standard_normal(G.shape[1])
         rt.reset()
         rt.eta = z[:nE]

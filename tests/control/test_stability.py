@@ -3,7 +3,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mjslew.control import compensator as cp
 from mjslew import scenario
 from mjslew.control import stability as st
 

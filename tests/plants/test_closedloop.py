@@ -9,7 +9,6 @@ from mjslew.model import quasimodal
 from mjslew import scenario
 from mjslew.control.runtime import Runtime
 from mjslew.maneuvers import BangBang
-from mjslew.run import run
 from mjslew.errors import SimulationError
 from mjslew.plants import linear as lin
 from mjslew.plants import mujoco as mjsim

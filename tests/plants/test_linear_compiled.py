@@ -150,7 +150,6 @@ class _OverridesStep(Runtime):
 
 def test_no_compiled_form_falls_back_to_the_reference_and_says_why(fig6_design):
     s, man, qm = _setup("paper-fig6", "maneuver.post_s=0.05")
-    g = time_grid(man.tf + s.maneuver.post_s, DT)
     kw = dict(scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset)
     smooth = lin.LinearPlant(qm, _Smooth())
     assert smooth.table is None and "not constant between its switch times" in smooth.compiled_reason

@@ -325,7 +325,7 @@ def _independent_rhs(s, qm, d):
     mjslew.control.runtime except the designed gains."""
     man, m = d.maneuver, d.model
     N = qm.N
-    nE, nC, nO = m.n_E, m.n_C, m.n_O
+    nC, nO = m.n_C, m.n_O
     e1, e2 = 1 / np.sqrt(s.total_mass), 1 / np.sqrt(s.inertia_cm)
     Lam, D, K22 = qm.Lambda_e, qm.D_e, qm.K22
     Es, E2, E3, Ce = qm.E_e_star, qm.E2, qm.E3, qm.C_e_star

@@ -209,7 +209,6 @@ def integrate(G0, G1, G2, Q, M, sigma, om_dot, t_z, y0, t0, t_bound, t_eval, rto
     f1 = np.empty(m)
     sc = np.empty(m)
     e5 = np.empty(m)
-    e3 = np.empty(m)
     F = np.empty((7, m))
     acc_v = np.empty(m)
     direction = 1.0 if t_bound >= t0 else -1.0

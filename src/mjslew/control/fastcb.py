@@ -251,7 +251,7 @@ def step_y(t, y, u, F, I):
     This one function is the compensator for both plants and both callback paths.
     Every array is addressed by its offset in F (no views: see :func:`_lerp_at`).
     """
-    p, nC, nO, nf, nE, m, m2, kk = I[I_P], I[I_NC], I[I_NO], I[I_NF], I[I_NE], I[I_M], I[I_M2], I[I_K]
+    p, nC, nO, nf, nE, m2, kk = I[I_P], I[I_NC], I[I_NO], I[I_NF], I[I_NE], I[I_M2], I[I_K]
     sc = I[O_SCAL]
     dt, e1, e2, t1, tf = F[_u(sc + SC_DT)], F[_u(sc + SC_E1)], F[_u(sc + SC_E2)], F[_u(sc + SC_T1)], F[_u(sc + SC_TF)]
     dx, dy, dth, ddx, ddy, dthr = y[0], y[1], y[2], y[3], y[4], y[5]
