@@ -13,6 +13,7 @@ error names the key, the value and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 from dataclasses import dataclass, field
@@ -311,21 +312,35 @@ def _coerce(key: str, value: Any, tp) -> Any:
     raise TypeError(tp)  # pragma: no cover - schema error, not a user error
 
 
+@functools.lru_cache(maxsize=None)
+def _hints(cls) -> dict:
+    """``typing.get_type_hints`` of a schema dataclass, once per class (it evaluates every
+    string annotation: ~0.1 ms a class, the bulk of resolving a 20 000-point sweep)."""
+    return get_type_hints(cls)
+
+
+@functools.lru_cache(maxsize=None)
+def _schema(cls) -> tuple:
+    """(fields, field names, {name: type with Optional unwrapped}) of a schema dataclass, once per class."""
+    fields = dataclasses.fields(cls)
+    hints = _hints(cls)
+    return fields, frozenset(f.name for f in fields), {f.name: _unwrap_optional(hints[f.name]) for f in fields}
+
+
 def _from_dict(cls, data: dict, prefix: str = ""):
-    hints = get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
+    fields, names, types = _schema(cls)
     for k in data:
         if k not in names:
             allowed = ", ".join(sorted(names))
             raise ScenarioError(f"{prefix}{k}: unknown key (allowed here: {allowed})")
     kwargs = {}
-    for f in dataclasses.fields(cls):
+    for f in fields:
         key = f"{prefix}{f.name}"
         if f.name not in data:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise ScenarioError(f"{key}: missing (required)")
             continue
-        tp = _unwrap_optional(hints[f.name])
+        tp = types[f.name]
         v = data[f.name]
         if dataclasses.is_dataclass(tp):
             if not isinstance(v, dict):

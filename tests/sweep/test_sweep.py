@@ -122,6 +122,15 @@ def test_grid_zip_random_points(tmp_path):
     assert spec.scenario_hash(a[0].scenario) == spec.scenario_hash(a[0].scenario.replace(name="other"))
 
 
+def test_large_sweeps_report_validation_progress(tmp_path, monkeypatch):
+    monkeypatch.setattr(spec, "PROGRESS_EVERY", 4)
+    sp = spec.load(_write(tmp_path, 'base = "paper-fig6"\n[axes]\n"compensator.alpha" = [1.0, 2.0, 3.0, 4.0, 5.0]\n'
+                                    '"compensator.beta" = [6.0, 7.0]\n'))
+    seen = []
+    pts = spec.points(sp, progress=lambda done, total: seen.append((done, total)))
+    assert len(pts) == 10 and seen == [(4, 10), (8, 10)]
+
+
 def test_every_builtin_sweep_resolves_and_round_trips(tmp_path):
     for name in spec.builtin_names():
         sp = spec.load(name)

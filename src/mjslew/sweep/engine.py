@@ -268,7 +268,7 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
     -------
     Outcome
     """
-    pts = specmod.points(sp)                                      # every point validated first
+    pts = specmod.points(sp, progress=None if quiet else _validation_progress)   # every point first
 
     def finish(rows, out_dir):
         if report and rows:
@@ -278,6 +278,11 @@ def run_sweep(sp, out, *, executor=None, retry_failed: bool = False, limit: int 
     return execute(pts, out, plants=sp.plants, label=f"sweep {sp.name}", files={"sweep.toml": sp.to_toml()},
                    executor=executor, retry_failed=retry_failed, limit=limit, quiet=quiet,
                    keep_trajectories=keep_trajectories, diagnostics=diagnostics, finish=finish, force=force)
+
+
+def _validation_progress(done: int, total: int) -> None:
+    """A line on stderr while a large sweep's points are resolved and validated (~0.4 ms each)."""
+    print(f"validating sweep points: {done}/{total}", file=sys.stderr, flush=True)
 
 
 def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_failed: bool = False,

@@ -37,7 +37,6 @@ import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import get_type_hints
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -314,7 +313,7 @@ def _check_key(key: str, where: str) -> None:
         if part not in names:
             raise ScenarioError(f"{where}.{key!r}: unknown scenario key {'.'.join(parts[:i + 1])!r}; "
                                 f"allowed here: {', '.join(names)}")
-        tp = scn._unwrap_optional(get_type_hints(cls)[part])
+        tp = scn._unwrap_optional(scn._hints(cls)[part])
         last = i == len(parts) - 1
         if dataclasses.is_dataclass(tp) or tp is dict:
             if last and tp is not dict:
@@ -376,8 +375,14 @@ def count(spec: SweepSpec) -> int:
     return spec.n
 
 
-def points(spec: SweepSpec) -> list:
+PROGRESS_EVERY = 5000        # points between validation progress lines (a 20 000-point sweep: ~8 s)
+
+
+def points(spec: SweepSpec, *, progress=None) -> list:
     """Resolve every point to a validated scenario (all checked before any simulation).
+
+    ``progress(done, total)`` is called every :data:`PROGRESS_EVERY` points (sweeps larger
+    than that only).
 
     Raises
     ------
@@ -392,6 +397,8 @@ def points(spec: SweepSpec) -> list:
     out = []
     resolved = set()
     for i, vals in enumerate(_value_sets(spec)):
+        if progress is not None and i and i % PROGRESS_EVERY == 0:
+            progress(i, n)
         data = json.loads(json.dumps(base))              # deep copy of plain TOML data
         try:
             for k, v in spec.fixed:
