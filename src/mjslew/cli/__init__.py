@@ -64,7 +64,10 @@ def _gc_for_one_command(start: bool) -> None:
       the default thresholds spend ~0.15 s in ~300 collections of a paper-fig6 run.
     * end: :func:`gc.freeze` moves every live object to the permanent generation, so the
       interpreter's shutdown collections do not traverse them one last time (measured
-      0.3-0.5 s of a 1.8 s run).  Exit handlers (``atexit``, open files) still run as usual.
+      0.3-0.5 s of a 1.8 s run).  ``atexit`` handlers still run (Dask and multiprocessing
+      clean up there); garbage cycles not yet collected at that point are not finalised
+      (``__del__`` not called) - nothing here relies on that: output folders, locks and
+      files are closed by context managers before ``main`` returns.
     """
     import gc
     if start:

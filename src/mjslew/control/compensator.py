@@ -623,13 +623,23 @@ class GainSchedule:
     K_D_stack: np.ndarray       # (2, p, n_W/2), one per half-interval
     t_switch: np.ndarray        # (3,) [t_0, t_1, t_f]
     K_C_bar: np.ndarray
-    K_E_bar: np.ndarray
-    P_bar: np.ndarray           # (n_E, n_E) P_bar_0 of eq. (72): K_E_bar = -P_bar C_E^T / 2 (eq. 70a)
-    A_EE_bar: np.ndarray
+    P_bar: np.ndarray           # (n_E, n_E) P_bar_0 of eq. (72)
     K_t_bar: np.ndarray
     K_r: np.ndarray             # (1, 2) constant
     B_E: np.ndarray             # (n_E, p) constant
     C_E: np.ndarray             # (m, n_E) constant
+
+    # the observer's algebraic (Omega0 = 0) matrices, derived from the fields they depend on
+    # (one source each: the compiled step's tables and these accessors cannot disagree)
+    @functools.cached_property
+    def K_E_bar(self) -> np.ndarray:
+        """(n_E, m) eq. (70a): K_bar_E = -P_bar_0 C_E^T / 2."""
+        return -0.5 * self.P_bar @ self.C_E.T
+
+    @property
+    def A_EE_bar(self) -> np.ndarray:
+        """(n_E, n_E) eq. (28) at Omega0 = 0 (= ``A_EE_0``)."""
+        return self.A_EE_0
 
     @functools.cached_property
     def K_E_stack(self) -> np.ndarray:
@@ -963,7 +973,7 @@ def design(scenario, *, alpha: Optional[float] = None, beta: Optional[float] = N
         K_t_stack=K_t_stack,
         K_D_stack=np.stack([h.K_D for h in halves]),
         t_switch=np.array([bb.t0, bb.t1, bb.tf]),
-        K_C_bar=K_C_bar, K_E_bar=K_E_bar, P_bar=P_bar0, A_EE_bar=model.A_EE(0.0), K_t_bar=rigid.K_t_bar, K_r=rigid.K_r,
+        K_C_bar=K_C_bar, P_bar=P_bar0, K_t_bar=rigid.K_t_bar, K_r=rigid.K_r,
         B_E=model.B_E, C_E=model.C_E)
     return Design(scenario_name=scenario.name, model=model, maneuver=bb, alpha=alpha, beta=beta,
                   observer_start=observer_start,

@@ -449,7 +449,7 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     tables = {"PE": (n_t, rt.n_E, rt.n_E), "AEE": (n_t, rt.n_E, rt.n_E)}
     arrays = {
         "t": s.t, "KC": s.K_C_stack, "Kt": s.K_t_stack,
-        "KD": s.K_D_stack, "KCb": s.K_C_bar, "PEb": s.P_bar, "AEEb": (s.A_EE_bar + s.K_E_bar @ s.C_E).T,
+        "KD": s.K_D_stack, "KCb": s.K_C_bar, "PEb": s.P_bar, "AEEb": s.A_EE_bar.T - 0.5 * (s.C_E.T @ s.C_E) @ s.P_bar,
         "Ktb": s.K_t_bar,
         "Kr": s.K_r.reshape(-1), "BE": s.B_E, "CEh": -0.5 * s.C_E, "E3": rt.E3,
         "eta": np.zeros(rt.n_E), "yprev": np.zeros(rt.m), "uprev": np.zeros(rt.p),
