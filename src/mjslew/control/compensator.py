@@ -662,15 +662,22 @@ class GainSchedule:
         P_out : (n_t, n_E, n_E) C-contiguous array, written
         M_T : (n_t, n_E, n_E) C-contiguous array, written
         """
-        CRC = self.C_E.T @ self.C_E
         k = 0
         for P in self.P_halves:
             n = len(P.t)
             P.unpack_into(P_out[k:k + n])
-            P.times(-0.5 * CRC, out=M_T[k:k + n])
             k += n
+        M_T[...] = self._closed_observer_T
+
+    @functools.cached_property
+    def _closed_observer_T(self) -> np.ndarray:
+        """(n_t, n_E, n_E) (A_EE + K_E C_E)^T at the grid points, formed once per schedule
+        (one design flies both plants: each flight's table copies it)."""
+        CRC = self.C_E.T @ self.C_E
+        M_T = np.concatenate([P.times(-0.5 * CRC) for P in self.P_halves])
         M_T += self.A_EE_0.T[None]
         M_T += (self.Omega0**2)[:, None, None] * self.A_EE_2.T[None]
+        return M_T
 
     def _lerp(self, stack, bar, t):
         if not (self.t_switch[0] <= t < self.t_switch[2]):
