@@ -139,10 +139,11 @@ def linear_closed_loop(name="paper-fig6"):
     print(f"  linear, NumPy + Runtime.step {py:10.0f} steps/s   ratio compiled / Python {fast_b / py:.0f}")
 
 
-def closed_loop(name="paper-fig6", reps=9):
+def closed_loop(name="paper-fig6", reps=25):
     """MuJoCo closed loop (compiled callback): today's step (passive damping, joint-state
     angles) against v0.2's (tendon dampers and angle tendons, :func:`legacy_chain`) and
-    against the raw rate of its own model; all interleaved, best of ``reps``."""
+    against the raw rate of its own model; all interleaved, best of ``reps`` (25 draws, ~10 s:
+    on this VM a best-of-9 closed/raw ratio scatters 0.78-0.87 from run to run)."""
     from mjslew.control import compensator
     from mjslew.control.runtime import Runtime
     s = scenario.load(name)
@@ -174,7 +175,7 @@ def closed_loop(name="paper-fig6", reps=9):
     print(f"  Python callback                {py:10.0f} steps/s   ratio to raw {py / b['raw_new']:.3f}")
 
 
-def design(name="paper-fig6", reps=7):
+def design(name="paper-fig6", reps=9):
     """Design wall time (warm: plant model cached; and with the FE/quasimodal build) over the
     wall time of one MuJoCo closed-loop run of the same scenario, interleaved, best of ``reps``
     (this VM's speed swings by up to 2x within seconds: best-of needs several draws)."""
