@@ -305,3 +305,21 @@ def test_malformed_results_and_other_folders_are_one_line(tmp_path, capsys):
         assert main(args) == 2
         assert "choose another folder" in capsys.readouterr().err
     capsys.readouterr()
+
+
+def test_interrupted_cluster_start_is_closed_and_unregistered():
+    # what a Ctrl-C inside LocalCluster() leaves: a cluster registered for Dask's exit hook
+    # (which would fail on half-started workers and print a traceback); the cleanup closes
+    # and unregisters every one of them without raising
+    from dask.distributed import LocalCluster
+    from distributed.deploy.spec import SpecCluster
+    import logging
+    levels = {n: logging.getLogger(n).level for n in ("asyncio", "distributed", "tornado")}
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None)
+    assert cluster in SpecCluster._instances
+    try:
+        engine._abandon_local_clusters()
+    finally:
+        for n, lv in levels.items():
+            logging.getLogger(n).setLevel(lv)              # the cleanup silences them for the exit
+    assert cluster not in SpecCluster._instances and cluster.status.name == "closed"

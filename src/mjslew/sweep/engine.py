@@ -110,9 +110,17 @@ class DaskCluster:
                 return Client(self.address, timeout="10s"), None
             except (OSError, TimeoutError, ValueError) as e:
                 raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({e})".splitlines()[0]) from None
-        cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
-                               dashboard_address=None, env=worker_env(), silence_logs=logging.ERROR)
-        return Client(cluster), cluster
+        try:
+            cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, env=worker_env(), silence_logs=logging.ERROR)
+        except BaseException:
+            _abandon_local_clusters()       # Ctrl-C / SIGTERM while the workers were starting
+            raise
+        try:
+            return Client(cluster), cluster
+        except BaseException:
+            _abandon_local_clusters()
+            raise
 
     def map(self, tasks):
         """Yield rows as points finish (any order); a task that raised becomes an error row."""
@@ -139,6 +147,31 @@ class DaskCluster:
             finally:
                 if cluster is not None:
                     cluster.close()
+
+
+def _abandon_local_clusters() -> None:
+    """Close, quietly, the Dask clusters of this process that an interrupt left half started.
+
+    A LocalCluster interrupted in its constructor stays registered for Dask's own exit hook,
+    which then fails on the workers still in their initial state and prints a traceback
+    after ``mjslew: interrupted``; closing them here (errors suppressed) and unregistering
+    them leaves only the one line.  The process is on its way out, so the loggers that would
+    report the half-started workers' failed tasks ("Task exception was never retrieved",
+    "Nanny failed to start") are silenced too.
+    """
+    import logging
+    try:
+        from distributed.deploy.spec import SpecCluster
+    except ImportError:                                  # pragma: no cover - dask is present here
+        return
+    for name in ("asyncio", "distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    for cluster in list(SpecCluster._instances):
+        try:
+            cluster.close(timeout=5)
+        except BaseException:  # noqa: BLE001 - half-started: whatever it raises, it is going away
+            pass
+        SpecCluster._instances.discard(cluster)
 
 
 @dataclass
