@@ -323,3 +323,36 @@ def test_interrupted_cluster_start_is_closed_and_unregistered():
         for n, lv in levels.items():
             logging.getLogger(n).setLevel(lv)              # the cleanup silences them for the exit
     assert cluster not in SpecCluster._instances and cluster.status.name == "closed"
+
+
+def _sig_bits(pid, field):
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith(field + ":"):
+            return int(line.split()[1], 16)
+    raise AssertionError(field)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/PID/status")
+def test_worker_processes_do_not_take_a_terminals_ctrl_c():
+    # a terminal's Ctrl-C goes to the whole process group: workers started under the guard
+    # ignore SIGINT for life (SIG_IGN survives exec; Python then installs no handler), so
+    # only the command is interrupted and stops them, instead of every worker printing a
+    # KeyboardInterrupt traceback; a worker started outside it takes the signal
+    import multiprocessing as mp
+    import signal as sg
+    bit = 1 << (sg.SIGINT - 1)
+    before = sg.getsignal(sg.SIGINT)
+    with engine.workers_ignore_sigint():
+        guarded = mp.get_context("spawn").Process(target=time.sleep, args=(30,))
+        guarded.start()
+    assert sg.getsignal(sg.SIGINT) is before                                # restored here
+    plain = mp.get_context("spawn").Process(target=time.sleep, args=(30,))
+    plain.start()
+    try:
+        time.sleep(1.0)                                   # both past interpreter start-up
+        assert _sig_bits(guarded.pid, "SigIgn") & bit
+        assert not _sig_bits(plain.pid, "SigIgn") & bit
+    finally:
+        for p in (guarded, plain):
+            p.terminate()
+            p.join()

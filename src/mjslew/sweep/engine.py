@@ -16,8 +16,10 @@ shared disk and a killed sweep keeps every row that finished.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,7 +56,8 @@ class ProcessPool:
                                  mp_context=mp.get_context("spawn"))
         try:
             from concurrent.futures.process import BrokenProcessPool
-            futs = {ex.submit(run_point, t): t for t in tasks}
+            with workers_ignore_sigint():        # the pool spawns its processes on submit
+                futs = {ex.submit(run_point, t): t for t in tasks}
             for f in as_completed(futs):
                 try:
                     row = f.result()
@@ -111,8 +114,11 @@ class DaskCluster:
             except (OSError, TimeoutError, ValueError) as e:
                 raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({e})".splitlines()[0]) from None
         try:
-            cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, env=worker_env(), silence_logs=logging.ERROR)
+            # workers' own logs: CRITICAL only (a failed point is a row with its message; an
+            # interrupt closes the scheduler under live workers, whose heartbeats then log errors)
+            with workers_ignore_sigint():        # Dask's worker processes
+                cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
+                                       dashboard_address=None, env=worker_env(), silence_logs=logging.CRITICAL)
         except BaseException:
             _abandon_local_clusters()       # Ctrl-C / SIGTERM while the workers were starting
             raise
@@ -147,6 +153,30 @@ class DaskCluster:
             finally:
                 if cluster is not None:
                     cluster.close()
+
+
+@contextmanager
+def workers_ignore_sigint():
+    """SIGINT ignored process-wide while worker processes are started, so they inherit SIG_IGN.
+
+    A terminal's Ctrl-C goes to the whole process group; a worker that took it would print
+    its own KeyboardInterrupt traceback (a spawned child is often still importing ``site``).
+    An ignored signal stays ignored across ``exec`` (a blocked one does not: the spawn resets
+    the mask), and Python then installs no KeyboardInterrupt handler in the worker, so only
+    this process is interrupted, and it stops the workers (the pool terminates them, Dask
+    closes its cluster).  The cost: a Ctrl-C while workers start is dropped (the pool: a few
+    ms; a Dask LocalCluster: ~1 s).  Only in the main thread (signal dispositions cannot be
+    changed elsewhere).
+    """
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _abandon_local_clusters() -> None:
