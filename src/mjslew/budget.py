@@ -159,24 +159,33 @@ def check_run(s, est: Estimate, *, force: bool = False, stiffest_hz: float | Non
             f"{what})" + ("" if force else "; pass --force to raise the limit"))
 
 
-def measure_step_s(model, n: int = 30) -> float:
-    """Wall time of one bare ``mj_step`` of ``model`` [s], median of ``n`` steps from rest.
+def measure_step_s(model, n: int = 30, *, chain=None) -> float:
+    """Wall time of one bare ``mj_step`` [s], median of ``n`` steps from rest.
 
+    ``chain`` (a :class:`mjslew.model.mjcf.Chain`): time what the drivers step, its
+    ``sim_model`` with its physics completed (:func:`mjslew.plants.mujoco.physics`: the
+    compiled passive damping under Euler) - ``model`` is then ignored.  The complete model
+    (its damping as dense tendons) costs up to ~7x more per step on a 200-link chain.
     The control callback is detached while measuring (it is process-global).  The closed
     loop costs more per step than this (the compensator), so the estimate is a lower bound.
     """
+    import contextlib
     import time
 
     import mujoco
+    if chain is not None:
+        from mjslew.plants.mujoco import physics
+        model = chain.sim_model
     d = mujoco.MjData(model)
     prev = mujoco.get_mjcb_control()
     mujoco.set_mjcb_control(None)
     try:
-        ts = []
-        for _ in range(n):
-            t0 = time.perf_counter()
-            mujoco.mj_step(model, d)
-            ts.append(time.perf_counter() - t0)
+        with physics(chain, d) if chain is not None else contextlib.nullcontext():
+            ts = []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                mujoco.mj_step(model, d)
+                ts.append(time.perf_counter() - t0)
     finally:
         mujoco.set_mjcb_control(prev)
     ts.sort()

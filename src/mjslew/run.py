@@ -83,7 +83,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
                               slew_s=man.duration)
     budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
     if "mujoco" in plants:
-        budget.check_wall(s, est, budget.measure_step_s(m), force=force, quiet=quiet)
+        budget.check_wall(s, est, budget.measure_step_s(m, chain=chain), force=force, quiet=quiet)
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None

@@ -63,10 +63,11 @@ def test_bad_input_is_one_line_before_work(tmp_path, capsys, argv, needles):
 
 
 def test_wall_time_estimate_refuses_a_dense_200_link_plain_chain(tmp_path, capsys):
-    # ~6 ms a step (200 dense damping tendons) x 8e6 steps: ~14 h measured here; the limit is
-    # 1 h, so a machine would have to be 14x faster for this case to run
+    # the stepped model (200 links, compiled passive damping) ~0.5 ms a step x 3e7 steps
+    # (dt = 6.6 us): ~4 h measured here; the limit is 1 h, so a machine would have to be
+    # 4x faster for this case to run
     _one_line_error(capsys, ["run", "paper-fig2", "--set", "mujoco.links=200", "--set", "mujoco.rule=plain",
-                             "--set", "maneuver.post_s=50", "--plant", "mujoco", "--out", str(tmp_path / "o")],
+                             "--set", "maneuver.post_s=200", "--plant", "mujoco", "--out", str(tmp_path / "o")],
                     "mujoco.links = 200", "--force")
 
 
