@@ -252,6 +252,24 @@ def test_compiled_rk4_is_fourth_order_across_every_switch(kind, T):
     assert np.all((ratios > 12) & (ratios < 20)), ratios
 
 
+def test_reference_rk4_is_fourth_order_on_a_smooth_slew():
+    # Omega0' varies inside every step (a cycloid): RK4 samples it at each stage, so the tip
+    # error falls 2^4 = 16x per halving (measured 16.2x, 16.4x at dt = 8.3, 4.2 ms); holding
+    # it at the step's midpoint, as this path once did, makes it 4.0x (second order).  Below
+    # dt ~ 1 ms the error reaches a ~2e-11 m floor, so the halvings stop at 2.1 ms.
+    s, _, qm = _setup("paper-fig2", "model.n_modes=3", "compensator.n_modeled=3", "compensator.n_controlled=3")
+    plant = lin.LinearPlant(qm, _Smooth())
+    assert plant.table is None                                      # the NumPy reference path
+    T = 5.0
+    tips = []
+    for n in (600, 1200, 2400, 38400):                  # the tip at the same 51 times each
+        g = TimeGrid(dt=T / n, n_steps=n, decim=n // 50)
+        tips.append(lin.simulate(plant, g, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset).tip)
+    e = np.array([np.abs(tp - tips[3]).max() for tp in tips[:3]])   # worst over the slew: no
+    ratios = e[:-1] / e[1:]                                         # cancellation at one time
+    assert np.all((ratios > 12) & (ratios < 20)), ratios
+
+
 @pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
 def test_non_finite_state_is_reported_with_its_time(fig6_design):
     # gains x 1e4: the sampled loop diverges; both paths stop at the same sample and name it

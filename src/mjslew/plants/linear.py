@@ -162,8 +162,11 @@ class LinearPlant:
         Omega0' jumps at the maneuver's switch times, which in general fall inside a step: RK4
         across the jump drops to first order there (tip off by ~1e-4 relative at 1 ms).  So
         the step is split at every switch time inside (t, t + dt), and each piece is an RK4
-        step on which Omega0' is constant (its value at the piece's midpoint) and Omega0 is
-        evaluated where RK4 asks (it is continuous).  Fourth order holds across the switch.
+        step with Omega0 and Omega0' evaluated where RK4 asks - Omega0' at the piece's two
+        ends taken just inside it, so a jump at a switch is seen from this piece's side (for
+        a piecewise-constant Omega0' every stage then has the piece's one value; a smooth one,
+        e.g. ``maneuver.kind = "smooth"``, is sampled at each stage).  Fourth order holds
+        across the switch and inside smooth pieces.
         """
         bu = self.Bu @ u
         t_end = t + dt
@@ -175,10 +178,10 @@ class LinearPlant:
         return x
 
     def _rk4(self, t, h, x, bu):
-        Wd = float(self.man.scalars(t + 0.5 * h)[1])        # constant on this piece
-        A0, b0 = self._stage(t, Wd)
-        Am, bm = self._stage(t + 0.5 * h, Wd)
-        A1, b1 = self._stage(t + h, Wd)
+        eps = 1e-9 * h                                      # the ends, from inside the piece
+        A0, b0 = self._stage(t, float(self.man.scalars(t + eps)[1]))
+        Am, bm = self._stage(t + 0.5 * h, float(self.man.scalars(t + 0.5 * h)[1]))
+        A1, b1 = self._stage(t + h, float(self.man.scalars(t + h - eps)[1]))
         k1 = A0 @ x + b0 + bu
         k2 = Am @ (x + 0.5 * h * k1) + bm + bu
         k3 = Am @ (x + 0.5 * h * k2) + bm + bu
