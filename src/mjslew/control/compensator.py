@@ -608,6 +608,11 @@ def _half_interval(model: ReducedModel, c, bb: BangBang, t_i: float, t_h: float,
 class GainSchedule:
     """Stacked gains of both half-intervals for per-step evaluation (also from compiled code).
 
+    K_C and K_t are stored per grid point; the observer is kept as its Riccati solution P(t)
+    (``P_halves``, packed rows) and A_EE by its affine form in Omega0^2: K_E (eq. 36) and A_EE
+    (eq. 28) stacks are formed on first use, and the compiled step's tables straight from P
+    (:meth:`observer_tables`), so a design allocates no (n_t, n_E, m) array.
+
     ``t`` concatenates the two grids; t_1 appears twice (end of the first, start of the
     second), and ``np.searchsorted(t, t_now, side="right") - 1`` picks the segment, so
     interpolation never crosses the switch.  Outside [t_0, t_f) the algebraic gains
