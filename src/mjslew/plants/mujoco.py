@@ -40,6 +40,7 @@ __all__ = ["SensorMap", "simulate", "simulate_closed", "feedforward", "measureme
 # ~0.25 s of physics, at most 20000 steps (under a second of wall even at 400 links).
 CHUNK_S = 0.25
 CHUNK_MAX_STEPS = 20_000
+CHUNK_WALL_S = 1.0          # and at most ~1 s of wall time, so progress never sticks on slow models
 # A tip farther than this many beam lengths from the undeformed line means divergence.
 DIVERGED_TIP_OVER_L = 2.0
 
@@ -233,11 +234,19 @@ def _run_chunks(m, d, grid, H, sm, L, progress, reset_time, where):
     each check looks at the rows recorded since the previous one (and one before, to spare
     an off-by-one)."""
     chunk = _chunk_steps(grid)
+    # the first chunk is one sample; later ones are sized from the measured step cost to
+    # ~CHUNK_WALL_S of wall time (a 200-link chain at ~9 ms a step: a 20 000-step chunk would
+    # keep progress silent for 3 min).  Chunks only split mj_step calls: same trajectory.
+    size = grid.decim
     done, checked = 0, 0
     while done < grid.n_steps:
-        n = min(chunk, grid.n_steps - done)
+        n = min(size, grid.n_steps - done)
+        t_wall = time.perf_counter()
         mujoco.mj_step(m, d, n)
+        per_step = (time.perf_counter() - t_wall) / n
         done += n
+        fit = int(CHUNK_WALL_S / max(per_step, 1e-9)) // grid.decim * grid.decim
+        size = max(grid.decim, min(chunk, fit))
         hi = (done - 1) // grid.decim + 1
         _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where, slice(max(checked - 1, 0), hi))
         checked = hi
