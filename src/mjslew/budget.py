@@ -37,6 +37,10 @@ MIN_STEPS_PER_HALF = 10
 FORCE_MEMORY_FRACTION = 0.8
 MAX_WALL_S = 3600.0             # estimated MuJoCo wall time (measured step cost x steps)
 ANNOUNCE_WALL_S = 30.0          # runs estimated longer than this say so before they start
+# A flight's step costs more than the bare step measure_step_s times from rest: the
+# recording, the compiled callback and a moving chain; measured 1.2-1.4x on 200- and 400-link
+# chains (euler and implicitfast), so the estimate is scaled by the upper end
+FLIGHT_STEP_FACTOR = 1.4
 _REF_DURATION_S = 10.0          # a typical run's simulated time, for naming the driving key
 _REF_DT_S = 1e-3                # a typical physics step
 
@@ -195,12 +199,14 @@ def measure_step_s(model, n: int = 30, *, chain=None) -> float:
 def check_wall(s, est: Estimate, step_s: float, *, force: bool = False, quiet: bool = True) -> float:
     """Refuse a MuJoCo run estimated over ``MAX_WALL_S`` (``force`` lifts it); announce long ones.
 
-    The limit depends on this machine's speed by nature (it is a measured step cost); the
-    machine-independent limits are in :func:`check_run`.  Returns the estimate [s].
+    The limit depends on this machine's speed by nature (it is a measured step cost, scaled by
+    :data:`FLIGHT_STEP_FACTOR`); the machine-independent limits are in :func:`check_run`.
+    Returns the estimate [s].
     """
     import sys
 
     from mjslew.progress import format_s
+    step_s = FLIGHT_STEP_FACTOR * step_s
     wall = est.steps * step_s
     if wall > MAX_WALL_S and not force:
         dkey, dval = _duration_key(s)
