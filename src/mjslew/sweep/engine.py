@@ -146,13 +146,37 @@ class DaskCluster:
                 else:
                     yield f.result()
         finally:
-            try:
-                if futs:
-                    client.cancel(futs)
-                client.close()
-            finally:
-                if cluster is not None:
-                    cluster.close()
+            with _interrupt_after():                 # a Ctrl-C here must not cut the shutdown short
+                try:
+                    if futs:
+                        client.cancel(futs)
+                    client.close()
+                finally:
+                    if cluster is not None:
+                        cluster.close()
+
+
+@contextmanager
+def _interrupt_after():
+    """Hold a Ctrl-C that arrives inside the block and raise it (KeyboardInterrupt) at its end.
+
+    Closing a Dask client and cluster takes ~1 s; interrupted inside, the shutdown either
+    waits out its 10 s timeout or the KeyboardInterrupt lands in a weakref callback, where
+    Python prints "Exception ignored" and drops it (the sweep then exits 0).  Main thread
+    only; elsewhere the block runs as is.
+    """
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit = []
+    old = signal.signal(signal.SIGINT, lambda *_: hit.append(1))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if hit:
+        raise KeyboardInterrupt
 
 
 @contextmanager
