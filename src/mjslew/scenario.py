@@ -403,9 +403,9 @@ def validate(s: Scenario) -> Scenario:
     if not (0 < abs(m.angle_deg) <= 3600):
         raise ScenarioError(f"maneuver.angle_deg = {m.angle_deg!r}: must be nonzero, |angle| <= 3600")
     if m.c < 0 or not math.isfinite(m.c):
-        raise ScenarioError(f"maneuver.c = {m.c!r}: must be > 0 (or 0 to derive it from maneuver.tf)")
+        raise ScenarioError(f"maneuver.c = {m.c!r}: must be finite and > 0 (or 0 to derive it from maneuver.tf)")
     if m.tf < 0 or not math.isfinite(m.tf):
-        raise ScenarioError(f"maneuver.tf = {m.tf!r}: must be > 0 (or 0 to derive it from maneuver.c)")
+        raise ScenarioError(f"maneuver.tf = {m.tf!r}: must be finite and > 0 (or 0 to derive it from maneuver.c)")
     if (m.c > 0) == (m.tf > 0):
         raise ScenarioError(f"maneuver.c = {m.c!r}, maneuver.tf = {m.tf!r}: give exactly one of them (> 0)")
     if not m.shaper_modes or any(not (1 <= k <= s.model.n_modes) for k in m.shaper_modes) \
@@ -415,11 +415,11 @@ def validate(s: Scenario) -> Scenario:
     if not (0 < m.ei_tolerance < 1):
         raise ScenarioError(f"maneuver.ei_tolerance = {m.ei_tolerance!r}: must lie in (0, 1)")
     if m.post_s < 0 or not math.isfinite(m.post_s):
-        raise ScenarioError(f"maneuver.post_s = {m.post_s!r}: must be >= 0")
+        raise ScenarioError(f"maneuver.post_s = {m.post_s!r}: must be finite and >= 0")
     if not (LINKS_RANGE[0] <= s.mujoco.links <= LINKS_RANGE[1]):
         raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: must lie in {LINKS_RANGE[0]}..{LINKS_RANGE[1]}")
     if s.mujoco.timestep < 0 or not math.isfinite(s.mujoco.timestep):
-        raise ScenarioError(f"mujoco.timestep = {s.mujoco.timestep!r}: must be > 0 (or 0 for automatic)")
+        raise ScenarioError(f"mujoco.timestep = {s.mujoco.timestep!r}: must be finite and > 0 (or 0 for automatic)")
     if s.mujoco.integrator not in _INTEGRATORS:
         raise ScenarioError(f"mujoco.integrator = {s.mujoco.integrator!r}: must be one of {', '.join(_INTEGRATORS)}")
     if s.mujoco.rule not in _RULES:

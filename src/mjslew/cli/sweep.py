@@ -76,7 +76,8 @@ def cmd_sweep(args):
         if args.out:
             engine.check_out(Path(args.out), {"sweep.toml": sp.to_toml()})
         _executor(args)                                   # option errors even without running
-        pts, todo, latest = engine.plan(sp, args.out or "/nonexistent-mjslew", retry_failed=args.retry_failed)
+        pts, todo, latest = engine.plan(sp, args.out or "/nonexistent-mjslew", retry_failed=args.retry_failed,
+                                        quiet=args.quiet)
         run = {p.hash for p in todo}
         for p in pts:
             state = "to run" if p.hash in run else f"done ({latest[p.hash]['status']})" if p.hash in latest \

@@ -242,7 +242,7 @@ class Outcome:
     report_path: Path | None = None
 
 
-def plan(sp, out, *, retry_failed: bool = False):
+def plan(sp, out, *, retry_failed: bool = False, quiet: bool = True):
     """Points of ``sp`` and which of them still need running given ``out/results.jsonl``.
 
     Returns
@@ -251,7 +251,7 @@ def plan(sp, out, *, retry_failed: bool = False):
         Every :class:`~mjslew.sweep.spec.Point`; the points to run (one per distinct scenario
         hash, finished ones skipped, non-ok ones rerun with ``retry_failed``); hash -> last row.
     """
-    pts = specmod.points(sp)
+    pts = specmod.points(sp, progress=None if quiet else _validation_progress)
     return (pts, *_todo(pts, out, retry_failed))
 
 
