@@ -289,3 +289,31 @@ def test_observer_tables_are_eqs_28_31_36_at_the_grid_points(fig6_pair):
     # K_E at t_1 is the second interval's first sample (t_1 is on both grids)
     k1 = len(fast.intervals[0].t)
     assert np.array_equal(sc.K_E_stack[k1], fast.intervals[1].K_E[0])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ranged_matvec_is_the_dense_one_bit_for_bit(seed):
+    # the compensator step reduces y_m with -C_E^T / 2 over each row's nonzero columns only;
+    # skipped terms are exact zeros, so the sums equal the dense ones exactly (finite x).
+    # Rows with mixed, empty and full ranges, n_out not a multiple of the 4-row block.
+    from mjslew.control import fastcb
+    rng = np.random.default_rng(seed)
+    n_out, n_in = 11, 29
+    A = rng.standard_normal((n_out, n_in))
+    for i in range(n_out):
+        lo, hi = sorted(rng.integers(0, n_in + 1, 2))
+        A[i, :lo] = 0.0
+        A[i, hi:] = 0.0
+    A[3] = 0.0                                                   # an empty row
+    x = rng.standard_normal(n_in)
+    ranges = []
+    for row in A:
+        nz = np.flatnonzero(row)
+        ranges += [nz[0], nz[-1] + 1] if len(nz) else [n_in, 0]
+    F = np.concatenate([np.ascontiguousarray(A.T).reshape(-1), x, np.zeros(n_out), np.zeros(n_out)])
+    I = np.array(ranges, dtype=np.int64)
+    at, xo, o1, o2 = 0, A.size, A.size + n_in, A.size + n_in + n_out
+    fastcb._mv_acc(F, at, n_out, n_in, xo, o1)
+    fastcb._mv_acc_rows(F, at, n_out, n_in, xo, o2, I, 0)
+    assert np.array_equal(F[o1:o1 + n_out], F[o2:o2 + n_out])
+    assert np.allclose(F[o2:o2 + n_out], A @ x, rtol=1e-13, atol=1e-13)

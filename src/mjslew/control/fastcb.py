@@ -46,8 +46,8 @@ _TABLE, _table_addr = global_table("mjslew_fastcb_table", _NTAB)
 
 # integer header of I (offsets of float arrays inside F follow at _IO)
 (I_NT, I_P, I_NC, I_NO, I_NF, I_NE, I_M, I_M2, I_K, I_NFF, I_ACC, I_RIG, I_HOLD, I_CLOCK,
- I_OIP, I_OIR, I_OACT, I_FRESET, I_OS) = range(19)
-_IO = 19
+ I_OIP, I_OIR, I_OACT, I_FRESET, I_OS, I_OCER) = range(20)
+_IO = 20
 # ("PE", "PEb": the observer Riccati solution P(t) and P_bar_0 (K_E = -P C_E^T / 2 is applied as
 # P (-C_E^T y / 2), "CEh" = -C_E / 2); "AEE", "AEEb": the observer's closed matrix
 # (A_EE + K_E C_E)^T; see pack)
@@ -149,6 +149,41 @@ def _mv_acc(F, At, n_out, n_in, x, out):
 
 
 @njit(cache=True)
+def _mv_acc_rows(F, At, n_out, n_in, x, out, I, rng):
+    """:func:`_mv_acc` over each output's nonzero columns only: ``I[rng + 2 i]``, ``I[rng + 2 i
+    + 1]`` bound the j with A[i, j] != 0 (C_E's block structure: an angle row sees only the
+    position states, a rate row only the rates, no row the disturbance states; 128 of the 320
+    entries of paper-fig6).  Skipped terms are exact zeros, so for finite x the sums are
+    those of :func:`_mv_acc`, bit for bit; four rows at a time over the union of their ranges."""
+    i = 0
+    while i + 4 <= n_out:
+        lo = min(min(I[rng + 2 * i], I[rng + 2 * i + 2]), min(I[rng + 2 * i + 4], I[rng + 2 * i + 6]))
+        hi = max(max(I[rng + 2 * i + 1], I[rng + 2 * i + 3]), max(I[rng + 2 * i + 5], I[rng + 2 * i + 7]))
+        a0, a1, a2, a3 = F[_u(out + i)], F[_u(out + i + 1)], F[_u(out + i + 2)], F[_u(out + i + 3)]
+        q = At + lo * n_out + i
+        for j in range(lo, hi):
+            e = F[_u(x + j)]
+            a0 += F[_u(q)] * e
+            a1 += F[_u(q + 1)] * e
+            a2 += F[_u(q + 2)] * e
+            a3 += F[_u(q + 3)] * e
+            q += n_out
+        F[_u(out + i)] = a0
+        F[_u(out + i + 1)] = a1
+        F[_u(out + i + 2)] = a2
+        F[_u(out + i + 3)] = a3
+        i += 4
+    while i < n_out:
+        a0 = F[_u(out + i)]
+        q = At + I[rng + 2 * i] * n_out + i
+        for j in range(I[rng + 2 * i], I[rng + 2 * i + 1]):
+            a0 += F[_u(q)] * F[_u(x + j)]
+            q += n_out
+        F[_u(out + i)] = a0
+        i += 1
+
+
+@njit(cache=True)
 def _lerp_mv(F, src, k, w, n_out, n_in, use_bar, bar, x, out, tmp):
     """F[out:out + n_out] = A(t) x for the schedule of A^T (n_in x n_out per grid point) at
     ``src``, A interpolated at grid interval k with weight w (into the scratch F[tmp:tmp +
@@ -211,7 +246,7 @@ def _gains(F, I, t, kc, ym, ky, mm, kt, tmp, hint):
     c = tmp + nE * nE
     for i in range(nE):
         F[_u(c + i)] = 0.0
-    _mv_acc(F, I[O_CEH], nE, m, ym, c)
+    _mv_acc_rows(F, I[O_CEH], nE, m, ym, c, I, I[I_OCER])
     _lerp_mv(F, I[O_PE], k, w, nE, nE, not inside, I[O_PEB], c, ky, tmp)
     _lerp_at(F, mm, I[O_AEE], k, w, nE * nE, not inside, I[O_AEEB])
     _lerp_at(F, kt, I[O_KT], k, w, 8, not inside, I[O_KTB])
@@ -478,9 +513,16 @@ def pack(rt, *, ff, theta0, omega0, act_ids, sensor_idx, clock: int):
     head[I_CLOCK] = int(clock)
     for i, name in enumerate(F_NAMES):
         head[_IO + i] = offs[name]
-    tail = [rt.ipos, rt.irate, np.asarray(act_ids), np.asarray(sensor_idx)]
+    # the nonzero column range of each row of -C_E^T / 2 (for _mv_acc_rows); an empty row: (m, 0)
+    A = -0.5 * s.C_E.T
+    ranges = np.tile(np.array([A.shape[1], 0], dtype=np.int64), (A.shape[0], 1))
+    for i, row in enumerate(A):
+        nz = np.flatnonzero(row)
+        if len(nz):
+            ranges[i] = nz[0], nz[-1] + 1
+    tail = [rt.ipos, rt.irate, np.asarray(act_ids), np.asarray(sensor_idx), ranges.reshape(-1)]
     pos = len(head)
-    for slot, arr in zip((I_OIP, I_OIR, I_OACT, I_OS), tail):
+    for slot, arr in zip((I_OIP, I_OIR, I_OACT, I_OS, I_OCER), tail):
         head[slot] = pos
         pos += len(arr)
     I = np.concatenate([head] + [np.asarray(a, dtype=np.int64) for a in tail])
