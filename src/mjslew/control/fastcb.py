@@ -116,6 +116,35 @@ def _lerp_at(F, dst, src, k, w, n, use_bar, bar):
             F[_u(dst + i)] = v * F[_u(a + i)] + w * F[_u(b + i)]
 
 
+@njit(cache=True, inline="always")
+def _mv4(F, At, n_out, x, out, i, lo, hi):
+    """Rows i .. i + 3 of :func:`_mv_acc` over columns lo .. hi - 1, in four registers."""
+    a0, a1, a2, a3 = F[_u(out + i)], F[_u(out + i + 1)], F[_u(out + i + 2)], F[_u(out + i + 3)]
+    q = At + lo * n_out + i
+    for j in range(lo, hi):
+        e = F[_u(x + j)]
+        a0 += F[_u(q)] * e
+        a1 += F[_u(q + 1)] * e
+        a2 += F[_u(q + 2)] * e
+        a3 += F[_u(q + 3)] * e
+        q += n_out
+    F[_u(out + i)] = a0
+    F[_u(out + i + 1)] = a1
+    F[_u(out + i + 2)] = a2
+    F[_u(out + i + 3)] = a3
+
+
+@njit(cache=True, inline="always")
+def _mv1(F, At, n_out, x, out, i, lo, hi):
+    """Row i of :func:`_mv_acc` over columns lo .. hi - 1."""
+    a0 = F[_u(out + i)]
+    q = At + lo * n_out + i
+    for j in range(lo, hi):
+        a0 += F[_u(q)] * F[_u(x + j)]
+        q += n_out
+    F[_u(out + i)] = a0
+
+
 @njit(cache=True)
 def _mv_acc(F, At, n_out, n_in, x, out):
     """F[out + i] += sum_j A[i, j] F[x + j] for A stored transposed at F[At] (n_in x n_out).
@@ -124,27 +153,10 @@ def _mv_acc(F, At, n_out, n_in, x, out):
     (no reassociation: deterministic to the last bit); four rows at a time in registers."""
     i = 0
     while i + 4 <= n_out:
-        a0, a1, a2, a3 = F[_u(out + i)], F[_u(out + i + 1)], F[_u(out + i + 2)], F[_u(out + i + 3)]
-        q = At + i
-        for j in range(n_in):
-            e = F[_u(x + j)]
-            a0 += F[_u(q)] * e
-            a1 += F[_u(q + 1)] * e
-            a2 += F[_u(q + 2)] * e
-            a3 += F[_u(q + 3)] * e
-            q += n_out
-        F[_u(out + i)] = a0
-        F[_u(out + i + 1)] = a1
-        F[_u(out + i + 2)] = a2
-        F[_u(out + i + 3)] = a3
+        _mv4(F, At, n_out, x, out, i, 0, n_in)
         i += 4
     while i < n_out:
-        a0 = F[_u(out + i)]
-        q = At + i
-        for j in range(n_in):
-            a0 += F[_u(q)] * F[_u(x + j)]
-            q += n_out
-        F[_u(out + i)] = a0
+        _mv1(F, At, n_out, x, out, i, 0, n_in)
         i += 1
 
 
@@ -159,27 +171,10 @@ def _mv_acc_rows(F, At, n_out, n_in, x, out, I, rng):
     while i + 4 <= n_out:
         lo = min(min(I[rng + 2 * i], I[rng + 2 * i + 2]), min(I[rng + 2 * i + 4], I[rng + 2 * i + 6]))
         hi = max(max(I[rng + 2 * i + 1], I[rng + 2 * i + 3]), max(I[rng + 2 * i + 5], I[rng + 2 * i + 7]))
-        a0, a1, a2, a3 = F[_u(out + i)], F[_u(out + i + 1)], F[_u(out + i + 2)], F[_u(out + i + 3)]
-        q = At + lo * n_out + i
-        for j in range(lo, hi):
-            e = F[_u(x + j)]
-            a0 += F[_u(q)] * e
-            a1 += F[_u(q + 1)] * e
-            a2 += F[_u(q + 2)] * e
-            a3 += F[_u(q + 3)] * e
-            q += n_out
-        F[_u(out + i)] = a0
-        F[_u(out + i + 1)] = a1
-        F[_u(out + i + 2)] = a2
-        F[_u(out + i + 3)] = a3
+        _mv4(F, At, n_out, x, out, i, lo, hi)
         i += 4
     while i < n_out:
-        a0 = F[_u(out + i)]
-        q = At + I[rng + 2 * i] * n_out + i
-        for j in range(I[rng + 2 * i], I[rng + 2 * i + 1]):
-            a0 += F[_u(q)] * F[_u(x + j)]
-            q += n_out
-        F[_u(out + i)] = a0
+        _mv1(F, At, n_out, x, out, i, I[rng + 2 * i], I[rng + 2 * i + 1])
         i += 1
 
 
