@@ -203,11 +203,16 @@ def test_physics_context_serves_only_its_own_mjdata(paper):
     assert np.max(np.abs(other.qfrc_passive)) == 0.0
 
 
+def _count_calls(monkeypatch, name):
+    """Wrap ``mjcf.<name>`` so every call is counted (the returned list grows by one each)."""
+    calls, real = [], getattr(mjcf, name)
+    monkeypatch.setattr(mjcf, name, lambda *a, **k: calls.append(1) or real(*a, **k))
+    return calls
+
+
 def test_build_cache_returns_independent_copies_and_skips_calibration(monkeypatch):
     mjcf.clear_cache()
-    calls = []
-    real = mjcf.calibrate
-    monkeypatch.setattr(mjcf, "calibrate", lambda *a, **k: calls.append(1) or real(*a, **k))
+    calls = _count_calls(monkeypatch, "calibrate")
     s = scenario.load("paper-fig6")
     a = mjcf.build(s)
     b = mjcf.build(s)
@@ -242,9 +247,7 @@ def test_sweep_points_named_apart_share_one_compiled_chain(monkeypatch):
     # not rebuild the plant (the name once was part of the cache key: every point compiled
     # its own chain, and a long sweep's worker grew by ~30 MiB a point past the cache size)
     mjcf.clear_cache()
-    builds = []
-    real = mjcf._build
-    monkeypatch.setattr(mjcf, "_build", lambda *a, **k: builds.append(1) or real(*a, **k))
+    builds = _count_calls(monkeypatch, "_build")
     s = scenario.load("paper-fig6")
     chains = [mjcf.build(s.replace(name=f"sweep-{i:04d}")) for i in range(3)]
     chains.append(mjcf.build(scenario.load("paper-fig6", ["compensator.alpha=4"]).replace(name="sweep-0003")))
