@@ -119,13 +119,9 @@ class DaskCluster:
             with workers_ignore_sigint():        # Dask's worker processes
                 cluster = LocalCluster(n_workers=int(self.local), threads_per_worker=1, processes=True,
                                        dashboard_address=None, env=worker_env(), silence_logs=logging.CRITICAL)
-        except BaseException:
-            _abandon_local_clusters()       # Ctrl-C / SIGTERM while the workers were starting
-            raise
-        try:
             return Client(cluster), cluster
         except BaseException:
-            _abandon_local_clusters()
+            _abandon_local_clusters()       # Ctrl-C / SIGTERM while the workers or the client started
             raise
 
     def map(self, tasks):
