@@ -91,6 +91,7 @@ class MujocoSettings:
 class ModelSettings:
     n_modes: int = 7                 # N  elastic modes of the quasimodal model
     n_elements: int = 40             # Hermite-cubic finite elements for the continuum eigen-solution
+    residual_flexibility: bool = False  # linear PLANT only: + static response of the truncated FE modes
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ import numpy as np
 
 from mjslew.model.beam import IX, IY, ITH, HubBeam, ModeSet
 
-__all__ = ["Quasimodal", "Partition", "build", "centrifugal_matrices"]
+__all__ = ["Quasimodal", "Partition", "Residual", "build", "centrifugal_matrices", "residual"]
 
 
 def centrifugal_matrices(ms: ModeSet):
@@ -193,6 +193,13 @@ class Quasimodal:
         """The same spacecraft and devices with only the first N elastic modes."""
         return build(self.modes.truncate(N), zeta=self.zeta, act_s=self.act_s, sen_s=self.sen_s)
 
+    def residual(self, n_modes: int | None = None) -> "Residual":
+        """The truncated modes above N of this model, for a static residual-flexibility correction.
+
+        See :func:`residual` (``n_modes``: how many truncated modes, default all the FE model has).
+        """
+        return residual(self, n_modes)
+
     def partition(self, n_C: int, n_O: int) -> "Partition":
         """The C/O/R partition of eqs. (11)-(12) of this model.
 
@@ -307,6 +314,92 @@ def build(ms: ModeSet, *, zeta: float, act_s=(), sen_s=()) -> Quasimodal:
         C_e_star=C_e - np.outer(np.ones(len(sen_s)), E3),      # eq. (4)
         tip_w=ms.w([hb.L])[0], tip_slope=ms.slope([hb.L])[0],
     )
+
+
+@dataclass(frozen=True)
+class Residual:
+    """The elastic modes N+1..N+K that a quasimodal model of N modes truncates (same devices).
+
+    Their rows of the paper's matrices, for the static (mode-acceleration) correction of the
+    outputs: a truncated mode k driven by the modal load f_k(t) = E_k u - Omega0' Psi_k
+    responds, well below its frequency, as v_k = f_k / omega_k^2 (eq. 3c with v_k'' = v_k' = 0
+    and Omega0^2 K_22 << Lambda_e), and adds C_k v_k to every displacement output.  The sum
+    over *all* K = 2 n_el - N remaining FE modes is the FE model's inertia-relieved static
+    compliance minus the retained modes' part (``docs/quasimodal.md``, residual flexibility).
+    """
+    N: int                   # number of retained modes (those of the model it completes)
+    omega: np.ndarray        # (K,) truncated modes' natural frequencies [rad/s]
+    E_bar: np.ndarray        # (K, 3+p) their rows of E_bar, eq. (2b) [kg^-1/2 per N or N m]
+    E2: np.ndarray           # (K,) T2 column (= its sensor row), eq. (2b)
+    E3: np.ndarray           # (K,) hub rotation psi_k (T3 column), eq. (2b)
+    E_e_star: np.ndarray     # (K, p) eq. (4): w_k'(y_i)
+    C_e: np.ndarray          # (m/2, K) beam angle sensors psi_k + w_k'(y_j), eq. (2b)
+    Psi_e: np.ndarray        # (K,) inertial load Psi_bar_e = -I_C psi_k, eqs. (1a)/(3c)
+    tip_w: np.ndarray        # (K,) tip deflection w_k(L) per unit v_k [m kg^-1/2]
+    tip_slope: np.ndarray    # (K,) tip slope w_k'(L) per unit v_k [rad kg^-1/2]
+
+    @property
+    def K(self) -> int:
+        """Number of truncated modes summed."""
+        return len(self.omega)
+
+    @property
+    def compliance(self) -> np.ndarray:
+        """(K,) 1 / omega_k^2 [s^2]: the static response v_k of a truncated mode per unit modal load."""
+        return 1.0 / self.omega**2
+
+
+def residual(qm: Quasimodal, n_modes: int | None = None) -> Residual:
+    """The truncated modes of ``qm`` (modes N+1..N+K of the same FE model and devices).
+
+    Parameters
+    ----------
+    qm : Quasimodal
+        The model whose truncation is to be completed (its FE model, zeta and devices).
+    n_modes : int, optional
+        K, how many truncated modes to keep; default (None) all the FE model has,
+        2 n_el - N, whose static sum is the FE model's exact inertia-relieved compliance
+        less the retained modes' part.
+
+    Returns
+    -------
+    Residual
+
+    Raises
+    ------
+    ValueError
+        If ``n_modes`` is < 1 or more than the FE model has, or the retained modes of the
+        full eigen-solution are not those of ``qm`` (a model not built by :func:`build` from
+        :func:`mjslew.model.beam.modes`).
+    """
+    fe = qm.modes.fe
+    n_all = 2 * fe.n_el
+    K = n_all - qm.N if n_modes is None else int(n_modes)
+    if not (1 <= K <= n_all - qm.N):
+        raise ValueError(f"residual n_modes = {n_modes!r}: must lie in 1..{n_all - qm.N} "
+                         f"(2 n_el - N with n_el = {fe.n_el}, N = {qm.N})")
+    res = _residual_from_inputs(fe.hb, qm.N, K, fe.n_el, float(qm.zeta), tuple(map(float, qm.act_s)),
+                                tuple(map(float, qm.sen_s)))
+    full_omega = _from_inputs(fe.hb, n_all, fe.n_el, float(qm.zeta), tuple(map(float, qm.act_s)),
+                              tuple(map(float, qm.sen_s))).omega
+    if not np.allclose(full_omega[:qm.N], qm.omega, rtol=1e-12, atol=0.0):
+        raise ValueError("residual: the model's modes are not the first N of its FE model's eigen-solution")
+    return res
+
+
+@functools.lru_cache(maxsize=32)
+def _residual_from_inputs(hb: HubBeam, N: int, K: int, n_el: int, zeta: float, act_s: tuple,
+                          sen_s: tuple) -> Residual:
+    full = _from_inputs(hb, 2 * n_el, n_el, zeta, act_s, sen_s)
+    k = slice(N, N + K)
+    res = Residual(N=N, omega=full.omega[k].copy(), E_bar=full.E_bar[3:][k].copy(), E2=full.E2[k].copy(),
+                   E3=full.E3[k].copy(), E_e_star=full.E_e_star[k].copy(), C_e=full.C_e[:, k].copy(),
+                   Psi_e=full.Psi_e[k].copy(), tip_w=full.tip_w[k].copy(), tip_slope=full.tip_slope[k].copy())
+    for f in dataclasses.fields(res):
+        v = getattr(res, f.name)
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    return res
 
 
 def from_scenario(s, *, n_modes: int | None = None) -> Quasimodal:

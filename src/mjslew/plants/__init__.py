@@ -49,7 +49,8 @@ class LinearModel:
         """
         from mjslew.plants import linear
         s = self.scenario
-        tr = linear.simulate(linear.LinearPlant(self.qm, maneuver), grid, scenario=s.name, I_C=s.inertia_cm,
+        res = self.qm.residual() if s.model.residual_flexibility else None     # truncated modes' static part
+        tr = linear.simulate(linear.LinearPlant(self.qm, maneuver, res), grid, scenario=s.name, I_C=s.inertia_cm,
                              d=s.cm_offset, progress=progress, controller=controller,
                              compiled=controller is None or bool(compiled), keep_state=keep_qpos)
         if controller is not None:                 # open loop, a large tip is the linear model's answer

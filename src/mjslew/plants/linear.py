@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from mjslew.plants.layout import MeasurementLayout
-from mjslew.model.quasimodal import Quasimodal
+from mjslew.model.quasimodal import Quasimodal, Residual
 from mjslew.trajectory import Trajectory
 from mjslew.plants.common import SimulationError, TimeGrid
 
@@ -49,6 +49,8 @@ P2 = np.array([[0.0, -1.0], [1.0, 0.0]])
 ACCEL_RTOL = 1e-12
 RATE_RTOL = 1e-9
 _FRACTIONS = (1e-6, 0.25, 0.5, 0.75, 1.0 - 1e-6)
+# "Just before t" (LinearPlant.accel_before, the compiled _accel_before): t - eps max(|t|, 1 s).
+ACCEL_LEFT_EPS = 1e-9
 
 
 def accel_table(man):
@@ -91,9 +93,14 @@ class LinearPlant:
 
     ``table`` is the maneuver's acceleration table (:func:`accel_table`) the compiled loops
     need, or None with ``compiled_reason`` saying why (then only the NumPy :meth:`step` runs).
+
+    ``residual`` (:class:`mjslew.model.quasimodal.Residual`, optional: ``model.residual_flexibility``)
+    adds the static response of the truncated modes to the displacement outputs,
+    y = C_y x + D_y u_prev + d_y Omega0'(t-) (:meth:`measure`; ``docs/quasimodal.md``).
+    Without it D_y and d_y are zero and every output is the paper's C_y x, bit for bit.
     """
 
-    def __init__(self, qm: Quasimodal, man):
+    def __init__(self, qm: Quasimodal, man, residual: Residual | None = None):
         self.qm, self.man = qm, man
         self.switch_times = tuple(float(s) for s in man.switch_times)
         N = qm.N
@@ -152,9 +159,53 @@ class LinearPlant:
         self.lam, self.dmp = np.diag(qm.Lambda_e).copy(), np.diag(qm.D_e).copy()
         self.K22 = np.ascontiguousarray(qm.K22, dtype=float)
         self.r_e = np.ascontiguousarray(-qm.Psi_e, dtype=float)
+        self._residual(residual, Tr)
         self.table, self.compiled_reason = accel_table(man)
         if not (np.array_equal(qm.Lambda_e, np.diag(self.lam)) and np.array_equal(qm.D_e, np.diag(self.dmp))):
             self.table, self.compiled_reason = None, "Lambda_e or D_e is not diagonal"
+
+    def _residual(self, res, Tr) -> None:
+        """D_y, d_y (and the tip's) of the static residual-flexibility correction; zeros without one.
+
+        Truncated mode k (K of them) under the held input u and the maneuver: modal load
+        f_k = B_k u + r_k Omega0', with B_k built as the elastic rows of B_u (T_r through E3,
+        T2 through E2, the beam torques through E_e*) and r_k = -Psi_k, eq. (3c); static
+        response v_k = f_k / omega_k^2.  Displacement outputs get C_k v_k, with C_k the
+        elastic columns of C_y's displacement rows (E2 in dy, E3 in dtheta, C_e in the beam
+        angles), the tip w_k(L) and the tip angle psi_k + w_k'(L).  Rate outputs get nothing:
+        between the zero-order-hold steps the static part is constant, so its derivative is
+        zero there (an impulse at each step, which a sampled rate does not see).
+        """
+        n_u = 3 + self.p
+        lay = self.layout
+        self.residual = res
+        self.Dy = np.zeros((lay.size, n_u))         # [m, rad per N, N m]
+        self.dy = np.zeros(lay.size)                # [m, rad per rad/s^2]
+        self.tip_D, self.tip_d = np.zeros(n_u), 0.0
+        self.tip_ang_D, self.tip_ang_d = np.zeros(n_u), 0.0
+        if res is None:
+            return
+        if res.C_e.shape[0] != self.m2 or res.E_e_star.shape[1] != self.p:
+            raise ValueError(f"residual: {res.C_e.shape[0]} sensors and {res.E_e_star.shape[1]} actuators, "
+                             f"the model has {self.m2} and {self.p}")
+        Btr = np.outer(res.E3, Tr) + np.outer(res.E2, np.eye(n_u)[1])
+        Btr[:, 3:] += res.E_e_star                  # (K, 3 + p) modal loads per input
+        rtr = -res.Psi_e                            # (K,) modal load per unit Omega0'
+        g = res.compliance                          # 1 / omega_k^2
+        Ctr = np.zeros((lay.size, res.K))           # displacement rows only
+        Ctr[lay.hub_pos.start + lay.Y] = res.E2
+        Ctr[lay.hub_pos.start + lay.THETA] = res.E3
+        Ctr[lay.sen_ang] = res.C_e
+        self.Dy = Ctr @ (g[:, None] * Btr)
+        self.dy = Ctr @ (g * rtr)
+        self.tip_D, self.tip_d = res.tip_w @ (g[:, None] * Btr), float(res.tip_w @ (g * rtr))
+        ang = res.E3 + res.tip_slope
+        self.tip_ang_D, self.tip_ang_d = ang @ (g[:, None] * Btr), float(ang @ (g * rtr))
+
+    def accel_before(self, t) -> float:
+        """Omega0' [rad/s^2] just before t [s]: the maneuver's load on the structure that the
+        state at t has seen (the left limit at a switch time; 0 before the slew)."""
+        return float(self.man.scalars(t - ACCEL_LEFT_EPS * max(abs(t), 1.0))[1])
 
     def step(self, t, x, u, dt) -> np.ndarray:
         """One step of classical RK4 from t to t + dt [s] with u held, split exactly at switches.
@@ -210,7 +261,7 @@ class LinearPlant:
             x = self.step(t + i * dt, x, u, dt)
         return x
 
-    def measure(self, x) -> np.ndarray:
+    def measure(self, x, u_prev=None, accel: float = 0.0) -> np.ndarray:
         """The measurement vector of a state.
 
         Parameters
@@ -218,14 +269,25 @@ class LinearPlant:
         x : np.ndarray
             (6 + 2N,) state [v_t, v_t', v3, v3', v_e, v_e'] (mass-normalised modal coordinates
             [kg^1/2 m] and their rates [kg^1/2 m/s]).
+        u_prev : np.ndarray, optional
+            (3 + p,) the input [N, N, N m, N m ...] held over the step that ended at x (only
+            with a residual-flexibility correction; default zero).
+        accel : float
+            Omega0' [rad/s^2] just before the time of x (:meth:`accel_before`; idem).
 
         Returns
         -------
         np.ndarray
-            (6 + m,) y = C_y x in the :class:`~mjslew.plants.layout.MeasurementLayout` order,
-            SI units ([m], [rad], [m/s], [rad/s]).
+            (6 + m,) y = C_y x (+ D_y u_prev + d_y Omega0' with a residual correction) in the
+            :class:`~mjslew.plants.layout.MeasurementLayout` order, SI units ([m], [rad],
+            [m/s], [rad/s]).
         """
-        return self.Cy @ x
+        y = self.Cy @ x
+        if self.residual is not None:
+            if u_prev is not None:
+                y = y + self.Dy @ np.asarray(u_prev, dtype=float)
+            y = y + self.dy * accel
+        return y
 
 
 # The compiled loops run this many steps between progress reports (a whole number of samples).
@@ -251,15 +313,21 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     ``meta["compiled_fallback"]`` why the reference ran when the compiled loop was asked for.
     A non-finite state raises :class:`SimulationError` with the time of the sample it shows in.
     ``keep_state`` records the state x at the samples (both loops keep it anyway) in
-    ``Trajectory.state`` (T, 6 + 2N) [kg^1/2 m, kg^1/2 m/s]; then ``tip = state @ plant.tip_row``.
+    ``Trajectory.state`` (T, 6 + 2N) [kg^1/2 m, kg^1/2 m/s]; then ``tip = state @ plant.tip_row``
+    (plus, with a residual-flexibility correction, the truncated modes' static tip
+    ``u_prev @ plant.tip_D + Omega0'(t-) plant.tip_d``, which is not a function of the state).
+    With the correction every displacement output, the tip and the tip angle include the
+    static response of the truncated modes to the input held over the step before each
+    sample and to Omega0' just before it (:meth:`LinearPlant.measure`); the controller sees
+    the same corrected measurements.  ``meta["residual_modes"]`` is K (0 without it).
     """
     if controller is not None:
         controller.reset()
     kind, reason = _compiled_form(plant, controller) if compiled else (None, None)
     if kind is None:
-        X, U, est, wall = _run_numpy(plant, grid, controller, progress)
+        X, U, UP, est, wall = _run_numpy(plant, grid, controller, progress)
     else:
-        X, U, est, wall = _run_compiled(plant, grid, controller, kind, progress)
+        X, U, UP, est, wall = _run_compiled(plant, grid, controller, kind, progress)
     meta_extra = {"compiled": kind is not None}
     if reason is not None:
         meta_extra["compiled_fallback"] = reason
@@ -268,6 +336,12 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     tt = grid.t
     theta0, Om0 = man.angle(tt), man.rate(tt)
     Y = X @ plant.Cy.T
+    tip, tip_ang = X @ plant.tip_row, X @ plant.tip_ang_row
+    if plant.residual is not None:            # the truncated modes' static part (LinearPlant._residual)
+        AP = np.array([plant.accel_before(float(ti)) for ti in tt])
+        Y = Y + UP @ plant.Dy.T + AP[:, None] * plant.dy
+        tip = tip + UP @ plant.tip_D + AP * plant.tip_d
+        tip_ang = tip_ang + UP @ plant.tip_ang_D + AP * plant.tip_ang_d
     dx, dy, dth = Y[:, 0], Y[:, 1], Y[:, 2]
     # hub centre: mass-centre point minus R(dtheta)(d, 0), then into the world frame
     hx_r, hy_r = dx - d * np.cos(dth), dy - d * np.sin(dth)
@@ -281,10 +355,11 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     # report the actual hub torque: perturbation + commanded I_C Omega0' (exact step average)
     controls[:, 2] += I_C * _step_average_accel(man, tt, dt)
     return Trajectory(plant="linear", scenario=scenario, t=tt, hub=hub, hub_rate=hub_rate,
-                      v_hub=Y[:, :3].copy(), tip=X @ plant.tip_row, tip_angle=theta0 + X @ plant.tip_ang_row,
+                      v_hub=Y[:, :3].copy(), tip=tip, tip_angle=theta0 + tip_ang,
                       sensors=sensors, controls=controls, theta0=theta0, tip_est=TE, f_est=FE,
                       state=X if keep_state else None,
                       meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
+                            "residual_modes": 0 if plant.residual is None else plant.residual.K,
                             "closed_loop": controller is not None, **meta_extra})
 
 
@@ -305,26 +380,33 @@ def _compiled_form(plant: LinearPlant, controller):
 
 
 def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress):
-    """The NumPy reference loop: (X, U, estimates, wall [s])."""
+    """The NumPy reference loop: (X, U, U_prev, estimates, wall [s]).
+
+    U_prev[k] is the input held over the step before sample k (zero at t = 0), for the
+    residual-flexibility outputs."""
     from mjslew.plants.mujoco import stack_estimates
     dt = grid.dt
     x = np.zeros(plant.n)
     ns = grid.n_samples
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
+    UP = np.zeros((ns, 3 + plant.p))
     u = np.zeros(3 + plant.p)
+    res = plant.residual is not None
     est = controller is not None and callable(getattr(controller, "estimates", None))
     rows = []
     wall = time.perf_counter()
     k = 0
     for i in range(grid.n_steps + 1):
         t = i * dt
+        u_prev = u
         if controller is not None:
-            u = np.asarray(controller.step(t, plant.measure(x)), dtype=float)
+            y = plant.measure(x, u_prev, plant.accel_before(t)) if res else plant.measure(x)
+            u = np.array(controller.step(t, y), dtype=float)      # a copy: u_prev must not alias it
         if est and i % grid.decim == 0:           # estimate at t (after the update with y(t))
             rows.append(controller.estimates())
         if i % grid.decim == 0:
-            X[k], U[k] = x, u
+            X[k], U[k], UP[k] = x, u, u_prev
             k += 1
             if not np.all(np.isfinite(x)):
                 raise SimulationError("linear model: non-finite state", t)
@@ -334,11 +416,11 @@ def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress):
             break
         x = plant.step(t, x, u, dt)
     wall = time.perf_counter() - wall
-    return X, U, stack_estimates(rows), wall
+    return X, U, UP, stack_estimates(rows), wall
 
 
 def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, progress):
-    """The compiled loop of ``kind`` ("open", "paper", "generic"), in chunks: (X, U, estimates, wall [s])."""
+    """The compiled loop of ``kind`` ("open", "paper", "generic"), in chunks: (X, U, U_prev, estimates, wall [s])."""
     from mjslew.plants import linear_kernels as lk
     dt, decim, n_steps = grid.dt, grid.decim, grid.n_steps
     T, M = lk.tables(plant)
@@ -348,18 +430,22 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
     X = np.zeros((ns, plant.n))
     U = np.zeros((ns, 3 + plant.p))
     Cy, Bu = _csr(plant.Cy), _csr(plant.Bu)
+    # residual flexibility: flag, D_y (compressed rows), d_y; UP[0] carries u_prev between chunks
+    rargs = (int(plant.residual is not None), _csr(plant.Dy), np.ascontiguousarray(plant.dy))
+    UP = np.zeros((ns + 1, 3 + plant.p))
     if kind == "paper":
         rt = controller
         E = np.zeros((ns, rt.n_E))
 
         def run(i0, i1):
-            return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, rt.F, rt.I, *tabs)
+            return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, rt.F, rt.I, *tabs,
+                                        *rargs, UP)
     elif kind == "generic":
         fn = lk.generic_closed_loop(controller.compiled_step)
         P = np.ascontiguousarray(controller.compiled_params(), dtype=np.float64)
 
         def run(i0, i1):
-            return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs)
+            return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs, *rargs, UP)
     else:
         def run(i0, i1):
             return lk.open_loop(i0, i1, n_steps, dt, decim, Z, X, *tabs)
@@ -378,7 +464,7 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
     est = {}
     if kind == "paper":
         est = {"tip_est": E[:, rt.ipos] @ rt.tip_w, "f_est": E[:, rt.n_C + rt.n_O:].copy()}
-    return X, U, est, wall
+    return X, U, UP[1:], est, wall
 
 
 def _csr(A: np.ndarray) -> tuple:

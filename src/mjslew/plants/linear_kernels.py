@@ -36,6 +36,8 @@ __all__ = ["tables", "propagate", "open_loop", "paper_closed_loop", "generic_clo
 # A switch closer than this fraction of dt to the end of a step is not split off (the NumPy
 # reference's rule: a piece of 1e-12 dt would only add round-off).
 CUT_EPS = 1e-12
+# "Just before t": t - ACCEL_LEFT_EPS max(|t|, 1 s) (mjslew.plants.linear.ACCEL_LEFT_EPS).
+ACCEL_LEFT_EPS = 1e-9
 
 
 # Work array Z (6, n): row 0 the state x, rows 1-4 the RK4 slopes k1..k4, row 5 the stage
@@ -131,6 +133,31 @@ def tables(plant) -> tuple:
 
 
 @njit(cache=True)
+def accel_before(t, T):
+    """Omega0' [rad/s^2] just before t [s] from the breakpoint table T (:func:`tables`): the
+    segment of t - ACCEL_LEFT_EPS max(|t|, 1) (the NumPy ``LinearPlant.accel_before``)."""
+    K = T.shape[1] - 1
+    tl = t - ACCEL_LEFT_EPS * max(abs(t), 1.0)
+    j = 0
+    while j < K and T[0, j] <= tl:
+        j += 1
+    return T[2, j]
+
+
+@njit(cache=True)
+def _add_residual(t, y, up, R, dres, T):
+    """y += D_y u_prev + d_y Omega0'(t-): the truncated modes' static outputs (R = D_y in
+    compressed rows (ptr, idx, val), dres = d_y; :meth:`mjslew.plants.linear.LinearPlant._residual`)."""
+    a = accel_before(t, T)
+    ptr, idx, val = R
+    for i in range(ptr.shape[0] - 1):
+        s = dres[i] * a
+        for q in range(ptr[i], ptr[i + 1]):
+            s += val[q] * up[idx[q]]
+        y[i] += s
+
+
+@njit(cache=True)
 def _finite(x) -> bool:
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):
@@ -195,7 +222,7 @@ def open_loop(i0, i1, n_steps, dt, decim, Z, X, T, N, M):
 
 
 @njit(cache=True)
-def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N, M):
+def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N, M, res, R, dres, UP):
     """Steps i0 <= i < i1 under the paper's compensator (:func:`mjslew.control.fastcb.step_y`).
 
     Each step: y = C_y x at t = i dt, u = step_y(t, y) with the runtime's tables F, I (its
@@ -203,14 +230,24 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N
     are (ptr, idx, val) compressed rows of :attr:`LinearPlant.Cy`, :attr:`LinearPlant.Bu`.
     Every decim steps X, U and E (the observer state eta, (n_E,)) are recorded.  Returns -1 or
     the first sample index whose state is not finite.
+
+    ``res`` != 0 adds the residual-flexibility outputs to y (:func:`_add_residual`, R = D_y
+    in compressed rows, dres = d_y) from the input of the previous step, UP[0] on entry (the
+    input held before step i0: zero at i0 = 0, carried between chunks); UP[k + 1] records the
+    input held before sample k (UP has one row more than X).  ``res`` = 0 leaves y = C_y x.
     """
     y = np.empty(Cy[0].shape[0] - 1)
     u = np.empty(U.shape[1])
+    up = np.empty(U.shape[1])
     bu = np.empty(Z.shape[1])
     oeta, nE = I[O_ETA], I[I_NE]
+    for q in range(up.shape[0]):
+        up[q] = UP[0, q]
     for i in range(i0, i1):
         t = i * dt
         _spmv_row(Cy[0], Cy[1], Cy[2], Z, ZX, y)
+        if res != 0:
+            _add_residual(t, y, up, R, dres, T)
         for q in range(u.shape[0]):
             u[q] = 0.0
         step_y(t, y, u, F, I)
@@ -218,14 +255,19 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N
             k = i // decim
             X[k, :] = Z[ZX]
             U[k, :] = u
+            UP[k + 1, :] = up
             for q in range(nE):
                 E[k, q] = F[oeta + q]
             if not _finite(Z[ZX]):
                 return k
         if i == n_steps:
             break
+        for q in range(up.shape[0]):
+            up[q] = u[q]
         _spmv(Bu[0], Bu[1], Bu[2], u, bu)
         _step(t, dt, Z, bu, T, N, M)
+    for q in range(up.shape[0]):
+        UP[0, q] = up[q]
     return -1
 
 
@@ -235,33 +277,40 @@ _GENERIC: dict = {}
 def generic_closed_loop(step):
     """The closed loop around a controller's ``compiled_step(t, y, u, P)`` (compiled once per step).
 
-    Returns ``run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M) -> int`` with the
-    contract of :func:`paper_closed_loop` (no estimates recorded: as for the generic MuJoCo
-    callback).  u is zeroed before each call of ``step``.
+    Returns ``run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M, res, R, dres, UP) -> int``
+    with the contract of :func:`paper_closed_loop` (no estimates recorded: as for the generic
+    MuJoCo callback; the same residual-flexibility outputs).  u is zeroed before each call of
+    ``step``.
     """
     if step in _GENERIC:
         return _GENERIC[step]
 
     @njit
-    def run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M):
+    def run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M, res, R, dres, UP):
         y = np.empty(Cy[0].shape[0] - 1)
         u = np.empty(U.shape[1])
+        up = UP[0].copy()
         bu = np.empty(Z.shape[1])
         for i in range(i0, i1):
             t = i * dt
             _spmv(Cy[0], Cy[1], Cy[2], Z[ZX], y)
+            if res != 0:
+                _add_residual(t, y, up, R, dres, T)
             u[:] = 0.0
             step(t, y, u, P)
             if i % decim == 0:
                 k = i // decim
                 X[k, :] = Z[ZX]
                 U[k, :] = u
+                UP[k + 1, :] = up
                 if not _finite(Z[ZX]):
                     return k
             if i == n_steps:
                 break
+            up[:] = u
             _spmv(Bu[0], Bu[1], Bu[2], u, bu)
             _step(t, dt, Z, bu, T, N, M)
+        UP[0, :] = up
         return -1
 
     _GENERIC[step] = run
