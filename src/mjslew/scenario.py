@@ -358,7 +358,7 @@ def _from_dict(cls, data: dict, prefix: str = ""):
 
 # RK4 is left out on purpose: MuJoCo calls the control callback at every RK stage (trial
 # states, half steps), and mj_step1/mj_step2 fall back to Euler under it.
-_INTEGRATORS = ("euler", "implicitfast", "implicit")
+_INTEGRATORS = ("euler", "implicitfast", "implicit", "discrete")
 _RULES = ("calibrated", "plain")
 WEIGHT_RANGE = (1e-12, 1e12)   # LQR/filter weights: beyond this the Riccati solutions lose all digits
 RATE_MAX = 1e3                 # [1/s] largest convergence factor alpha, beta, rigid_alpha

@@ -153,7 +153,8 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
         "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
         "euler": mujoco.mjtIntegrator.mjINT_EULER,
         "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-        "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT}[integrator]
+        "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+        "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE}[integrator]
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     vis_r = 0.01 * hb.L
     hub = spec.worldbody.add_body(name="hub", pos=[-hb.d, 0.0, 0.0], mass=hb.m_h,
