@@ -49,6 +49,11 @@ P2 = np.array([[0.0, -1.0], [1.0, 0.0]])
 ACCEL_RTOL = 1e-12
 RATE_RTOL = 1e-9
 _FRACTIONS = (1e-6, 0.25, 0.5, 0.75, 1.0 - 1e-6)
+# Automatic substeps (simulate, substeps=None): RK4 substeps of dt / n with omega_max dt / n <=
+# this.  RK4 is stable for |omega h| < 2.83 on the imaginary axis; at 2 it already damps a mode by
+# ~30 % per step, so plants whose stiffest mode is below it (the paper's 7 modes at the chain's dt:
+# 0.22) keep one step, and many-mode plants (n_modes >= ~20 at 1 ms) get enough to stay stable.
+RK4_OMEGA_DT = 2.0
 # "Just before t" (LinearPlant.accel_before, the compiled _accel_before): t - eps max(|t|, 1 s).
 ACCEL_LEFT_EPS = 1e-9
 
@@ -202,6 +207,11 @@ class LinearPlant:
         ang = res.E3 + res.tip_slope
         self.tip_ang_D, self.tip_ang_d = ang @ (g[:, None] * Btr), float(ang @ (g * rtr))
 
+    def substeps_for(self, dt: float) -> int:
+        """RK4 substeps per physics step dt [s] so that omega_max dt / n <= RK4_OMEGA_DT (at least 1)."""
+        w = float(np.max(self.qm.omega)) if self.N else 0.0
+        return max(1, int(np.ceil(w * dt / RK4_OMEGA_DT - 1e-12)))
+
     def accel_before(self, t) -> float:
         """Omega0' [rad/s^2] just before t [s]: the maneuver's load on the structure that the
         state at t has seen (the left limit at a switch time; 0 before the slew)."""
@@ -295,7 +305,8 @@ CHUNK_STEPS = 20000
 
 
 def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d: float,
-             controller=None, compiled: bool = True, progress=None, keep_state: bool = False) -> Trajectory:
+             controller=None, compiled: bool = True, progress=None, keep_state: bool = False,
+             substeps: int | None = None) -> Trajectory:
     """Step the linear plant from rest over ``grid``.
 
     ``controller`` (:class:`mjslew.controllers.Controller`, optional) is reset, then its
@@ -320,14 +331,20 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     static response of the truncated modes to the input held over the step before each
     sample and to Omega0' just before it (:meth:`LinearPlant.measure`); the controller sees
     the same corrected measurements.  ``meta["residual_modes"]`` is K (0 without it).
+    ``substeps``: RK4 substeps of dt / substeps per physics step (the controller still runs
+    at dt, u held); default :meth:`LinearPlant.substeps_for` (1 unless the stiffest modelled
+    mode would be near RK4's stability limit); ``meta["substeps"]`` says how many ran.
     """
+    n_sub = plant.substeps_for(grid.dt) if substeps is None else int(substeps)
+    if n_sub < 1:
+        raise ValueError(f"substeps = {substeps!r}: must be >= 1")
     if controller is not None:
         controller.reset()
     kind, reason = _compiled_form(plant, controller) if compiled else (None, None)
     if kind is None:
-        X, U, UP, est, wall = _run_numpy(plant, grid, controller, progress)
+        X, U, UP, est, wall = _run_numpy(plant, grid, controller, progress, n_sub)
     else:
-        X, U, UP, est, wall = _run_compiled(plant, grid, controller, kind, progress)
+        X, U, UP, est, wall = _run_compiled(plant, grid, controller, kind, progress, n_sub)
     meta_extra = {"compiled": kind is not None}
     if reason is not None:
         meta_extra["compiled_fallback"] = reason
@@ -360,6 +377,7 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
                       state=X if keep_state else None,
                       meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
                             "residual_modes": 0 if plant.residual is None else plant.residual.K,
+                            "substeps": n_sub,
                             "closed_loop": controller is not None, **meta_extra})
 
 
@@ -379,7 +397,7 @@ def _compiled_form(plant: LinearPlant, controller):
     return None, f"controller {type(controller).__name__} has no compiled step (compiled_step, compiled_params)"
 
 
-def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress):
+def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress, n_sub: int = 1):
     """The NumPy reference loop: (X, U, U_prev, estimates, wall [s]).
 
     U_prev[k] is the input held over the step before sample k (zero at t = 0), for the
@@ -414,12 +432,17 @@ def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress):
                 progress.update(t)
         if i == grid.n_steps:
             break
-        x = plant.step(t, x, u, dt)
+        if n_sub == 1:
+            x = plant.step(t, x, u, dt)
+        else:
+            h = dt / n_sub
+            for q in range(n_sub):
+                x = plant.step(t + q * h, x, u, h)
     wall = time.perf_counter() - wall
     return X, U, UP, stack_estimates(rows), wall
 
 
-def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, progress):
+def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, progress, n_sub: int = 1):
     """The compiled loop of ``kind`` ("open", "paper", "generic"), in chunks: (X, U, U_prev, estimates, wall [s])."""
     from mjslew.plants import linear_kernels as lk
     dt, decim, n_steps = grid.dt, grid.decim, grid.n_steps
@@ -439,16 +462,16 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
 
         def run(i0, i1):
             return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, rt.F, rt.I, *tabs,
-                                        *rargs, UP)
+                                        *rargs, UP, n_sub)
     elif kind == "generic":
         fn = lk.generic_closed_loop(controller.compiled_step)
         P = np.ascontiguousarray(controller.compiled_params(), dtype=np.float64)
 
         def run(i0, i1):
-            return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs, *rargs, UP)
+            return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs, *rargs, UP, n_sub)
     else:
         def run(i0, i1):
-            return lk.open_loop(i0, i1, n_steps, dt, decim, Z, X, *tabs)
+            return lk.open_loop(i0, i1, n_steps, dt, decim, Z, X, *tabs, n_sub)
     chunk = decim * max(1, CHUNK_STEPS // decim)
     wall = time.perf_counter()
     i0 = 0

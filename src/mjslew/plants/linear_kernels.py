@@ -117,6 +117,16 @@ def _step(t, dt, Z, bu, T, N, M):
         j += 1
 
 
+@njit(cache=True)
+def _substeps(t, dt, nsub, Z, bu, T, N, M):
+    """Z[0] <- x(t + dt) in ``nsub`` equal RK4 steps (:func:`_step`) of dt / nsub [s] with bu held.
+
+    nsub = 1 is :func:`_step` itself (t + 0 h = t, dt / 1 = dt exactly)."""
+    h = dt / nsub
+    for q in range(nsub):
+        _step(t + q * h, h, Z, bu, T, N, M)
+
+
 def tables(plant) -> tuple:
     """(T, M) of a :class:`mjslew.plants.linear.LinearPlant` with an acceleration table.
 
@@ -201,9 +211,10 @@ def propagate(t, dt, n_steps, x, bu, T, N, M):
 
 
 @njit(cache=True)
-def open_loop(i0, i1, n_steps, dt, decim, Z, X, T, N, M):
+def open_loop(i0, i1, n_steps, dt, decim, Z, X, T, N, M, nsub):
     """Steps i0 <= i < i1 of the open loop (u = 0): X[i // decim] = x at t = i dt every decim steps.
 
+    Each step is ``nsub`` RK4 substeps (:func:`_substeps`).
     The state Z[0] is advanced in place.  Returns -1, or the first sample index whose state
     is not finite (the run stops there).
     """
@@ -217,12 +228,12 @@ def open_loop(i0, i1, n_steps, dt, decim, Z, X, T, N, M):
                 return k
         if i == n_steps:
             break
-        _step(t, dt, Z, bu, T, N, M)
+        _substeps(t, dt, nsub, Z, bu, T, N, M)
     return -1
 
 
 @njit(cache=True)
-def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N, M, res, R, dres, UP):
+def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N, M, res, R, dres, UP, nsub):
     """Steps i0 <= i < i1 under the paper's compensator (:func:`mjslew.control.fastcb.step_y`).
 
     Each step: y = C_y x at t = i dt, u = step_y(t, y) with the runtime's tables F, I (its
@@ -235,6 +246,7 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N
     in compressed rows, dres = d_y) from the input of the previous step, UP[0] on entry (the
     input held before step i0: zero at i0 = 0, carried between chunks); UP[k + 1] records the
     input held before sample k (UP has one row more than X).  ``res`` = 0 leaves y = C_y x.
+    The plant advances in ``nsub`` RK4 substeps per step (:func:`_substeps`), u held.
     """
     y = np.empty(Cy[0].shape[0] - 1)
     u = np.empty(U.shape[1])
@@ -265,7 +277,7 @@ def paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, F, I, T, N
         for q in range(up.shape[0]):
             up[q] = u[q]
         _spmv(Bu[0], Bu[1], Bu[2], u, bu)
-        _step(t, dt, Z, bu, T, N, M)
+        _substeps(t, dt, nsub, Z, bu, T, N, M)
     for q in range(up.shape[0]):
         UP[0, q] = up[q]
     return -1
@@ -277,7 +289,7 @@ _GENERIC: dict = {}
 def generic_closed_loop(step):
     """The closed loop around a controller's ``compiled_step(t, y, u, P)`` (compiled once per step).
 
-    Returns ``run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M, res, R, dres, UP) -> int``
+    Returns ``run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M, res, R, dres, UP, nsub) -> int``
     with the contract of :func:`paper_closed_loop` (no estimates recorded: as for the generic
     MuJoCo callback; the same residual-flexibility outputs).  u is zeroed before each call of
     ``step``.
@@ -286,7 +298,7 @@ def generic_closed_loop(step):
         return _GENERIC[step]
 
     @njit
-    def run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M, res, R, dres, UP):
+    def run(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, T, N, M, res, R, dres, UP, nsub):
         y = np.empty(Cy[0].shape[0] - 1)
         u = np.empty(U.shape[1])
         up = UP[0].copy()
@@ -309,7 +321,7 @@ def generic_closed_loop(step):
                 break
             up[:] = u
             _spmv(Bu[0], Bu[1], Bu[2], u, bu)
-            _step(t, dt, Z, bu, T, N, M)
+            _substeps(t, dt, nsub, Z, bu, T, N, M)
         UP[0, :] = up
         return -1
 
