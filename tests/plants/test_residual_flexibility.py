@@ -151,3 +151,98 @@ def test_off_is_the_paper_bit_for_bit():
     assert not off.Dy.any() and not off.dy.any() and not off.tip_D.any() and off.tip_d == 0.0
     x = np.random.default_rng(0).normal(size=off.n)
     assert np.array_equal(off.measure(x, np.ones(3 + off.p), 1.0), off.Cy @ x)
+
+
+# --------------------------------------------------------------------------------------
+# Closed loop (paper-fig6, the compensator exactly as designed: 7 modelled modes)
+# --------------------------------------------------------------------------------------
+
+# Reference: the *uncorrected* plant with every mode of a 16-element FE model (32 modes,
+# 8-32 dynamic), whose static compliance the corrected 7-mode plant of the same FE model
+# carries as D_y: the two differ only by the dynamics of modes 8-32 (measured 0.03 % at t_1-,
+# 0.005 % at t_f-).  CLOSED_RTOL = 0.2 % is ~100x below the uncorrected 7-mode plant's gap
+# (23 %) and below a 10 % change of the correction (which moves the tip by ~3 %).
+CLOSED_RTOL = 2e-3
+# dt of the 32-link chain: sampling 3.9 kHz, above twice the 16-element model's top mode
+# (1.24 kHz), so no mode aliases through the sampled compensator (at the default 1.04 ms,
+# plants with modes above ~750 Hz go unstable in closed loop: measured).
+DT_FINE = 0.000259
+# Compiled vs NumPy path with the correction: as tests/plants/test_linear_compiled.py
+# (the same stages summed in another order; measured ~1e-15).
+PATH_RTOL = 1e-10
+
+
+@pytest.fixture(scope="module")
+def fig6_loop():
+    """(scenario, maneuver, controller factory(dt)) of paper-fig6."""
+    from mjslew.controllers import PlantContext, make as make_controller
+    from mjslew.plants.layout import InputLayout, MeasurementLayout
+    s = scenario.load("paper-fig6")
+    man = maneuvers.from_scenario(s)
+
+    def controller(dt):
+        ctx = PlantContext(scenario=s, maneuver=man, dt=dt, layout=MeasurementLayout(len(s.sensors.positions)),
+                           inputs=InputLayout(len(s.actuators.positions)), I_C=s.inertia_cm)
+        return make_controller(s, ctx)
+    return s, man, controller
+
+
+def _left(tr, t):
+    """Tip [m] at the last sample at or before t: Omega0' jumps at t_1 and t_f, and so does
+    the quasi-static part, while dynamic modes take a half period to follow."""
+    return tr.tip[max(0, int(np.searchsorted(tr.t, t + 1e-12, side="right")) - 1)]
+
+
+@pytest.mark.slow
+def test_closed_loop_tip_corrected_7_modes_matches_all_modes(fig6_loop):
+    from mjslew.plants.common import time_grid
+    s, man, controller = fig6_loop
+    ctl = controller(DT_FINE)
+    grid = time_grid(man.tf + s.maneuver.post_s, DT_FINE, 0.005)
+    hb = HubBeam.from_scenario(s)
+    tips = {}
+    for label, N, res in (("corrected 7", 7, True), ("uncorrected 7", 7, False), ("all 32", 32, False)):
+        qm = _qm(hb, N, 16, s.actuators.positions, s.sensors.positions, s.beam.zeta)
+        plant = lin.LinearPlant(qm, man, qm.residual() if res else None)
+        n_sub = max(1, int(np.ceil(qm.omega.max() * DT_FINE / 0.5)))      # omega h <= 0.5
+        tr = lin.simulate(plant, grid, scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset, controller=ctl,
+                          substeps=n_sub)
+        tips[label] = np.array([_left(tr, man.t1), _left(tr, man.tf)])
+    ref = tips["all 32"]
+    err_c = np.abs(tips["corrected 7"] - ref) / np.abs(ref)
+    err_u = np.abs(tips["uncorrected 7"] - ref) / np.abs(ref)
+    assert np.all(err_c <= CLOSED_RTOL), f"corrected 7 modes vs all 32: {err_c} ({tips})"
+    assert np.all(err_u > 10 * CLOSED_RTOL), f"uncorrected 7 modes should miss: {err_u} ({tips})"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("loop", ["open", "closed"])
+def test_compiled_and_numpy_paths_agree_with_the_correction(fig6_loop, loop):
+    """Both paths of :func:`linear.simulate` with the correction, default dt; and ``run``'s
+    plant (LinearModel with model.residual_flexibility = true) is that plant."""
+    from mjslew.plants import LinearModel
+    from mjslew.plants.common import time_grid
+    s0, man, controller = fig6_loop
+    s = scenario.load("paper-fig6", ["model.residual_flexibility=true"])
+    dt = 0.00104
+    grid = time_grid(man.tf + 0.5, dt, 0.005)
+    ctl = controller(dt) if loop == "closed" else None
+    qm = quasimodal.from_scenario(s)
+    kw = dict(scenario=s.name, I_C=s.inertia_cm, d=s.cm_offset, controller=ctl)
+    a = lin.simulate(lin.LinearPlant(qm, man, qm.residual()), grid, compiled=True, **kw)
+    b = lin.simulate(lin.LinearPlant(qm, man, qm.residual()), grid, compiled=False, **kw)
+    off = lin.simulate(lin.LinearPlant(qm, man), grid, compiled=True, **kw)
+    assert a.meta["compiled"] and not b.meta["compiled"] and a.meta["residual_modes"] == 73
+    for what in ("tip", "tip_angle", "sensors", "v_hub"):
+        x, y = getattr(a, what), getattr(b, what)
+        scale = np.abs(y).max()
+        assert np.abs(x - y).max() <= PATH_RTOL * scale, what
+    if loop == "closed":        # the correction is there and sizeable: the tip moves by > 10 %
+        assert np.abs(a.tip - off.tip).max() > 0.1 * np.abs(off.tip).max()
+    else:                       # open loop, u = 0: only the maneuver's static tip, tip_d Omega0'(t-)
+        p = lin.LinearPlant(qm, man, qm.residual())
+        want = np.array([p.tip_d * p.accel_before(t) for t in a.t])
+        assert np.abs(want).max() > 0
+        assert np.abs((a.tip - off.tip) - want).max() <= 1e-9 * np.abs(want).max()
+    via_run, _ = LinearModel(s).fly(man, grid, controller=ctl, compiled=True)
+    assert via_run.meta["residual_modes"] == 73 and np.array_equal(via_run.tip, a.tip)
