@@ -24,6 +24,11 @@ Omega0^2 A2, ``simulate(..., compiled=False)``); they agree to round-off.  The c
 form needs the maneuver's Omega0' piecewise constant between its switch times
 (:func:`accel_table`) and, in closed loop, a controller with a compiled step; otherwise the
 reference runs and ``meta["compiled_fallback"]`` says why.
+
+Options of the plant (not of the design model): ``residual`` adds the static response of the
+truncated modes to the displacement outputs and the tip (``model.residual_flexibility``;
+:meth:`LinearPlant._residual`, ``docs/quasimodal.md``), and ``simulate(..., substeps=n)`` runs
+n RK4 steps per physics step (automatic only when omega_max dt > RK4_OMEGA_DT).
 """
 
 from __future__ import annotations
