@@ -15,9 +15,10 @@ from mjslew.plants.common import time_grid
 from mjslew.plants.layout import InputLayout, MeasurementLayout
 from mjslew.progress import Progress, phase
 
-__all__ = ["RunResult", "run", "truth_chain", "PLANTS"]
+__all__ = ["RunResult", "run", "truth_chain", "PLANTS", "DEFAULT_PLANTS"]
 
-PLANTS = tuple(PLANT_TYPES)              # ("linear", "mujoco")
+PLANTS = tuple(PLANT_TYPES)              # ("linear", "mujoco", "fe"): every plant, in flight order
+DEFAULT_PLANTS = ("linear", "mujoco")    # what run() flies unless told (fe is optional: mjslew[fe])
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ def truth_chain(s):
     return mjcf.build(s.replace(beam=beam, hub=hub, mujoco=mj, truth=None))
 
 
-def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
+def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         output_dt: float = 0.005, force: bool = False, failures: str = "raise") -> RunResult:
     """Simulate scenario ``s`` on the requested plants, on one shared time grid.
 
@@ -72,6 +73,9 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
     for p in plants:
         if p not in PLANTS:
             raise ValueError(f"plant = {p!r}: must be one of {', '.join(PLANTS)}")
+    if "fe" in plants:
+        from mjslew.plants.fe import require_exudyn
+        require_exudyn()                                # the optional extra: one line, before any work
     man = maneuvers.from_scenario(s)
     ctl_kind = s.controller.kind if s.controller is not None else None
     if ctl_kind is not None:
@@ -101,7 +105,7 @@ def run(s, plants=PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
             ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt,
                                            Cy=ctx.linear_plant.Cy if s.loop.modal_filter_modes else None)
     failed = {}
-    for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo
+    for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo, then FE
         plant = PLANT_TYPES[name](s, chain)
         pr = Progress(name, grid.t[-1], quiet=quiet)
         try:

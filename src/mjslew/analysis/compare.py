@@ -1,4 +1,4 @@
-"""Metrics of one trajectory and of a linear-vs-MuJoCo pair (the numbers in summary.json)."""
+"""Metrics of one trajectory and of the plant pairs (the numbers in summary.json)."""
 
 from __future__ import annotations
 
@@ -70,7 +70,8 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
 
 
 def tip_nrmse(mujoco: Trajectory, linear: Trajectory) -> float:
-    """RMS(mujoco - linear) / RMS(mujoco) of the tip displacement over the whole run."""
+    """RMS(mujoco - linear) / RMS(mujoco) of the tip displacement over the whole run [-]
+    (any two trajectories on one grid: the first is the reference)."""
     if len(mujoco.t) != len(linear.t) or not np.allclose(mujoco.t, linear.t, atol=1e-9):
         raise ValueError("trajectories are on different time grids")
     ref = _rms(mujoco.tip)
@@ -80,12 +81,12 @@ def tip_nrmse(mujoco: Trajectory, linear: Trajectory) -> float:
 
 
 def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
-    """The numbers of summary.json: :func:`metrics` per plant, plus ``tip_nrmse`` for a pair.
+    """The numbers of summary.json: :func:`metrics` per plant, plus the tip NRMSEs of the pairs.
 
     Parameters
     ----------
     trajs : dict
-        Plant name (``"linear"``, ``"mujoco"``) to :class:`~mjslew.trajectory.Trajectory`.
+        Plant name (``"linear"``, ``"mujoco"``, ``"fe"``) to :class:`~mjslew.trajectory.Trajectory`.
     tf : float
         End of the maneuver t_f [s].
     t1 : float, optional
@@ -94,10 +95,16 @@ def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
     Returns
     -------
     dict
-        ``{plant: metrics}``, and ``"tip_nrmse"`` (dimensionless, :func:`tip_nrmse`) when both
-        ``"linear"`` and ``"mujoco"`` are present.
+        ``{plant: metrics}``; ``"tip_nrmse"`` (dimensionless, :func:`tip_nrmse`: MuJoCo vs the
+        linear model) when both ``"linear"`` and ``"mujoco"`` are present; with the FE plant
+        also ``"fe_tip_nrmse"`` (FE vs linear, normalised by the FE tip) and
+        ``"fe_mujoco_tip_nrmse"`` (FE vs MuJoCo, normalised by the MuJoCo tip) for the pairs present.
     """
     out = {name: metrics(tr, tf=tf, t1=t1) for name, tr in trajs.items()}
     if "linear" in trajs and "mujoco" in trajs:
         out["tip_nrmse"] = tip_nrmse(trajs["mujoco"], trajs["linear"])
+    if "fe" in trajs and "linear" in trajs:
+        out["fe_tip_nrmse"] = tip_nrmse(trajs["fe"], trajs["linear"])
+    if "fe" in trajs and "mujoco" in trajs:
+        out["fe_mujoco_tip_nrmse"] = tip_nrmse(trajs["mujoco"], trajs["fe"])
     return out

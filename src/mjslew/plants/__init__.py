@@ -1,6 +1,7 @@
-"""The two plants behind one interface: the quasimodal LTV model and the MuJoCo chain.
+"""The plants behind one interface: the quasimodal LTV model, the MuJoCo chain and the
+Exudyn finite-element beam (``fe``, optional: ``pip install 'mjslew[fe]'``).
 
-Both implement :class:`Plant`: ``fly(maneuver, grid, controller=None, ...)`` returns a
+All implement :class:`Plant`: ``fly(maneuver, grid, controller=None, ...)`` returns a
 :class:`mjslew.trajectory.Trajectory` on the same time grid, with the same measurement layout
 (:class:`mjslew.plants.layout.MeasurementLayout`) fed to the same controller.  ``PLANTS`` maps
 the names ``run(..., plants=...)`` takes to their builders, so a plant variant is one more
@@ -13,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 from mjslew.plants.common import TimeGrid, time_grid
 
-__all__ = ["Plant", "LinearModel", "MujocoChain", "PLANTS", "TimeGrid", "time_grid"]
+__all__ = ["Plant", "LinearModel", "MujocoChain", "FEBeam", "PLANTS", "TimeGrid", "time_grid"]
 
 
 @runtime_checkable
@@ -92,4 +93,29 @@ class MujocoChain:
         return res if keep_qpos else (res, None)
 
 
-PLANTS = {"linear": LinearModel, "mujoco": MujocoChain}
+class FEBeam:
+    """The Exudyn finite-element truth plant of a scenario (:mod:`mjslew.plants.fe`).
+
+    Needs the optional Exudyn (``pip install 'mjslew[fe]'``); without it the constructor
+    raises a one-line :class:`~mjslew.errors.ScenarioError` saying so.
+    """
+    name = "fe"
+
+    def __init__(self, scenario, chain=None):
+        from mjslew.plants import fe
+        fe.require_exudyn()
+        self.scenario = scenario
+
+    def fly(self, maneuver, grid, *, controller=None, compiled=False, progress=None, keep_qpos=False):
+        """Build the FE model and fly it at the grid's dt; the controller's Python ``step``
+        runs once per step (``compiled`` is ignored: there is no compiled FE callback).
+        qpos is always None (``keep_qpos`` records nothing extra)."""
+        from mjslew.plants import fe
+        s = self.scenario
+        model = fe.build(s, s.fe.elements)
+        tr = fe.simulate(model, maneuver, grid, controller=controller, scenario=s.name, I_C=s.inertia_cm,
+                         progress=progress)
+        return tr, None
+
+
+PLANTS = {"linear": LinearModel, "mujoco": MujocoChain, "fe": FEBeam}

@@ -100,7 +100,7 @@ INSTALL_HINT = "pip install 'mjslew[fe]'"
 AXIAL_OVER_BAND = 10.0        # lowest axial frequency / highest band frequency (EA rule)
 FREQ_TOL = 1e-4               # relative frequency error the automatic element count meets
 DIVERGED_TIP_OVER_L = 2.0     # |tip| beyond this many beam lengths: diverged (MuJoCo's rule)
-NEWTON_REL_TOL = 1e-10        # Newton: relative tolerance of the implicit step's residual
+NEWTON_REL_TOL = 1e-8        # Newton: relative tolerance of the implicit step's residual
 NEWTON_FLOOR_FACTOR = 100.0   # absolute tolerance = this x the residual's round-off floor
 NEWTON_MAX_IT = 25
 PROGRESS_EVERY_S = 0.25       # simulated seconds between progress updates
@@ -131,11 +131,20 @@ def axial_stiffness(hb, omega_band: float) -> float:
 @contextmanager
 def _quiet(exu):
     """Exudyn's console output off while inside (its solvers print status lines)."""
-    exu.SetWriteToConsole(False)
-    try:
-        yield
-    finally:
-        exu.SetWriteToConsole(True)
+    cfg = getattr(exu, "config", None)
+    if cfg is not None and hasattr(cfg, "printToConsole"):
+        prev = cfg.printToConsole
+        cfg.printToConsole = False
+        try:
+            yield
+        finally:
+            cfg.printToConsole = prev
+    else:                                         # older Exudyn
+        exu.SetWriteToConsole(False)
+        try:
+            yield
+        finally:
+            exu.SetWriteToConsole(True)
 
 
 def _rot(th):

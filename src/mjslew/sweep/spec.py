@@ -3,7 +3,7 @@
 A sweep is a TOML file (or a built-in name, ``mjslew sweeps``)::
 
     base = "paper-fig6"              # built-in scenario name or a scenario TOML path
-    plants = ["linear", "mujoco"]
+    plants = ["linear", "mujoco"]          # or any of "linear", "mujoco", "fe"
     mode = "grid"                    # grid | zip | random
     [set]                            # optional: fixed overrides applied to every point
     "maneuver.post_s" = 2.0
@@ -53,6 +53,7 @@ MODES = ("grid", "zip", "random")
 MAX_POINTS = 20_000           # resolving is ~1.3 ms a point: beyond this, split the sweep
 RESERVED = ("point", "hash", "status", "message", "failed_plant", "t_fail", "condition", "wall_s", "host",
             "tf_s", "worker_peak_rss_MiB", "diagnostics_error")       # row fields an axis cannot be named
+SWEEP_PLANTS = ("linear", "mujoco", "fe")      # fe: the optional Exudyn plant (pip install 'mjslew[fe]')
 _TOP_KEYS = {"base", "plants", "mode", "set", "axes", "random", "description", "metric", "name"}
 
 
@@ -67,7 +68,7 @@ class SweepSpec:
     base : str
         Built-in scenario name or scenario TOML path every point starts from.
     plants : tuple of str
-        Plants flown at every point (``"linear"``, ``"mujoco"``).
+        Plants flown at every point (``"linear"``, ``"mujoco"``, ``"fe"``).
     mode : str
         ``"grid"``, ``"zip"`` or ``"random"``.
     axes : tuple of (str, tuple)
@@ -181,8 +182,8 @@ def load(source: str) -> SweepSpec:
     if isinstance(plants, str):
         plants = [plants]
     if (not isinstance(plants, list) or not plants
-            or any(p not in ("linear", "mujoco") for p in plants) or len(set(plants)) != len(plants)):
-        raise ScenarioError(f"plants = {plants!r}: must be a non-empty list of distinct 'linear', 'mujoco'")
+            or any(p not in SWEEP_PLANTS for p in plants) or len(set(plants)) != len(plants)):
+        raise ScenarioError(f"plants = {plants!r}: must be a non-empty list of distinct 'linear', 'mujoco', 'fe'")
     mode = data.get("mode", "grid")
     if mode not in MODES:
         raise ScenarioError(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
@@ -195,9 +196,9 @@ def load(source: str) -> SweepSpec:
         if not v:
             raise ScenarioError(f"axes.{k!r}: empty axis; give at least one value")
         if all(isinstance(x, dict) for x in v):          # a compound axis: each value sets several keys
-            if k in RESERVED or k.split(".")[0] in ("linear", "mujoco", "design"):
+            if k in RESERVED or k.split(".")[0] in SWEEP_PLANTS + ("design",):
                 raise ScenarioError(f"axes.{k!r}: a row field of that name exists; name the axis otherwise "
-                                    f"(reserved: {', '.join(RESERVED)}, linear.*, mujoco.*, design.*)")
+                                    f"(reserved: {', '.join(RESERVED)}, linear.*, mujoco.*, fe.*, design.*)")
             if "." in k:
                 raise ScenarioError(f"axes.{k!r}: a compound axis (a list of tables) needs a plain name "
                                     "without dots, e.g. method = [{...}, {...}]")
@@ -340,6 +341,8 @@ def scenario_hash(s) -> str:
     d = s.to_dict()
     for k in ("name", "description", "reference"):
         d.pop(k, None)
+    if d.get("fe") == {"elements": 0}:        # the default [fe] table: hashes as before it existed
+        d.pop("fe")
     blob = json.dumps(d, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
