@@ -29,7 +29,7 @@ else:  # pragma: no cover
 import tomli_w
 
 __all__ = [
-    "ScenarioError", "Hub", "Beam", "Maneuver", "MujocoSettings", "ModelSettings",
+    "ScenarioError", "Hub", "Beam", "Maneuver", "MujocoSettings", "ModelSettings", "FESettings",
     "Placement", "Reference", "Compensator", "Controller", "RiccatiDemo", "Truth", "Loop", "Scenario",
     "builtin_names", "load", "parse_override", "validate",
 ]
@@ -85,6 +85,11 @@ class MujocoSettings:
     timestep: float = 0.0            # dt [s]; 0 -> 0.6 x explicit stability limit of stiffest chain mode
     rule: str = "calibrated"         # "calibrated" (stiffnesses fitted to continuum) | "plain" (k = EI/l)
     integrator: str = "euler"        # MuJoCo integrator: euler | implicitfast | implicit
+
+
+@dataclass(frozen=True)
+class FESettings:
+    elements: int = 0                # ANCF elements of the Exudyn FE plant ("fe"); 0 -> automatic (mjslew.plants.fe)
 
 
 @dataclass(frozen=True)
@@ -196,6 +201,7 @@ class Scenario:
     maneuver: Maneuver = field(default_factory=Maneuver)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
     model: ModelSettings = field(default_factory=ModelSettings)
+    fe: FESettings = field(default_factory=FESettings)
     actuators: Placement = field(default_factory=Placement)
     sensors: Placement = field(default_factory=Placement)
     reference: Reference = field(default_factory=Reference)
@@ -365,6 +371,7 @@ RATE_MAX = 1e3                 # [1/s] largest convergence factor alpha, beta, r
 N_ELEMENTS_MAX = 400           # FEM elements (400 takes ~15 s; 40 is converged to 0.005 %)
 TRUTH_SCALE = (0.5, 2.0)       # [truth] scales: beyond, the nominal timestep is near its explicit limit
 LINKS_RANGE = (2, 400)      # beam links the truth plant supports (calibration is exact over all of it)
+FE_ELEMENTS_RANGE = (2, 256)   # ANCF elements of the FE plant (0: automatic)
 
 
 def _positive(key, v):
@@ -432,6 +439,9 @@ def validate(s: Scenario) -> Scenario:
     if s.mujoco.rule == "calibrated" and s.mujoco.links < s.model.n_modes + 1:
         raise ScenarioError(f"mujoco.links = {s.mujoco.links!r}: the calibrated rule needs links > model.n_modes "
                             f"= {s.model.n_modes}")
+    if s.fe.elements != 0 and not (FE_ELEMENTS_RANGE[0] <= s.fe.elements <= FE_ELEMENTS_RANGE[1]):
+        raise ScenarioError(f"fe.elements = {s.fe.elements!r}: must be 0 (automatic) or lie in "
+                            f"{FE_ELEMENTS_RANGE[0]}..{FE_ELEMENTS_RANGE[1]}")
     _positions("actuators.positions", s.actuators.positions)
     _positions("sensors.positions", s.sensors.positions)
     c = s.compensator
