@@ -10,7 +10,12 @@
 * closed loop (the compensator in ``mjcb_control``, scenario paper-fig6): compiled (numba)
   callback and readable Python callback, steps/s over the raw C loop of the *same* model;
 * compensator design time (both half-intervals, both Riccati DEs, K_D), compiled and scipy
-  integrator, over the wall time of the same scenario's MuJoCo closed-loop run.
+  integrator, over the wall time of the same scenario's MuJoCo closed-loop run;
+* affordability of a converged truth (``python scripts/bench.py affordability``, also at the
+  end of a full run): the wall per simulated second of the paper-fig6 closed loop on the old
+  16-link default, the 48-link default that meets the 5 % criterion, 64 links, MuJoCo's
+  ``discrete`` (implicit in stiffness) and ``implicitfast`` at larger steps, and the FE plant,
+  each with its numerical damping of modes 1-7 from free decay against the scenario's zeta.
 """
 import sys
 import time
@@ -258,10 +263,62 @@ def end_to_end(reps=5):
         print(f"  run({name!r}), both plants    {min(cpu):8.3f} s CPU   {60 / min(cpu):6.0f} runs/min/core")
 
 
+def affordability(name="paper-fig6", periods=3.0):
+    """The converged-truth cost table: wall per simulated second of the closed loop and the
+    free-decay damping ratio of chain modes 1-7 (scenario zeta = 0.01) per resolution and
+    integrator (:func:`mjslew.analysis.modes.free_decay`); the FE plant's closed loop when
+    Exudyn is installed.  One run of each (the differences are 10-1000x)."""
+    from mjslew.analysis.modes import free_decay
+    from mjslew.errors import SimulationError
+    from mjslew.run import run
+    cases = [(16, "euler", 0.0, "old default"), (48, "euler", 0.0, "default: 5 % criterion"),
+             (64, "euler", 0.0, ""), (48, "discrete", 0.00104, "16-link step"),
+             (48, "discrete", 0.00026, ""), (48, "implicitfast", 0.00026, "above the explicit limit")]
+    print(f"affordability, scenario {name} closed loop (wall per simulated second; zeta from free decay "
+          f"of modes 1-7, scenario zeta {scenario.load(name).beam.zeta:g}):")
+    print(f"  {'truth':34s} {'dt [s]':>9s} {'wall/sim s':>10s} {'x 16-link':>9s}  zeta modes 1..7")
+    base = None
+    for links, integ, dt, note in cases:
+        s = scenario.load(name, [f"mujoco.links={links}", f"mujoco.integrator={integ}", f"mujoco.timestep={dt}"])
+        t0 = time.perf_counter()
+        try:
+            r = run(s, plants=("mujoco",), force=True)
+            per = r.summary["mujoco"]["wall_s"] / r.summary["mujoco"]["sim_time_s"]
+            cost = f"{per:10.4f}"
+        except SimulationError as e:
+            per, cost = float("nan"), f"{'diverged':>10s}"
+            note = f"{note}; {e.what[:40]} at {e.t:.3g} s"
+        base = per if base is None else base
+        ch = mjcf.build(s)
+        try:
+            z = " ".join(f"{x['zeta_measured']:.4f}" for x in free_decay(ch, range(7), periods=periods))
+        except Exception as e:                                         # an unstable step has no decay
+            z = f"unstable ({type(e).__name__})"
+        label = f"{links} links, {integ}" + (f" ({note})" if note else "")
+        print(f"  {label:34s} {ch.timestep:9.3g} {cost} {per / base:9.1f}  {z}   [{time.perf_counter() - t0:.0f} s]")
+    try:
+        import exudyn  # noqa: F401
+    except ImportError:
+        print("  FE plant: not measured (pip install 'mjslew[fe]')")
+        return
+    s = scenario.load(name)
+    try:
+        r = run(s, plants=("fe",), force=True)
+        m = r.summary["fe"]
+        per = m["wall_s"] / m["sim_time_s"]
+        print(f"  {'FE (Exudyn ANCF), default rule':34s} {r.chain.timestep:9.3g} {per:10.4f} {per / base:9.1f}")
+    except SimulationError as e:
+        print(f"  FE (Exudyn ANCF): failed: {e}")
+
+
 if __name__ == "__main__":
+    if sys.argv[1:] == ["affordability"]:
+        affordability()
+        sys.exit(0)
     main(*sys.argv[1:])
     closed_loop()
     design()
     end_to_end()
     from bench_sweep import sweep_bench
     sweep_bench()
+    affordability()
