@@ -75,6 +75,11 @@ class Trajectory:
         """Index of the sample nearest time t."""
         return int(np.argmin(np.abs(self.t - t)))
 
+    def before(self, t: float) -> int:
+        """Index of the last sample at or before time t [s] (the left limit "as t -> t_h" of a
+        half-interval [t_i, t_h): a sample just after a switch already sees the new command)."""
+        return max(0, int(np.searchsorted(self.t, t + 1e-9, side="right")) - 1)
+
     def save(self, path) -> None:
         """Atomic ``.npz``: arrays plus plant, scenario and meta (as JSON)."""
         with atomic_path(path, suffix=".npz") as tmp:

@@ -32,9 +32,13 @@ def _rms(x) -> float:
 
 
 def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
-    """Per-plant numbers: peak and residual tip motion, values at t_h, control effort."""
+    """Per-plant numbers: peak and residual tip motion, values at t_h, control effort.
+
+    The values at t_1 and t_f are those of the last sample at or before each (the left limit
+    of the half-interval, :meth:`~mjslew.trajectory.Trajectory.before`).
+    """
     post = tr.t >= tf - 1e-12
-    i_tf = tr.at(tf)
+    i_tf = tr.before(tf)
     out = {
         "max_abs_tip_m": float(np.max(np.abs(tr.tip))),
         "max_abs_tip_ft": float(m_to_ft(np.max(np.abs(tr.tip)))),
@@ -46,7 +50,7 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
         "wall_s": float(tr.meta.get("wall_s", float("nan"))),
     }
     if t1 is not None:
-        i1 = tr.at(t1)
+        i1 = tr.before(t1)
         out["tip_at_t1_m"] = float(tr.tip[i1])
         out["tip_at_t1_ft"] = float(m_to_ft(tr.tip[i1]))
         # the end of each half-interval tau = [t_i, t_h): t_h = t_1, then t_f
@@ -61,7 +65,7 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
     if tr.tip_est is not None:
         for label, th in (("t1", t1), ("tf", tf)):
             if th is not None:
-                i = tr.at(th)
+                i = tr.before(th)
                 out[f"observer_tip_error_at_{label}_m"] = float(abs(tr.tip_est[i] - tr.tip[i]))
     if "steps_per_s" in tr.meta:
         out["steps_per_s"] = float(tr.meta["steps_per_s"])

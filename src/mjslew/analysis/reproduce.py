@@ -52,6 +52,38 @@ ALTERNATIVES = [
 ]
 
 
+# the MuJoCo ladder behind each closed-loop claim's discretisation error: the old default 16,
+# the scenarios' own 48 links, and doublings (the asymptotic range: differences ~x1/4 per doubling)
+CLAIM_LADDER = (16, 32, 48, 64, 128)
+# the alternatives get the two-level estimate from their 48 links and 64 (order 2 assumed)
+ALT_LADDER = (48, 64)
+# the metrics whose discretisation error the claims quote
+LADDER_METRICS = (("tip_at_t1_ft", "tip at t_1 [ft]"), ("tip_at_tf_ft", "tip at t_f [ft]"),
+                  ("max_abs_tip_ft", "max tip [ft]"), ("residual_tip_rms_m", "residual RMS [m]"))
+
+
+def _ladder(name, overrides, levels):
+    """The MuJoCo convergence table of one claim (:mod:`mjslew.analysis.convergence`)."""
+    from mjslew.analysis import convergence as cv
+    s = scn.load(name, list(overrides))
+    return cv.table(cv.ladder(s, "mujoco", levels, force=True), default_N=s.mujoco.links)
+
+
+def _disc(tb, metric) -> str:
+    """'±x.x %' of a metric at the default resolution against the extrapolation, or why not."""
+    if tb is None:
+        return "not laddered"
+    if tb["failures"]:
+        div = ", ".join(f"{n} ({t:.3g} s)" for n, (_, t) in tb["failures"].items())
+        fine = [n for n in tb["levels"] if n not in tb["failures"]]
+        return f"diverges at every level: N = {div}" if not fine else \
+            f"NOT CONVERGED: diverges at N = {div}, finishes at N = {', '.join(map(str, fine))}"
+    r = tb["metrics"].get(metric)
+    if r is None or not np.isfinite(r["default_error"]):
+        return "—"
+    return f"{100 * r['default_error']:+.1f} %"
+
+
 def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
     """Run a scenario on each plant separately so one plant's failure does not hide the other."""
     from mjslew.control.compensator import DesignConditionError
@@ -75,6 +107,11 @@ def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
     return out
 
 
+def _th_key(summary):
+    """The summary key of the tip error as t -> t_h (t_1 or t_f, whichever is larger)."""
+    return "tip_at_t1_ft" if abs(summary["tip_at_t1_ft"]) >= abs(summary["tip_at_tf_ft"]) else "tip_at_tf_ft"
+
+
 def _tip_th(summary):
     """Tip error as t -> t_h: the larger of |tip| at t_1 and t_f [ft]."""
     return max(abs(summary["tip_at_t1_ft"]), abs(summary["tip_at_tf_ft"]))
@@ -93,7 +130,7 @@ def _status(name, res, p):
 
 
 def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_search: bool = True,
-              label=None) -> dict:
+              label=None, converge: bool = True) -> dict:
     """Fly Figs. 2-8, write their PNGs, ``claims.md`` and ``claims.json`` into ``out_dir``.
 
     ``label`` is the folder name shown in the last progress line (the CLI writes into a
@@ -133,24 +170,34 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
                 log(f"{fig}: supremum-time-constant alpha search (observer start: {start})")
                 r = optimal_alpha(scn.load(name, over), observer_start=start)
                 stc[(fig, start)] = r
+    ladders = {}
+    if converge:
+        for fig in ("fig3", "fig6", "fig7", "fig8"):
+            name = results[fig]["scenario"].name
+            log(f"{fig}: MuJoCo ladder {', '.join(map(str, CLAIM_LADDER))} links (discretisation error)")
+            ladders[fig] = _ladder(name, (), CLAIM_LADDER)
     alts = []
     if alternatives:
         for label, name, over, note in ALTERNATIVES:
             log(f"alternative: {label}")
-            alts.append((label, name, over, note, _fly(name, over)))
+            res = _fly(name, over)
+            if converge and "design" not in res["errors"]:
+                res["ladder"] = _ladder(name, over, ALT_LADDER)
+            alts.append((label, name, over, note, res))
     from mjslew.control.compensator import design, zero_order_tip
     zero = {}
     for fig in ("fig3", "fig6", "fig7"):
         d = design(results[fig]["scenario"])
         zero[fig] = (m_to_ft(abs(zero_order_tip(d))), m_to_ft(abs(zero_order_tip(d, accommodation=False))))
-    text = _claims_markdown(results, ric, stc, alts, zero)
+    text = _claims_markdown(results, ric, stc, alts, zero, ladders)
     write_text(out / "claims.md", text)
-    write_json(out / "claims.json", _claims_json(results, ric, stc, alts))
+    write_json(out / "claims.json", _claims_json(results, ric, stc, alts, ladders))
     log(f"wrote {label or out}/claims.md ({time.perf_counter() - t_start:.0f} s)")
-    return {"results": results, "riccati": ric, "stc": stc, "alternatives": alts}
+    return {"results": results, "riccati": ric, "stc": stc, "alternatives": alts, "ladders": ladders}
 
 
-def _claims_markdown(results, ric, stc, alts, zero) -> str:
+def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
+    ladders = ladders or {}
     L = []
     L.append("# The paper's numerical claims, measured by mjslew\n")
     L.append("Tip error 'as t -> t_h' is the larger of |tip| at the ends of the two half-intervals "
@@ -187,7 +234,9 @@ def _claims_markdown(results, ric, stc, alts, zero) -> str:
                 met.append(False)
             else:
                 v = _tip_th(res["summary"][p])
-                cells.append(f"{v:.3g} ft ({v / claim:.3g}x)")
+                disc = "" if p != "mujoco" or key not in ladders else \
+                    f"; discretisation {_disc(ladders[key], _th_key(res['summary'][p]))}"
+                cells.append(f"{v:.3g} ft ({v / claim:.3g}x{disc})")
                 met.append(v <= 2 * claim)
         ok = " / ".join("yes" if m else "no" for m in met)
         L.append(f"| {fig}: {text} | < {claim:g} ft | {cells[0]} | {cells[1]} | {ok} (lin / MuJoCo) | "
@@ -233,6 +282,8 @@ def _claims_markdown(results, ric, stc, alts, zero) -> str:
     L.append("\nPaper: < 5 % at alpha = 4 and < 0.5 % at alpha = 12, falling with alpha.\n")
     # per-plant details
     L.append("## Closed-loop runs (summary.json numbers)\n")
+    L.append("MuJoCo rows: the scenarios' 48-link chain; under each number its discretisation error "
+             "against the Richardson value of the ladder in the next section.\n")
     L.append("| scenario | plant | tip at t_1 | tip at t_f | max tip | residual RMS after t_f | peak beam torque | tip NRMSE |")
     L.append("|---|---|---|---|---|---|---|---|")
     for fig in ("fig3", "fig6", "fig7", "fig8"):
@@ -246,26 +297,64 @@ def _claims_markdown(results, ric, stc, alts, zero) -> str:
             m = res["summary"][p]
             pk = max(v for k, v in m["peak_torque"].items() if k.startswith("Te_"))
             nr = res["summary"].get("tip_nrmse")
-            L.append(f"| {name} | {p} | {m['tip_at_t1_ft']:.3g} ft | {m['tip_at_tf_ft']:.3g} ft | "
-                     f"{m['max_abs_tip_ft']:.3g} ft | {m['residual_tip_rms_m']:.3g} m | {pk:.3g} N m | "
+            tb = ladders.get(fig) if p == "mujoco" else None
+            d = {k: "" if tb is None else f" ({_disc(tb, k)})" for k, _ in LADDER_METRICS}
+            L.append(f"| {name} | {p} | {m['tip_at_t1_ft']:.3g} ft{d['tip_at_t1_ft']} | "
+                     f"{m['tip_at_tf_ft']:.3g} ft{d['tip_at_tf_ft']} | "
+                     f"{m['max_abs_tip_ft']:.3g} ft{d['max_abs_tip_ft']} | "
+                     f"{m['residual_tip_rms_m']:.3g} m{d['residual_tip_rms_m']} | {pk:.3g} N m | "
                      f"{'' if nr is None else f'{100 * nr:.3g} %'} |")
+    if ladders:
+        L.append("\n## Convergence of the MuJoCo truth in links (`mjslew converge SCENARIO`)\n")
+        L.append("Each closed-loop claim flown at " + ", ".join(map(str, CLAIM_LADDER)) + " links (automatic "
+                 "timestep, 0.6 x the explicit limit of the stiffest chain mode). Extrapolated: Richardson "
+                 "through the three finest levels with the observed order, or the two finest with order 2 "
+                 "(the chain's static and modal convergence order) where the three are not monotone. "
+                 "The scenarios' default is 48 links: the smallest count whose every closed-loop claim is "
+                 "within 5 % of the extrapolation (16 links, the default before, was up to 26 % off).\n")
+        L.append("| scenario | metric | " + " | ".join(f"{n} links" for n in CLAIM_LADDER)
+                 + " | extrapolated | order | error at 48 | error at 16 |")
+        L.append("|---|---|" + "---|" * (len(CLAIM_LADDER) + 4))
+        for fig, tb in ladders.items():
+            name = results[fig]["scenario"].name
+            if tb["failures"]:
+                fl = ", ".join(f"{n}: {t:.4g} s" for n, (_, t) in tb["failures"].items())
+                L.append(f"| {name} | divergence time | " + " | ".join(
+                    f"{tb['failures'][n][1]:.4g} s" if n in tb["failures"] else "stable" for n in CLAIM_LADDER)
+                    + f" | — | — | {tb['verdict']} | |")
+                continue
+            for k, lab in LADDER_METRICS:
+                r = tb["metrics"][k]
+                e16 = r["errors"][list(CLAIM_LADDER).index(16)] if 16 in CLAIM_LADDER else float("nan")
+                order = f"{r['order']:.2g}" + (" (assumed)" if r["order_assumed"] else "")
+                L.append(f"| {name} | {lab} | " + " | ".join(f"{v:.4g}" for v in r["values"])
+                         + f" | {r['extrapolated']:.4g} | {order} | {100 * r['default_error']:+.1f} % | {100 * e16:+.1f} % |")
     if alts:
         L.append("\n## Alternatives for the choices the paper leaves open\n")
+        L.append("MuJoCo: the 48-link chain; its discretisation error from the 48- and 64-link flights "
+                 "(two-level Richardson, order 2 assumed).\n")
         L.append("| alternative | linear: tip error at t_h | MuJoCo: tip error at t_h | tip NRMSE | note |")
         L.append("|---|---|---|---|---|")
         for label, name, over, note, res in alts:
             cells = []
             for p in ("linear", "mujoco"):
                 st = _status(name, res, p)
-                cells.append(st if st else f"{_tip_th(res['summary'][p]):.3g} ft")
+                if p == "mujoco" and "ladder" in res and st is None:
+                    cells.append(f"{_tip_th(res['summary'][p]):.3g} ft (discretisation "
+                                 f"{_disc(res['ladder'], _th_key(res['summary'][p]))})")
+                elif p == "mujoco" and "ladder" in res:
+                    cells.append(f"{st}; ladder: {_disc(res['ladder'], 'tip_at_tf_ft')}")
+                else:
+                    cells.append(st if st else f"{_tip_th(res['summary'][p]):.3g} ft")
             nr = res["summary"].get("tip_nrmse")
             L.append(f"| {label} (`{' '.join('--set ' + o for o in over)}`) | {cells[0]} | {cells[1]} | "
                      f"{'—' if nr is None else f'{100 * nr:.3g} %'} | {note} |")
     return "\n".join(L) + "\n"
 
 
-def _claims_json(results, ric, stc, alts) -> dict:
-    out = {"figures": {}, "riccati": {"fig4": ric["fig4"], "fig5": ric["fig5"]}, "alpha_search": {}, "alternatives": []}
+def _claims_json(results, ric, stc, alts, ladders=None) -> dict:
+    out = {"figures": {}, "riccati": {"fig4": ric["fig4"], "fig5": ric["fig5"]}, "alpha_search": {}, "alternatives": [],
+           "ladders": ladders or {}}
     for fig, res in results.items():
         out["figures"][fig] = {"scenario": res["scenario"].name, "summary": res["summary"],
                                "errors": {k: str(v) for k, v in res["errors"].items()}}
@@ -273,6 +362,6 @@ def _claims_json(results, ric, stc, alts) -> dict:
         out["alpha_search"][f"{fig}/{start}"] = {"alpha_opt": r.alpha_opt, "pi_opt": r.pi_opt}
     for label, name, over, note, res in alts:
         out["alternatives"].append({"label": label, "scenario": name, "overrides": over,
-                                    "summary": res["summary"],
+                                    "summary": res["summary"], "ladder": res.get("ladder"),
                                     "errors": {k: str(v) for k, v in res["errors"].items()}})
     return out
