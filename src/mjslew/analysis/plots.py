@@ -14,8 +14,8 @@ from mjslew.units import m_to_ft
 
 __all__ = ["tip_plot", "hub_plot", "tip_angle_plot", "validity_plot", "save"]
 
-COLORS = {"linear": "tab:blue", "mujoco": "tab:red"}
-STYLE = {"linear": "--", "mujoco": "-"}
+COLORS = {"linear": "tab:blue", "mujoco": "tab:red", "fe": "tab:green", "linear_rf": "tab:purple"}
+STYLE = {"linear": "--", "mujoco": "-", "fe": ":", "linear_rf": "-."}
 
 
 def _subplots(nrows=1, *, figsize, sharex=False):

@@ -53,8 +53,8 @@ ALTERNATIVES = [
 
 
 # the MuJoCo ladder behind each closed-loop claim's discretisation error: the old default 16,
-# the scenarios' own 48 links, and doublings (the asymptotic range: differences ~x1/4 per doubling)
-CLAIM_LADDER = (16, 32, 48, 64, 128)
+# the scenarios' own 48 links, and finer (96 links: ~1 min; 128 links took 3-11 min on 2 loaded cores)
+CLAIM_LADDER = (16, 32, 48, 64, 96)
 # the alternatives get the two-level estimate from their 48 links and 64 (order 2 assumed)
 ALT_LADDER = (48, 64)
 # the metrics whose discretisation error the claims quote
@@ -84,16 +84,42 @@ def _disc(tb, metric) -> str:
     return f"{100 * r['default_error']:+.1f} %"
 
 
+# the plants of a claim: the design on its own model ("linear", the paper's 7 modes) and on
+# the structure (the MuJoCo chain; the linear plant with the truncated modes' static
+# flexibility, "linear_rf"; the Exudyn FE beam where installed)
+CLAIM_PLANTS = ("linear", "mujoco", "linear_rf", "fe")
+PLANT_LABEL = {"linear": "linear (design model)", "mujoco": "MuJoCo (48 links)",
+               "linear_rf": "linear + residual flexibility", "fe": "FE (Exudyn ANCF)"}
+
+
+def _fe_available() -> bool:
+    try:
+        import exudyn  # noqa: F401
+        return True
+    except ImportError:
+        return False
+
+
 def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
-    """Run a scenario on each plant separately so one plant's failure does not hide the other."""
+    """Run a scenario on each plant separately so one plant's failure does not hide the other.
+
+    ``"linear_rf"`` is the linear plant with ``model.residual_flexibility = true``; ``"fe"`` is
+    skipped when Exudyn is not installed.
+    """
     from mjslew.control.compensator import DesignConditionError
     from mjslew.run import run
     from mjslew.errors import SimulationError
     s = scn.load(name, list(overrides))
     out = {"scenario": s, "trajs": {}, "summary": {}, "errors": {}}
     for p in plants:
+        if p == "fe" and not _fe_available():
+            continue
         try:
-            r = run(s, (p,))
+            if p == "linear_rf":
+                r = run(scn.load(name, list(overrides) + ["model.residual_flexibility=true"]), ("linear",))
+                r.trajectories[p], r.summary[p] = r.trajectories["linear"], r.summary["linear"]
+            else:
+                r = run(s, (p,))
             out["trajs"][p] = r.trajectories[p]
             out["summary"][p] = r.summary[p]
         except DesignConditionError as e:
@@ -101,7 +127,7 @@ def _fly(name, overrides=(), *, plants=("linear", "mujoco")):
             break
         except SimulationError as e:
             out["errors"][p] = e
-    if len(out["trajs"]) == 2:
+    if "mujoco" in out["trajs"] and "linear" in out["trajs"]:
         from mjslew.analysis.compare import tip_nrmse
         out["summary"]["tip_nrmse"] = tip_nrmse(out["trajs"]["mujoco"], out["trajs"]["linear"])
     return out
@@ -146,8 +172,8 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     # Fig. 2: open loop
     for fig, name in (("fig2", "paper-fig2"), ("fig3", "paper-fig3"), ("fig6", "paper-fig6"),
                       ("fig7", "paper-fig7"), ("fig8", "paper-fig8")):
-        log(f"{fig}: flying {name} on both plants")
-        res = _fly(name)
+        log(f"{fig}: flying {name} on every plant")
+        res = _fly(name, plants=CLAIM_PLANTS if fig != "fig2" else ("linear", "mujoco", "fe"))
         results[fig] = res
         s = res["scenario"]
         man = BangBang.from_scenario(s)
@@ -203,8 +229,12 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
     L.append("Tip error 'as t -> t_h' is the larger of |tip| at the ends of the two half-intervals "
              "(t_1 and t_f). Our parameters are reconstructed (r, rho, EI, maneuver time), so equality "
              "is not expected; a claim is met when within a factor of 2.\n")
-    L.append("| claim | paper | linear model | MuJoCo | met (x2)? | why not |")
-    L.append("|---|---|---|---|---|---|")
+    L.append("Columns: the design on its own model (the paper's 7-mode linear plant), then on the "
+             "structure: the MuJoCo chain at the scenarios' 48 links (its discretisation error against "
+             "the link ladder below), the linear plant with the truncated modes' static flexibility "
+             "(`model.residual_flexibility`), and the independent Exudyn FE beam.\n")
+    L.append("| claim | paper | linear (design model) | MuJoCo (48 links) | linear + residual flexibility | FE (Exudyn ANCF) | met (x2)? | why not |")
+    L.append("|---|---|---|---|---|---|---|---|")
     why = {
         "Fig. 3": ("With the paper's 2-D f_E the components of -Omega0' Psi for modes 3-4 are not estimated "
                    "and leave a quasi-static error near 1e-3 ft on the 4-mode linear plant; estimating all "
@@ -227,10 +257,13 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
         pred = (f" The design's own zero-order steady state (eq. 51 with the designed K_D) predicts "
                 f"{z_acc:.3g} ft at the tip for this beam (K_D = 0: {z_none:.3g} ft).")
         cells, met = [], []
-        for p in ("linear", "mujoco"):
+        for p in CLAIM_PLANTS:
             st = _status(name, res, p)
             if st:
                 cells.append(st)
+                met.append(False)
+            elif p not in res["summary"]:
+                cells.append("not flown (pip install 'mjslew[fe]')" if p == "fe" else "—")
                 met.append(False)
             else:
                 v = _tip_th(res["summary"][p])
@@ -238,22 +271,24 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
                     f"; discretisation {_disc(ladders[key], _th_key(res['summary'][p]))}"
                 cells.append(f"{v:.3g} ft ({v / claim:.3g}x{disc})")
                 met.append(v <= 2 * claim)
-        ok = " / ".join("yes" if m else "no" for m in met)
-        L.append(f"| {fig}: {text} | < {claim:g} ft | {cells[0]} | {cells[1]} | {ok} (lin / MuJoCo) | "
-                 f"{'' if all(met) else why[fig] + pred} |")
+        ok = " / ".join("yes" if m else "no" for m in met[:2])
+        L.append(f"| {fig}: {text} | < {claim:g} ft | " + " | ".join(cells) + f" | {ok} (lin / MuJoCo) | "
+                 f"{'' if all(met[:2]) else why[fig] + pred} |")
     # Fig. 8
     r8 = results["fig8"]
     cells = []
-    for p in ("linear", "mujoco"):
+    for p in CLAIM_PLANTS:
         st = _status("paper-fig8", r8, p)
         if st:
             cells.append(st)
+        elif p not in r8["trajs"]:
+            cells.append("—")
         else:
             tr = r8["trajs"][p]
             cells.append(f"max abs(tip angle - theta0) = {np.degrees(np.max(np.abs(tr.tip_angle - tr.theta0))):.3g} deg "
                          f"({100 * np.max(np.abs(tr.tip_angle - tr.theta0)) / np.pi:.2g} % of the 180 deg scale)")
     L.append(f"| Fig. 8: tip angle for p = 3, alpha = 3: deviations from the ideal on-off maneuver invisible at "
-             f"the graph's resolution | invisible | {cells[0]} | {cells[1]} | yes if below ~1 % of full scale | |")
+             f"the graph's resolution | invisible | " + " | ".join(cells) + " | yes if below ~1 % of full scale | |")
     # optimal alpha
     for fig, a_paper in (("fig6", 5), ("fig6-4pairs", 5), ("fig7", 2)):
         cells = []
@@ -269,7 +304,7 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
         label = "Fig. 6 with 4 collocated sensor pairs" if fig == "fig6-4pairs" else fig.replace("fig", "Fig. ")
         L.append(f"| {label}: optimal alpha from the supremum time constant (beta = 3 alpha) | "
                  f"{a_paper} | observer restarted at P_bar_0 on each half (paper): {cells[0]} | "
-                 f"P carried across t_1: {cells[1]} | design-only | eq. (78) assumes distinct eigenvalues and (81) "
+                 f"P carried across t_1: {cells[1]} | | | design-only | eq. (78) assumes distinct eigenvalues and (81) "
                  f"must hold at every t; where it does not, pi is undefined, not a number |")
     L.append("")
     L.append("## Figs. 4 and 5 (eq. 62 Riccati demo)\n")
@@ -289,14 +324,16 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
     for fig in ("fig3", "fig6", "fig7", "fig8"):
         res = results[fig]
         name = res["scenario"].name
-        for p in ("linear", "mujoco"):
+        for p in CLAIM_PLANTS:
             st = _status(name, res, p)
             if st:
                 L.append(f"| {name} | {p} | {st} | | | | | |")
                 continue
+            if p not in res["summary"]:
+                continue
             m = res["summary"][p]
             pk = max(v for k, v in m["peak_torque"].items() if k.startswith("Te_"))
-            nr = res["summary"].get("tip_nrmse")
+            nr = res["summary"].get("tip_nrmse") if p in ("linear", "mujoco") else None
             tb = ladders.get(fig) if p == "mujoco" else None
             d = {k: "" if tb is None else f" ({_disc(tb, k)})" for k, _ in LADDER_METRICS}
             L.append(f"| {name} | {p} | {m['tip_at_t1_ft']:.3g} ft{d['tip_at_t1_ft']} | "
