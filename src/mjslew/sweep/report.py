@@ -340,6 +340,7 @@ def write_report(sp, rows: list, out) -> Path:
                           "agrees with what the run did." if any("spectral_radius_post" in r for r in rows)
                           else "No spectral radius in these rows (open loop, or diagnostics off)."]
     lines.append("")
+    lines += _convergence_section(sp, rows, metric)
     bad = [r for r in rows if r.get("status") != "ok"]
     if bad:
         lines += ["## Points that did not finish ok", "", "| point | where | status | detail |", "|---|---|---|---|"]
@@ -350,6 +351,53 @@ def write_report(sp, rows: list, out) -> Path:
     path = out / "report.md"
     write_text(path, "\n".join(lines))
     return path
+
+
+def _convergence_section(sp, rows: list, metric: str) -> list:
+    """Where a sweep refines the truth (an axis ``mujoco.links`` or ``fe.elements``): for each
+    combination of the other axes, the metric per resolution, its Richardson extrapolation
+    (:func:`mjslew.analysis.convergence.richardson`) and the relative error of each level, and
+    whether the verdict (row status) changes under refinement.  Empty otherwise."""
+    from mjslew.analysis.convergence import ASSUMED_ORDER, richardson
+    keys = list(sp.keys)
+    res_key = next((k for k in ("mujoco.links", "fe.elements") if k in keys), None)
+    if res_key is None or len(_uniq(rows, res_key)) < 2:
+        return []
+    plant = "mujoco" if res_key == "mujoco.links" else "fe"
+    col = _plants_metric(metric, [plant])[0][1]
+    others = [k for k in keys if k != res_key]
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(_label(r.get(k)) for k in others), []).append(r)
+    Ns = sorted(json.loads(v) for v in _uniq(rows, res_key))
+    out = [f"## Convergence in `{res_key}` (`{col}`)", "",
+           "Richardson through the three finest levels (observed order), or the two finest with "
+           f"order {ASSUMED_ORDER[plant]:g} where the three are not monotone; error = (value - "
+           "extrapolated) / |extrapolated|.", "",
+           "| " + " | ".join(others or ["point"]) + " | " + " | ".join(f"{res_key} = {n}" for n in Ns)
+           + " | extrapolated | order | verdict |", "|---" * (len(others or [1]) + len(Ns) + 3) + "|"]
+    for g, rs in groups.items():
+        by_n = {r.get(res_key): r for r in rs}
+        vals, stats = [], []
+        for n in Ns:
+            r = by_n.get(n)
+            stats.append(None if r is None else r.get("status"))
+            vals.append(_num(r.get(col)) if r is not None and r.get("status") == "ok" else float("nan"))
+        done = [s for s in stats if s is not None]
+        verdict = "changes under refinement: " + ", ".join(f"{n}: {s}" for n, s in zip(Ns, stats) if s) \
+            if len(set(done)) > 1 else (done[0] if done else "—")
+        fin = [(n, v) for n, v in zip(Ns, vals) if math.isfinite(v)]
+        ex = richardson([n for n, _ in fin], [v for _, v in fin], assumed_order=ASSUMED_ORDER[plant]) \
+            if len(fin) >= 2 and len(set(done)) == 1 else None
+        cells = []
+        for v in vals:
+            e = ex.error_of(v) if ex is not None else float("nan")
+            cells.append(_fmt(v) + (f" ({100 * e:+.1f} %)" if math.isfinite(e) else ""))
+        order = "—" if ex is None or not math.isfinite(ex.order) else \
+            f"{ex.order:.2g}" + (" (assumed)" if ex.assumed else "")
+        out.append("| " + " | ".join(str(x) for x in (g or ("all",))) + " | " + " | ".join(cells)
+                   + f" | {_fmt(ex.value) if ex is not None else '—'} | {order} | {verdict} |")
+    return out + [""]
 
 
 def _where(r, keys) -> str:
