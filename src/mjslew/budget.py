@@ -8,6 +8,8 @@ Limits (per run):
 
 * ``MAX_STEPS`` physics steps per plant: 5e7 is ~25 min of the 16-link MuJoCo chain at
   ~30 us a step; the paper slews take ~1e4.
+* ``MAX_WALL_S`` of estimated wall time of the MuJoCo chain (its measured step cost) and of the
+  FE plant (:func:`fe_step_s`, a fitted cost per step by element count): one hour.
 * ``MAX_BYTES`` of estimated memory (trajectory arrays, per-step feedforward, the gain
   schedule): 4 GiB, a sixth of this project's 24 GiB machines.  ``--force`` lifts it up to
   ``FORCE_MEMORY_FRACTION`` of the machine's physical memory, never beyond.
@@ -27,7 +29,7 @@ from dataclasses import dataclass
 from mjslew.errors import ResourceError, ScenarioError
 
 __all__ = ["ResourceError", "Estimate", "estimate_run", "check_run", "check_resolution",
-           "measure_step_s", "check_wall", "check_design", "MAX_WALL_S",
+           "measure_step_s", "check_wall", "check_wall_fe", "fe_step_s", "check_design", "MAX_WALL_S",
            "MAX_STEPS", "MAX_BYTES", "MAX_GRID_POINTS", "MIN_STEPS_PER_HALF"]
 
 MAX_STEPS = 50_000_000
@@ -194,6 +196,41 @@ def measure_step_s(model, n: int = 30, *, chain=None) -> float:
         mujoco.set_mjcb_control(prev)
     ts.sort()
     return ts[len(ts) // 2]
+
+
+# The FE plant (mjslew.plants.fe) steps Exudyn once per physics step with a Python pre-step
+# hook; its cost per step, measured on this project's 2-core machines under load (16
+# elements: ~2 ms, 64: ~16 ms; the dense Newton matrix grows with the element count):
+FE_STEP_BASE_S = 0.8e-3         # [s] per step: the Python hook and the solver's fixed part
+FE_STEP_AT_16_S = 1.2e-3        # [s] per step added at 16 elements, scaling as (elements / 16)^2
+
+
+def fe_step_s(elements: int) -> float:
+    """Estimated wall time of one FE plant step [s] at ``elements`` ANCF elements."""
+    return FE_STEP_BASE_S + FE_STEP_AT_16_S * (elements / 16.0) ** 2
+
+
+def check_wall_fe(s, est: Estimate, elements: int, *, force: bool = False, quiet: bool = True) -> float:
+    """Refuse an FE run estimated over ``MAX_WALL_S`` (``force`` lifts it); announce long ones.
+
+    ``elements`` is the resolved element count (``fe.elements``, or the automatic rule).
+    Returns the estimate [s].
+    """
+    import sys
+
+    from mjslew.progress import format_s
+    step_s = fe_step_s(elements)
+    wall = est.steps * step_s
+    if wall > MAX_WALL_S and not force:
+        dkey, dval = _duration_key(s)
+        raise ResourceError(
+            f"fe.elements = {s.fe.elements} ({elements} elements), {dkey} = {dval:g}: the FE run would take "
+            f"about {format_s(wall)} ({est.steps:.3g} steps at ~{1e3 * step_s:.3g} ms each; limit "
+            f"{format_s(MAX_WALL_S)}); shorten it, lower fe.elements, or pass --force to run anyway")
+    if wall > ANNOUNCE_WALL_S and not quiet:
+        sys.stderr.write(f"fe: {est.steps:.3g} steps of dt = {est.dt:.3g} s at ~{1e3 * step_s:.3g} ms "
+                         f"each: about {format_s(wall)}\n")
+    return wall
 
 
 def check_wall(s, est: Estimate, step_s: float, *, force: bool = False, quiet: bool = True) -> float:

@@ -88,6 +88,9 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
     if "mujoco" in plants:
         budget.check_wall(s, est, budget.measure_step_s(m, chain=chain), force=force, quiet=quiet)
+    if "fe" in plants:
+        from mjslew.plants.fe import auto_elements
+        budget.check_wall_fe(s, est, s.fe.elements or auto_elements(s.model.n_modes), force=force, quiet=quiet)
     grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None

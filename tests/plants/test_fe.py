@@ -166,3 +166,34 @@ def test_fe_elements_key_is_validated():
     assert load("paper-fig2", ["fe.elements=12"]).fe.elements == 12
     with pytest.raises(ScenarioError, match=r"fe\.elements = 1: must be 0 \(automatic\) or lie in"):
         load("paper-fig2", ["fe.elements=1"])
+
+
+class _Wild:
+    """A destabilising 'controller': a large beam torque at the tip that grows every step."""
+
+    def __init__(self, p):
+        self.p, self.k = p, 0
+
+    def reset(self):
+        self.k = 0
+
+    def step(self, t, y):
+        self.k += 1
+        u = np.zeros(3 + self.p)
+        u[-1] = 50.0 * self.k                                 # [N m] at the tip station
+        return u
+
+
+@pytest.mark.slow
+def test_numerical_failure_raises_simulation_error_with_time():
+    from mjslew import maneuvers
+    from mjslew.errors import SimulationError
+    s = load("paper-fig6", ["maneuver.angle_deg=10"])
+    s = s.replace(controller=None)
+    man = maneuvers.from_scenario(s)
+    dt = 1.04e-3
+    grid = time_grid(0.5, dt, output_dt=0.005)
+    with pytest.raises(SimulationError) as e:
+        fe.simulate(fe.build(s, 8), man, grid, controller=_Wild(len(s.actuators.positions)), I_C=s.inertia_cm)
+    assert 0.0 <= e.value.t < 0.5
+    assert "FE (Exudyn)" in str(e.value)

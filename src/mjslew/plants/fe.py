@@ -13,19 +13,22 @@ L/2) / M, so the system mass centre starts at the world origin exactly as the Mu
 
 Axial stiffness (the ANCF cable is extensible; the paper's beam is not).  EA is chosen so
 that the lowest axial mode of the clamped-free rod, (pi / 2) sqrt(EA / rho) / L, lies
-:data:`AXIAL_OVER_BAND` = 100 times above the highest frequency of the band, the
-``model.n_modes``-th continuum elastic frequency (:func:`axial_stiffness`): the beam's
-stretch under the slew's centrifugal tension is then ~1e-8 and the axial modes sit far above
-everything the controllers see, while the Newton matrix stays well conditioned (the axial
-stiffness per element against the inertia term M / (beta dt^2) is ~1e4 on the paper
-spacecraft).
+:data:`AXIAL_OVER_BAND` = 10 times above the highest frequency of the band, the
+``model.n_modes``-th continuum elastic frequency (:func:`axial_stiffness`; paper spacecraft:
+EA = 3.9e7 N, first axial mode 338 Hz against 33.8 Hz).  The stretch under the slew's
+centrifugal tension (~20 N) is then ~5e-7, negligible against the bending.  EA is not made
+larger because ANCF coordinates are absolute: the Newton residual's round-off floor is
+~eps EA (r + L) / h and grows with EA (:func:`newton_abs_tol`); at 100 x the band it reaches
+~1e-5 N and the Newton iteration stalls on it.
 
 Elements.  ``[fe] elements = 0`` (automatic) takes :func:`auto_elements`:
-``max(8, 2 model.n_modes + 2)`` equal elements (16 for seven modes), the coarsest count at
-which the FE model's first ``model.n_modes`` elastic frequencies agree with the exact
-continuum ones (:func:`mjslew.model.beam.exact_frequencies`) to better than
-:data:`FREQ_TOL` = 1e-4 relative, checked by :func:`frequency_errors` (a ladder of element
-counts, see the tests and models/README-style numbers in the report).
+``max(8, 2 model.n_modes + 2)`` equal elements (16 for seven modes).  Measured ladder on the
+paper spacecraft (relative frequency errors against the exact continuum,
+:func:`mjslew.model.beam.exact_frequencies`, by :func:`frequency_errors`): at 16 elements
+modes 1-4 are within 1.6e-4 and mode 7 within 1.7e-3 (8 elements: 2.2e-3 and 2.0e-2; 32:
+9.6e-6 and 1.1e-4; Hermite cubics converge at 4th order), so the rule meets
+:data:`FREQ_TOL` = 2e-3 on every modelled mode; the 180 deg open-loop slew's tip at t_1 and
+t_f changes by 0.3 % and 0.14 % from 16 to 24 elements (12 -> 16: 0.8 %, 0.5 %).
 
 Integrator.  Exudyn's implicit generalised-alpha with spectral radius 1 (alpha_m = alpha_f =
 1/2, beta = 1/4, gamma = 1/2: the trapezoidal rule, no numerical dissipation), fixed step =
@@ -56,15 +59,19 @@ the elements, i.e. work-conjugate to the tangent angle).
 
 Modal damping.  Exudyn's material damping is stiffness proportional only, so it is not used.
 Instead, with the FE model linearised at the undeformed state (Exudyn's own mass, stiffness
-and constraint Jacobian), the elastic modes Phi (all of them, bending and axial) of the free
-structure are mapped to the beam coordinates relative to the hub frame, z = R^T (p - P)
-(node positions) and R^T r' (slopes); C on z is the unique matrix with
-Z^T C Z = diag(2 zeta omega) (Z = the modes' z components on the free coordinates), and the
-generalised damping force is -B(q)^T C B(q) v, with B = dz/dq the exact relative-velocity map
-(zero for any rigid motion).  It enters Exudyn as the damping matrix of an
+and constraint Jacobian), the elastic modes Phi of the free structure are computed (the
+axial and transverse coordinates decouple exactly there, so two eigenproblems) and mapped to
+the beam coordinates relative to the hub frame, z = R^T (p - P) (node positions) and R^T r'
+(slopes); C on z is the unique matrix with Z^T C Z = diag(c_j) (Z = the modes' z components
+on the free coordinates), c_j = 2 zeta omega_j on every bending mode and 0 on the axial ones
+(a linear damper on the hub-frame x coordinates would resist the beam's foreshortening at
+large deflection; the axial modes sit 10 x above the band and are left undamped).  The
+generalised damping force is -B(q)^T C B(q) v, with B = dz/dq the exact relative-velocity
+map (zero for any rigid motion).  It enters Exudyn as the damping matrix of an
 ``ObjectGenericODE2`` on all nodes, updated before every step with B at the predicted
 mid-step configuration: implicit (stable for every mode, however stiff) and, over a step,
-free of damping on rigid rotation to second order in dt.
+free of damping on rigid rotation to second order in dt.  Free decay of modes 1-4 measures
+zeta within 1 % (tests/plants/test_fe.py).
 
 Measurements (:class:`mjslew.plants.layout.MeasurementLayout`): mass-centre point in the
 commanded frame and its rate, hub angle and rate minus the command, and at each sensor
@@ -98,7 +105,7 @@ __all__ = ["FEHubBeam", "build", "simulate", "require_exudyn", "auto_elements", 
 
 INSTALL_HINT = "pip install 'mjslew[fe]'"
 AXIAL_OVER_BAND = 10.0        # lowest axial frequency / highest band frequency (EA rule)
-FREQ_TOL = 1e-4               # relative frequency error the automatic element count meets
+FREQ_TOL = 2e-3               # relative error of the modelled frequencies the automatic count meets
 DIVERGED_TIP_OVER_L = 2.0     # |tip| beyond this many beam lengths: diverged (MuJoCo's rule)
 NEWTON_REL_TOL = 1e-8        # Newton: relative tolerance of the implicit step's residual
 NEWTON_FLOOR_FACTOR = 100.0   # absolute tolerance = this x the residual's round-off floor
