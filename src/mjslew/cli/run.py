@@ -73,8 +73,8 @@ def add_parser(sub):
     q = sub.add_parser("run", help="simulate a scenario on the linear model and/or MuJoCo")
     add_scenario_args(q)
     q.add_argument("--plant", choices=("linear", "mujoco", "fe", "both", "all"), default="both",
-                   help="which plant(s) to fly: both = linear and MuJoCo (default), all = linear, MuJoCo "
-                        "and the Exudyn FE beam (fe needs pip install 'mjslew[fe]')")
+                   help="which plant(s) to fly: both = linear and MuJoCo, all = linear, MuJoCo and the "
+                        "Exudyn FE beam (fe needs pip install 'mjslew[fe]') (default: both)")
     q.add_argument("--out", required=True,
                    help="output directory: new, empty, or an earlier run's (replaced whole)")
     q.add_argument("--quiet", action="store_true", help="no progress or summary output")
