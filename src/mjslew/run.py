@@ -55,9 +55,23 @@ def truth_chain(s):
     return mjcf.build(s.replace(beam=beam, hub=hub, mujoco=mj, truth=None))
 
 
+def _grid_step(s, chain, plants) -> float:
+    """The shared physics step [s]: the MuJoCo chain's (stability-limited) step whenever MuJoCo
+    flies or no FE plant does; without MuJoCo, the FE plant's accuracy step (``fe.timestep``,
+    or :func:`mjslew.plants.fe.auto_timestep` of the highest modelled mode)."""
+    if "mujoco" in plants or "fe" not in plants:
+        return chain.timestep
+    if s.fe.timestep:
+        return float(s.fe.timestep)
+    import math
+    from mjslew.plants.fe import auto_timestep
+    return auto_timestep(2 * math.pi * float(chain.target_hz.max()))
+
+
 def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False,
         output_dt: float = 0.005, force: bool = False, failures: str = "raise") -> RunResult:
-    """Simulate scenario ``s`` on the requested plants, on one shared time grid.
+    """Simulate scenario ``s`` on the requested plants, on one shared time grid (its step:
+    :func:`_grid_step`; the controller is designed for it).
 
     Before any simulation or design the cost is estimated (:mod:`mjslew.budget`) and a run
     over a limit is refused with :class:`mjslew.budget.ResourceError`; ``force`` lifts the
@@ -82,7 +96,8 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
         resolve_controller(ctl_kind)                    # a bad kind or file fails before any work
     chain = truth_chain(s)
     m = chain.model
-    est = budget.estimate_run(s, chain.timestep, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
+    dt = _grid_step(s, chain, plants)
+    est = budget.estimate_run(s, dt, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
                               n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt,
                               slew_s=man.duration)
     budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
@@ -91,7 +106,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     if "fe" in plants:
         from mjslew.plants.fe import auto_elements
         budget.check_wall_fe(s, est, s.fe.elements or auto_elements(s.model.n_modes), force=force, quiet=quiet)
-    grid = time_grid(man.tf + s.maneuver.post_s, chain.timestep, output_dt)
+    grid = time_grid(man.tf + s.maneuver.post_s, dt, output_dt)
     I_C = s.inertia_cm
     trajs, qpos = {}, None
     ctl = None

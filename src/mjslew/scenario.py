@@ -90,6 +90,7 @@ class MujocoSettings:
 @dataclass(frozen=True)
 class FESettings:
     elements: int = 0                # ANCF elements of the Exudyn FE plant ("fe"); 0 -> automatic (mjslew.plants.fe)
+    timestep: float = 0.0            # [s] step of a run that flies fe without mujoco; 0 -> 0.2 / omega_N (mjslew.plants.fe)
 
 
 @dataclass(frozen=True)
@@ -442,6 +443,8 @@ def validate(s: Scenario) -> Scenario:
     if s.fe.elements != 0 and not (FE_ELEMENTS_RANGE[0] <= s.fe.elements <= FE_ELEMENTS_RANGE[1]):
         raise ScenarioError(f"fe.elements = {s.fe.elements!r}: must be 0 (automatic) or lie in "
                             f"{FE_ELEMENTS_RANGE[0]}..{FE_ELEMENTS_RANGE[1]}")
+    if not (math.isfinite(s.fe.timestep) and 0.0 <= s.fe.timestep <= 0.01):
+        raise ScenarioError(f"fe.timestep = {s.fe.timestep!r}: must be 0 (automatic) or a step in (0, 0.01] s")
     _positions("actuators.positions", s.actuators.positions)
     _positions("sensors.positions", s.sensors.positions)
     c = s.compensator

@@ -316,18 +316,20 @@ def test_frozen_plant_at_t1_is_frame_invariant(fig6_chain):
 
 
 def test_fig6_predicted_stable_and_fig7_unstable(fig6_design, fig7_design, fig6_chain):
-    """paper-fig6 flies on MuJoCo (tests/plants/test_closedloop.py); paper-fig7 diverges at
-    0.2257 s (tests/plants/test_claims.py).  The predicted radii say the same, after t_f and
-    frozen at t_0+ and t_1; margins: fig6 1 - rho = 1.8e-3, fig7 rho - 1 = 0.06, against an FD
-    error of the radius below 1e-9 (it moves by < 2e-10 between FD steps 1e-5 and 1e-7)."""
+    """paper-fig6 flies on MuJoCo (tests/plants/test_closedloop.py); paper-fig7 diverges
+    (0.37 s on its 48-link chain, tests/plants/test_claims.py).  The predicted radii say the
+    same, after t_f and frozen at t_0+ and t_1.  Radii are per physics step (0.115 ms at 48
+    links), so the margins are stated as growth rates ln(rho)/dt, which do not depend on the
+    step: fig6 -1.8 to -2.2 1/s, fig7 +26 to +61 1/s (at 16 links and 1.04 ms: +56 after t_f,
+    the same physics), against an FD error of the radius below 1e-9 (< 1e-5 1/s)."""
     s6, ch6 = fig6_chain
     s7 = scenario.load("paper-fig7")
     ch7 = mjcf.build(s7)
     r6 = sp.stability(ch6, Runtime(fig6_design, dt=ch6.timestep), maneuvers.from_scenario(s6), I_C=s6.inertia_cm)
     r7 = sp.stability(ch7, Runtime(fig7_design, dt=ch7.timestep), maneuvers.from_scenario(s7), I_C=s7.inertia_cm)
     for k in ("post", "t1", "t0"):
-        assert r6[f"spectral_radius_{k}"] < 1.0 - 1e-4, k
-        assert r7[f"spectral_radius_{k}"] > 1.0 + 1e-2, k
+        assert r6[f"spectral_radius_{k}"] < 1.0 and r6[f"growth_rate_{k}_per_s"] < -1.0, k
+        assert r7[f"spectral_radius_{k}"] > 1.0 and r7[f"growth_rate_{k}_per_s"] > 10.0, k
     # growth at t_0+: ~60 1/s, which from round-off-sized seeds reaches MuJoCo's limits in a
     # fraction of a second (it diverged at 0.23 s); e-folding time below 0.05 s
     assert r7["growth_rate_t0_per_s"] > 20.0

@@ -18,7 +18,7 @@ pytest.importorskip("exudyn")
 from mjslew.analysis.compare import tip_nrmse                      # noqa: E402
 from mjslew.plants import fe                                       # noqa: E402
 from mjslew.plants.common import time_grid                         # noqa: E402
-from mjslew.scenario import load                                   # noqa: E402
+from mjslew.scenario import ScenarioError, load                    # noqa: E402
 
 # FE vs MuJoCo on a 10 deg open-loop slew at zeta = 0: two converged truth plants of the same
 # continuum (16 calibrated links, 16 ANCF elements) differ by their own discretisations only;
@@ -197,3 +197,22 @@ def test_numerical_failure_raises_simulation_error_with_time():
         fe.simulate(fe.build(s, 8), man, grid, controller=_Wild(len(s.actuators.positions)), I_C=s.inertia_cm)
     assert 0.0 <= e.value.t < 0.5
     assert "FE (Exudyn)" in str(e.value)
+
+
+def test_a_run_without_mujoco_steps_at_the_fe_accuracy_step():
+    """Without MuJoCo the shared grid is the FE plant's accuracy step (h = 0.1 / omega_N:
+    trapezoidal period error (h w)^2 / 12 = 0.08 % on the highest modelled mode), not the
+    chain's stability-limited one; fe.timestep overrides it; with MuJoCo it is the chain's."""
+    import math
+    from mjslew.model import mjcf
+    from mjslew.run import _grid_step
+    s = load("paper-fig6")
+    ch = mjcf.build(s)
+    w_n = 2 * math.pi * ch.target_hz.max()
+    h = _grid_step(s, ch, ("linear", "fe"))
+    assert h <= fe.FE_STEP_H_OMEGA / w_n and h > 0.99 * fe.FE_STEP_H_OMEGA / w_n   # 3 digits, rounded down
+    assert h > 4 * ch.timestep                                                      # 0.471 vs 0.115 ms
+    assert _grid_step(s, ch, ("linear", "mujoco", "fe")) == ch.timestep
+    assert _grid_step(load("paper-fig6", ["fe.timestep=0.0003"]), ch, ("fe",)) == 0.0003
+    with pytest.raises(ScenarioError, match="fe.timestep"):
+        load("paper-fig6", ["fe.timestep=-1"])

@@ -123,6 +123,28 @@ def require_exudyn():
     return exudyn
 
 
+def resolved_elements(s) -> int:
+    """The element count a run of scenario ``s`` uses [-]: ``fe.elements``, or :func:`auto_elements`."""
+    return s.fe.elements or auto_elements(s.model.n_modes)
+
+
+# accuracy, not stability, sets the FE step: the trapezoidal (generalised-alpha, rho_inf = 1)
+# period error of a mode is (h w)^2 / 12, 0.08 % at h w = 0.1 for the highest modelled mode.
+# (At h w = 0.2, 0.94 ms, the paper-fig6 closed loop stopped with a Newton failure at 0.018 s;
+# at 0.5 and 0.26 ms its tip at t_1 / t_f agree to 1e-5 ft.)
+FE_STEP_H_OMEGA = 0.1
+
+
+def auto_timestep(omega_band: float) -> float:
+    """Automatic FE step [s] of a run without MuJoCo: ``FE_STEP_H_OMEGA / omega_band``
+    (omega_band [rad/s]: the highest modelled continuum mode), at most 5 ms, rounded down to
+    3 significant digits (0.471 ms for the paper's 7 modes)."""
+    import math
+    dt = min(FE_STEP_H_OMEGA / omega_band, 0.005)
+    e = math.floor(math.log10(dt))
+    return math.floor(dt / 10 ** (e - 2)) * 10 ** (e - 2)
+
+
 def auto_elements(n_modes: int) -> int:
     """Automatic element count [-]: ``max(8, 2 n_modes + 2)`` (16 for the paper's 7 modes)."""
     return max(8, 2 * int(n_modes) + 2)
