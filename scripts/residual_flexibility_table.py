@@ -8,7 +8,7 @@ Hermite elements, with or without the static residual-flexibility correction of 
 modes (``model.residual_flexibility``, ``docs/quasimodal.md``).
 
 Time step: that of the 128-link MuJoCo chain (dt = 16.2 us, ``--links 128``), the reference's.
-At the default 16-link dt = 1.04 ms (sampling 962 Hz) plants of >= 35 modes go unstable in
+At the 16-link chain's dt = 1.04 ms (sampling 962 Hz) plants of >= 35 modes go unstable in
 closed loop (modes above ~750 Hz alias through the sampled compensator; measured), so a
 mode-count study needs the small step.  The plant runs ``substeps`` RK4 steps per dt so that
 omega_N dt / substeps <= 0.5 (the controller at dt, u held).

@@ -90,6 +90,12 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     if "fe" in plants:
         from mjslew.plants.fe import require_exudyn
         require_exudyn()                                # the optional extra: one line, before any work
+        tr = s.truth
+        if tr is not None and any(getattr(tr, k) != 1.0 for k in ("EI_scale", "rho_scale", "zeta_scale",
+                                                                  "hub_inertia_scale")):
+            from mjslew.errors import ScenarioError
+            raise ScenarioError("plant = 'fe': the [truth] scales perturb the MuJoCo chain only; "
+                                "fly the FE beam without them (or perturb beam.* itself)")
     man = maneuvers.from_scenario(s)
     ctl_kind = s.controller.kind if s.controller is not None else None
     if ctl_kind is not None:
@@ -97,6 +103,14 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     chain = truth_chain(s)
     m = chain.model
     dt = _grid_step(s, chain, plants)
+    if "fe" in plants and "mujoco" in plants and not quiet:
+        import math
+        import sys
+        from mjslew.plants.fe import auto_timestep
+        h_fe = auto_timestep(2 * math.pi * float(chain.target_hz.max()))
+        if dt > h_fe:
+            sys.stderr.write(f"fe: the shared step {dt:.3g} s (the chain's) is above the FE accuracy step "
+                             f"{h_fe:.3g} s; fly fe alone or with more links for its own step\n")
     est = budget.estimate_run(s, dt, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
                               n_controls=m.nu, keep_qpos=keep_qpos, output_dt=output_dt,
                               slew_s=man.duration)

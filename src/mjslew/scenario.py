@@ -84,13 +84,13 @@ class MujocoSettings:
     links: int = 16                  # moving rigid links of the beam chain
     timestep: float = 0.0            # dt [s]; 0 -> 0.6 x explicit stability limit of stiffest chain mode
     rule: str = "calibrated"         # "calibrated" (stiffnesses fitted to continuum) | "plain" (k = EI/l)
-    integrator: str = "euler"        # MuJoCo integrator: euler | implicitfast | implicit
+    integrator: str = "euler"        # MuJoCo integrator: euler | implicitfast | implicit | discrete
 
 
 @dataclass(frozen=True)
 class FESettings:
     elements: int = 0                # ANCF elements of the Exudyn FE plant ("fe"); 0 -> automatic (mjslew.plants.fe)
-    timestep: float = 0.0            # [s] step of a run that flies fe without mujoco; 0 -> 0.2 / omega_N (mjslew.plants.fe)
+    timestep: float = 0.0            # [s] step of a run that flies fe without mujoco; 0 -> 0.1 / omega_N (mjslew.plants.fe)
 
 
 @dataclass(frozen=True)

@@ -216,3 +216,11 @@ def test_a_run_without_mujoco_steps_at_the_fe_accuracy_step():
     assert _grid_step(load("paper-fig6", ["fe.timestep=0.0003"]), ch, ("fe",)) == 0.0003
     with pytest.raises(ScenarioError, match="fe.timestep"):
         load("paper-fig6", ["fe.timestep=-1"])
+
+
+def test_truth_scales_are_refused_for_the_fe_plant():
+    """[truth] perturbs the MuJoCo chain only: an FE run under it would silently fly the
+    nominal beam, so it is one line instead."""
+    from mjslew.run import run
+    with pytest.raises(ScenarioError, match=r"plant = 'fe'.*\[truth\]"):
+        run(load("paper-fig2", ["truth.EI_scale=1.1"]), plants=("fe",))

@@ -9,8 +9,8 @@ h = 1/N, a metric behaves as f(N) = f_inf + C h^p in the asymptotic range.
 * :func:`richardson` fits f_inf and p through the three finest levels (any ratios), or, with
   two levels or when the three are not in the asymptotic range (differences of changing
   sign, or an order outside ``ORDER_RANGE``), extrapolates the two finest with the assumed
-  order (``assumed_order``: 2 for the chain, whose hinge discretisation is second order -
-  ``tests/model/test_mjcf.py`` - and for the cubic-Hermite FE slopes), and says so.
+  order (:data:`ASSUMED_ORDER`: 2 for the chain, whose hinge discretisation is second order -
+  ``tests/model/test_mjcf.py`` - and 4 for the cubic-Hermite FE beam), and says so.
 * :func:`ladder` runs the levels (a level whose flight fails numerically is kept, with its
   error and time: a verdict that changes along the ladder is reported, not extrapolated).
 * :func:`table` turns it into one row per metric: the value per level, the extrapolated
@@ -34,9 +34,10 @@ RESOLUTION_KEYS = {"mujoco": "mujoco.links", "fe": "fe.elements"}
 DEFAULT_LADDER = {"mujoco": (16, 32, 64, 128), "fe": (8, 16, 32, 64)}
 # an observed order outside this range means the levels are not in the asymptotic range
 ORDER_RANGE = (0.5, 6.0)
-# second order: the chain's hinge discretisation (static slopes and frequencies, measured
-# x1/4 per doubling) and the closed-loop ladder of paper-fig6 (differences ~x1/4 per doubling)
-ASSUMED_ORDER = {"mujoco": 2.0, "fe": 2.0}
+# the chain: second order (hinge discretisation; static slopes and frequencies measured x1/4 per
+# doubling, and the closed-loop ladder of paper-fig6 ~x1/4); the FE beam: fourth (Hermite
+# cubics: frequencies measured ~x1/16 per doubling, plants/fe.py)
+ASSUMED_ORDER = {"mujoco": 2.0, "fe": 4.0}
 
 # summary entries that are not physics (or not smooth in the resolution) are not extrapolated
 _SKIP = ("wall_s", "sim_time_s", "steps_per_s", "real_time_factor", "settling_time_s")
@@ -182,7 +183,7 @@ def ladder(s, plant: str = "mujoco", levels=None, *, force: bool = False, progre
     """
     import time
     from mjslew.errors import SimulationError
-    from mjslew.run import run
+    from mjslew.run import _grid_step, run
     from mjslew import scenario as scn
     key = RESOLUTION_KEYS[plant]
     levels = tuple(DEFAULT_LADDER[plant] if levels is None else levels)
@@ -191,7 +192,8 @@ def ladder(s, plant: str = "mujoco", levels=None, *, force: bool = False, progre
         sN = scn.load(s.to_dict(), [f"{key}={int(N)}"])       # validated like --set
         t0 = time.perf_counter()
         res = run(sN, plants=(plant,), force=force, failures="record")
-        lv = Level(N=int(N), wall_s=time.perf_counter() - t0, timestep_s=float(res.chain.timestep))
+        lv = Level(N=int(N), wall_s=time.perf_counter() - t0,
+                   timestep_s=float(_grid_step(sN, res.chain, (plant,))))
         if plant in res.failures:
             e = res.failures[plant]
             lv.failure, lv.failure_time_s = str(e), float(getattr(e, "t", float("nan")))

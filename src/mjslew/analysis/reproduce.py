@@ -1,4 +1,4 @@
-"""Reproduce the paper's Figs. 2-8 on both plants and tabulate its numerical claims.
+"""Reproduce the paper's Figs. 2-8 on every plant and tabulate its numerical claims.
 
 ``mjslew figures --out DIR`` (and ``scripts/reproduce_paper.py``) call :func:`reproduce`.
 It writes PNGs for Figs. 2-8 and ``DIR/claims.md``: each claim of the paper next to what
@@ -38,11 +38,11 @@ ALTERNATIVES = [
     ("Fig. 6, 4 collocated pairs, alpha = 2", "paper-fig6",
      ["sensors.positions=[0.25,0.5,0.75,1.0]", "compensator.alpha=2"], "smaller gains"),
     ("Fig. 6, f_E of modes 1-4", "paper-fig6", ["compensator.disturbance_modes=[1,2,3,4]"], ""),
-    ("Fig. 6, 16-mode linear plant", "paper-fig6", ["model.n_modes=16", "model.n_elements=48", "mujoco.links=20"],
+    ("Fig. 6, 16-mode linear plant", "paper-fig6", ["model.n_modes=16", "model.n_elements=48"],
      "more residual modes in the linear plant"),
     ("Fig. 7, n_O = 0 (as Fig. 6)", "paper-fig7", ["compensator.n_observed=0"], "no observed-uncontrolled modes"),
-    ("Fig. 7, MuJoCo timestep 0.26 ms", "paper-fig7", ["mujoco.timestep=0.00026"],
-     "4x finer sampling: the divergence is not a sampling effect"),
+    ("Fig. 7, MuJoCo timestep 28.8 us", "paper-fig7", ["mujoco.timestep=0.0000288"],
+     "4x finer sampling than the 48-link default: the divergence is not a sampling effect"),
     ("Fig. 7, 16 sensor pairs", "paper-fig7",
      ["sensors.positions=[0.0625,0.125,0.1875,0.25,0.3125,0.375,0.4375,0.5,0.5625,0.625,0.6875,0.75,0.8125,0.875,0.9375,1.0]"],
      "dense sensors, as our Fig. 6"),
@@ -63,10 +63,15 @@ LADDER_METRICS = (("tip_at_t1_ft", "tip at t_1 [ft]"), ("tip_at_tf_ft", "tip at 
 
 
 def _ladder(name, overrides, levels):
-    """The MuJoCo convergence table of one claim (:mod:`mjslew.analysis.convergence`)."""
+    """The MuJoCo convergence table of one claim (:mod:`mjslew.analysis.convergence`), or
+    None when its design fails (the claim's row says so already)."""
     from mjslew.analysis import convergence as cv
+    from mjslew.control.compensator import DesignConditionError
     s = scn.load(name, list(overrides))
-    return cv.table(cv.ladder(s, "mujoco", levels, force=True), default_N=s.mujoco.links)
+    try:
+        return cv.table(cv.ladder(s, "mujoco", levels, force=True), default_N=s.mujoco.links)
+    except DesignConditionError:
+        return None
 
 
 def _disc(tb, metric) -> str:
@@ -201,14 +206,18 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
         for fig in ("fig3", "fig6", "fig7", "fig8"):
             name = results[fig]["scenario"].name
             log(f"{fig}: MuJoCo ladder {', '.join(map(str, CLAIM_LADDER))} links (discretisation error)")
-            ladders[fig] = _ladder(name, (), CLAIM_LADDER)
+            tb = _ladder(name, (), CLAIM_LADDER)
+            if tb is not None:
+                ladders[fig] = tb
     alts = []
     if alternatives:
         for label, name, over, note in ALTERNATIVES:
             log(f"alternative: {label}")
-            res = _fly(name, over)
+            res = _fly(name, over, plants=("linear", "mujoco", "fe"))
             if converge and "design" not in res["errors"]:
-                res["ladder"] = _ladder(name, over, ALT_LADDER)
+                tb = _ladder(name, over, ALT_LADDER)
+                if tb is not None:
+                    res["ladder"] = tb
             alts.append((label, name, over, note, res))
     from mjslew.control.compensator import design, zero_order_tip
     zero = {}
@@ -348,7 +357,8 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
                  "through the three finest levels with the observed order, or the two finest with order 2 "
                  "(the chain's static and modal convergence order) where the three are not monotone. "
                  "The scenarios' default is 48 links: the smallest count whose every closed-loop claim is "
-                 "within 5 % of the extrapolation (16 links, the default before, was up to 26 % off).\n")
+                 "within 5 % of the extrapolation (16 links, the default before, was up to 26 % off on the "
+                 "tip and 3x on fig3's residual RMS).\n")
         L.append("| scenario | metric | " + " | ".join(f"{n} links" for n in CLAIM_LADDER)
                  + " | extrapolated | order | error at 48 | error at 16 |")
         L.append("|---|---|" + "---|" * (len(CLAIM_LADDER) + 4))
@@ -370,8 +380,8 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
         L.append("\n## Alternatives for the choices the paper leaves open\n")
         L.append("MuJoCo: the 48-link chain; its discretisation error from the 48- and 64-link flights "
                  "(two-level Richardson, order 2 assumed).\n")
-        L.append("| alternative | linear: tip error at t_h | MuJoCo: tip error at t_h | tip NRMSE | note |")
-        L.append("|---|---|---|---|---|")
+        L.append("| alternative | linear: tip error at t_h | MuJoCo: tip error at t_h | FE: tip error at t_h | tip NRMSE | note |")
+        L.append("|---|---|---|---|---|---|")
         for label, name, over, note, res in alts:
             cells = []
             for p in ("linear", "mujoco"):
@@ -383,8 +393,10 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
                     cells.append(f"{st}; ladder: {_disc(res['ladder'], 'tip_at_tf_ft')}")
                 else:
                     cells.append(st if st else f"{_tip_th(res['summary'][p]):.3g} ft")
+            st = _status(name, res, "fe")
+            cells.append(st if st else (f"{_tip_th(res['summary']['fe']):.3g} ft" if "fe" in res["summary"] else "—"))
             nr = res["summary"].get("tip_nrmse")
-            L.append(f"| {label} (`{' '.join('--set ' + o for o in over)}`) | {cells[0]} | {cells[1]} | "
+            L.append(f"| {label} (`{' '.join('--set ' + o for o in over)}`) | {cells[0]} | {cells[1]} | {cells[2]} | "
                      f"{'—' if nr is None else f'{100 * nr:.3g} %'} | {note} |")
     return "\n".join(L) + "\n"
 

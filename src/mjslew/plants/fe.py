@@ -32,7 +32,8 @@ t_f changes by 0.3 % and 0.14 % from 16 to 24 elements (12 -> 16: 0.8 %, 0.5 %).
 
 Integrator.  Exudyn's implicit generalised-alpha with spectral radius 1 (alpha_m = alpha_f =
 1/2, beta = 1/4, gamma = 1/2: the trapezoidal rule, no numerical dissipation), fixed step =
-the run's grid dt (set by the MuJoCo chain's timestep in :func:`mjslew.run.run`), no
+the run's grid dt (the MuJoCo chain's timestep when MuJoCo flies too, else the FE accuracy
+step :func:`auto_timestep`: :func:`mjslew.run._grid_step`), no
 adaptive step.  Conventions matched to :mod:`mjslew.plants.mujoco`:
 
 * A ``PreStepUserFunction`` runs once before every step k (Exudyn passes the step's end time

@@ -341,8 +341,11 @@ def scenario_hash(s) -> str:
     d = s.to_dict()
     for k in ("name", "description", "reference"):
         d.pop(k, None)
-    if d.get("fe") == {"elements": 0}:        # the default [fe] table: hashes as before it existed
+    # keys added since 0.4 hash as before they existed while they hold their defaults
+    if d.get("fe") == {"elements": 0, "timestep": 0.0}:
         d.pop("fe")
+    if d.get("model", {}).get("residual_flexibility") is False:
+        d["model"].pop("residual_flexibility")
     blob = json.dumps(d, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
