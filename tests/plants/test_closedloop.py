@@ -154,7 +154,8 @@ def test_figures_command_writes_every_figure_and_the_claims_table(tmp_path, fig6
     import json
     from mjslew.cli import main
     out = tmp_path / "figs"
-    assert main(["figures", "--out", str(out), "--no-alternatives", "--no-search", "--quiet"]) == 0
+    assert main(["figures", "--out", str(out), "--no-alternatives", "--no-search", "--no-converge", "--no-fe",
+                 "--quiet"]) == 0
     for f in ("fig2_tip.png", "fig3_tip.png", "fig4_riccati_deviation.png", "fig5_riccati_deviation.png",
               "fig6_tip.png", "fig7_tip.png", "fig8_tip_angle.png", "claims.md", "claims.json"):
         assert (out / f).stat().st_size > 0, f

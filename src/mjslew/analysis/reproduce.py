@@ -161,11 +161,14 @@ def _status(name, res, p):
 
 
 def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_search: bool = True,
-              label=None, converge: bool = True) -> dict:
+              label=None, converge: bool = True, fe: bool = True) -> dict:
     """Fly Figs. 2-8, write their PNGs, ``claims.md`` and ``claims.json`` into ``out_dir``.
 
     ``label`` is the folder name shown in the last progress line (the CLI writes into a
-    temporary folder that is renamed to ``label`` at the end).  Returns the raw results.
+    temporary folder that is renamed to ``label`` at the end).  ``converge`` flies each
+    closed-loop claim's MuJoCo ladder (:data:`CLAIM_LADDER`, ~10 min; the alternatives
+    :data:`ALT_LADDER`) for the discretisation errors the tables quote; ``fe`` flies the
+    Exudyn FE beam too where it is installed.  Returns the raw results.
     """
     from mjslew.analysis import plots
     from mjslew.analysis.figures import riccati_figures
@@ -178,7 +181,8 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     for fig, name in (("fig2", "paper-fig2"), ("fig3", "paper-fig3"), ("fig6", "paper-fig6"),
                       ("fig7", "paper-fig7"), ("fig8", "paper-fig8")):
         log(f"{fig}: flying {name} on every plant")
-        res = _fly(name, plants=CLAIM_PLANTS if fig != "fig2" else ("linear", "mujoco", "fe"))
+        plants = CLAIM_PLANTS if fig != "fig2" else ("linear", "mujoco", "fe")
+        res = _fly(name, plants=tuple(p for p in plants if fe or p != "fe"))
         results[fig] = res
         s = res["scenario"]
         man = BangBang.from_scenario(s)
@@ -213,7 +217,7 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
     if alternatives:
         for label, name, over, note in ALTERNATIVES:
             log(f"alternative: {label}")
-            res = _fly(name, over, plants=("linear", "mujoco", "fe"))
+            res = _fly(name, over, plants=("linear", "mujoco", "fe") if fe else ("linear", "mujoco"))
             if converge and "design" not in res["errors"]:
                 tb = _ladder(name, over, ALT_LADDER)
                 if tb is not None:

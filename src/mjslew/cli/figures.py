@@ -11,13 +11,14 @@ def cmd_figures(args):
     ----------
     args : argparse.Namespace
         ``out`` (the run folder: PNGs, ``claims.md``, ``claims.json``, written whole or not at
-        all), ``no_alternatives``, ``no_search``, ``quiet``.
+        all), ``no_alternatives``, ``no_search``, ``no_converge``, ``no_fe``, ``quiet``.
     """
     from mjslew.io import output_dir
     from mjslew.analysis.reproduce import reproduce
     with output_dir(args.out, command=command_line(args), quiet=args.quiet) as tmp:
         reproduce(tmp, quiet=args.quiet, alternatives=not args.no_alternatives,
-                  alpha_search=not args.no_search, label=args.out)
+                  alpha_search=not args.no_search, label=args.out, converge=not args.no_converge,
+                  fe=not args.no_fe)
 
 
 def add_parser(sub):
@@ -26,6 +27,9 @@ def add_parser(sub):
     q.add_argument("--out", required=True, help="output directory")
     q.add_argument("--no-alternatives", action="store_true", help="skip the table of alternative choices")
     q.add_argument("--no-search", action="store_true", help="skip the supremum-time-constant alpha searches")
+    q.add_argument("--no-converge", action="store_true",
+                   help="skip the MuJoCo link ladders behind the discretisation errors (~10 min)")
+    q.add_argument("--no-fe", action="store_true", help="skip the Exudyn FE flights (~1 min each)")
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=cmd_figures)
     return q
