@@ -215,14 +215,14 @@ def reproduce(out_dir, *, quiet: bool = False, alternatives: bool = True, alpha_
                 ladders[fig] = tb
     alts = []
     if alternatives:
-        for label, name, over, note in ALTERNATIVES:
-            log(f"alternative: {label}")
+        for alt, name, over, note in ALTERNATIVES:
+            log(f"alternative: {alt}")
             res = _fly(name, over, plants=("linear", "mujoco", "fe") if fe else ("linear", "mujoco"))
             if converge and "design" not in res["errors"]:
                 tb = _ladder(name, over, ALT_LADDER)
                 if tb is not None:
                     res["ladder"] = tb
-            alts.append((label, name, over, note, res))
+            alts.append((alt, name, over, note, res))
     from mjslew.control.compensator import design, zero_order_tip
     zero = {}
     for fig in ("fig3", "fig6", "fig7"):
@@ -251,17 +251,20 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
     why = {
         "Fig. 3": ("With the paper's 2-D f_E the components of -Omega0' Psi for modes 3-4 are not estimated "
                    "and leave a quasi-static error near 1e-3 ft on the 4-mode linear plant; estimating all "
-                   "four (alternatives) brings it down by an order of magnitude. On MuJoCo there is no "
-                   "'without the residual effect': the chain has all its modes, and the residual "
-                   "flexibility under the point torques is seen by the collocated sensors (0.07 ft)."),
-        "Fig. 6": ("Both plants settle at the same quasi-static residual of the K_D accommodation (~0.02 ft): "
+                   "four (alternatives) brings it down by an order of magnitude. On the structure there is no "
+                   "'without the residual effect': the truncated modes' static flexibility under the point "
+                   "torques is seen by the collocated sensors (0.08 ft on the converged chain, and on the "
+                   "linear plant with residual flexibility)."),
+        "Fig. 6": ("The design model settles at the quasi-static residual of the K_D accommodation (~0.02 ft): "
                    "K_D (eq. 60) minimises the slope norm at the 7 L_y stations, not the tip, and with p = 4 "
-                   "the 7-mode disturbance response cannot be nulled. It is insensitive to alpha, R, Q and "
-                   "sensors (alternatives), so it is a property of the reconstructed beam."),
+                   "the 7-mode disturbance response cannot be nulled (insensitive to alpha, R, Q and sensors: "
+                   "alternatives). On the structure the truncated modes' static slope at the 16 sensors biases "
+                   "the observer and the residual is ~0.025 ft: the converged chain, the FE beam and the "
+                   "linear plant with residual flexibility agree."),
         "Fig. 7": ("L/2 lies near slope nodes of modes 2 and 4 of the reconstructed beam: max abs(K_C) reaches 2e4 "
-                   "N m per unit state. On the linear model the loop is stable; on MuJoCo those gains excite "
-                   "the chain's unmodeled modes and the loop diverges (time in the table) - at the same "
-                   "time with a 4x smaller timestep (alternatives), so it is spillover, not sampling."),
+                   "N m per unit state. On the linear model the loop is stable; on the structure those gains "
+                   "excite the unmodeled modes and the loop diverges (MuJoCo at every link count, 0.22-0.42 s; "
+                   "FE too) - also with a 4x smaller timestep (alternatives), so it is spillover, not sampling."),
     }
     for fig, name, claim, text in CLAIMS:
         key = {"Fig. 3": "fig3", "Fig. 6": "fig6", "Fig. 7": "fig7"}[fig]
