@@ -368,9 +368,12 @@ def test_fig3_predicted_post_instability_is_what_mujoco_does():
     """paper-fig3 (4 modeled = 4 controlled modes, 12 residual) is predicted unstable after t_f
     by one pole pair: measured +1.69 1/s at 73.4 Hz.  Flown on MuJoCo 1.8 s past t_f, the beam
     torques grow at that frequency (measured 73.2-73.3 Hz, 1.48-1.56 1/s on the four
-    actuators), before a large-amplitude limit cycle (~130 N m) takes over after ~7 s."""
+    actuators), before a large-amplitude limit cycle (~130 N m) takes over after ~7 s.
+    On the 16-link chain: from 32 links on this loop is stable after t_f (docs/convergence.md),
+    so the instability is the 16-link chain's, and what is checked here is the predictor
+    against the flight of the same chain."""
     from mjslew.run import run
-    s = scenario.load("paper-fig3", ["maneuver.post_s=1.8"])
+    s = scenario.load("paper-fig3", ["maneuver.post_s=1.8", "mujoco.links=16"])
     ch = mjcf.build(s)
     dt = ch.timestep
     man = maneuvers.from_scenario(s)

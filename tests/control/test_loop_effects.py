@@ -161,9 +161,11 @@ def test_modal_filter_keeps_modeled_shapes_and_removes_the_rest():
 
 def test_linear_divergence_is_reported_with_its_time():
     """A 2-step delay destabilises the paper's loop on the linear model (robust-sampling sweep):
-    the run must say so with a time, like MuJoCo's |tip| > 2 L rule, not report 100 ft of tip."""
+    the run must say so with a time, like MuJoCo's |tip| > 2 L rule, not report 100 ft of tip.
+    On the 16-link chain's grid (1.04 ms a step: 2.1 ms of delay; at 48 links a step is 9x
+    shorter and two of them do not destabilise the loop)."""
     from mjslew.errors import SimulationError
-    s = scenario.load("paper-fig6", ["loop.delay_steps=2"])
+    s = scenario.load("paper-fig6", ["loop.delay_steps=2", "mujoco.links=16"])
     with pytest.raises(SimulationError, match=r"linear model: diverged \(\|tip\| > 2 L\)") as e:
         run(s, ("linear",))
     assert 0.0 < e.value.t <= s.maneuver.duration + s.maneuver.post_s

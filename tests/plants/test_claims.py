@@ -29,7 +29,8 @@ def _rows():
 
 
 def _ft(cell):
-    return float(cell.replace(" ft", ""))
+    """'0.0249 ft (-1.8 %)' -> 0.0249: the number; MuJoCo cells carry their discretisation error."""
+    return float(cell.split()[0])
 
 
 @pytest.fixture(scope="module")

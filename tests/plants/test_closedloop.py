@@ -24,35 +24,46 @@ def fig6(fig6_run):
 
 
 def test_fig6_flies_on_mujoco_and_agrees_with_linear(fig6):
-    """Fig. 6 claim: tip error < 0.008 ft as t -> t_h. Our reconstructed beam settles at the
-    quasi-static residual of the K_D accommodation, 0.019-0.020 ft on both plants (2.4x the
-    claim; README / claims.md say why). Asserted: the measured value with a 10 % margin, the
-    residual vibration after the slew, and plant agreement (issue target NRMSE <= 5 %)."""
+    """Fig. 6 claim: tip error < 0.008 ft as t -> t_h. The design model (7-mode linear plant)
+    settles at the quasi-static residual of the K_D accommodation, 0.0197 ft; the structure
+    (the 48-link chain, within 3 % of its converged value: docs/claims.md) at 0.0249 / 0.0246
+    ft, because the truncated modes' static slope at the sensors biases the observer.
+    Asserted: the design model below 0.022 ft (measured + 10 %); the chain within 10 % of its
+    measured value on both sides (a 16-link chain, 0.019 ft, or a chain without the residual
+    flexibility fails); the residual vibration after the slew; the plants 10-25 % apart in
+    tip NRMSE (measured 17.1 %), and the linear plant WITH residual flexibility within 5 % of
+    the chain at t_1 and t_f (measured 2.8 %, 2.9 %) - two independent models of the
+    structure agreeing on what the design model misses."""
+    from mjslew.run import run
     s, res = fig6
     sm = res.summary
     man = BangBang.from_scenario(s)
+    for k in ("tip_at_tf_m", "tip_at_t1_m"):
+        assert abs(sm["linear"][k]) < 0.022 * FT, k
+        assert 0.0224 * FT < abs(sm["mujoco"][k]) < 0.0274 * FT, k
     for plant in ("linear", "mujoco"):
-        assert abs(sm[plant]["tip_at_tf_m"]) < 0.022 * FT
-        assert abs(sm[plant]["tip_at_t1_m"]) < 0.022 * FT
         assert sm[plant]["residual_tip_rms_m"] < 0.01 * FT
-    assert sm["tip_nrmse"] <= 0.05
-    # the slew still happens: hub at 180 deg at t_f (measured -0.011 deg linear, -0.016 deg
-    # MuJoCo; bound 0.04 deg, 2.5x)
+    assert 0.10 < sm["tip_nrmse"] < 0.25
+    rf = run(scenario.load(FIG6, ["model.residual_flexibility=true"]), ("linear",)).summary["linear"]
+    for k in ("tip_at_tf_m", "tip_at_t1_m"):
+        assert rf[k] == pytest.approx(sm["mujoco"][k], rel=0.05), k
+    # the slew still happens: hub at 180 deg at t_f (measured -0.011 deg on both plants;
+    # bound 0.04 deg)
     for plant in ("linear", "mujoco"):
         tr = res.trajectories[plant]
         assert abs(np.degrees(tr.hub[tr.at(man.tf), 2]) - 180.0) < 0.04, plant
     # the rigid-body loops hold the mass-centre point: on MuJoCo it is disturbed only by the
-    # geometric nonlinearity; measured max |dx|, |dy| = 1.3e-5, 4.2e-5 m (dy includes the
-    # elastic E2 part), hub-angle error 5.2e-4 rad; bounds 2.5x
+    # geometric nonlinearity; measured max |dx|, |dy| = 0.9e-5, 4.6e-5 m at 48 links (1.3e-5,
+    # 4.2e-5 at 16; dy includes the elastic E2 part), hub-angle error 5.2e-4 rad; bounds >= 2.2x
     mj = res.trajectories["mujoco"]
     assert np.abs(mj.v_hub[:, 0]).max() < 3.5e-5 and np.abs(mj.v_hub[:, 1]).max() < 1.05e-4
     assert np.abs(mj.v_hub[:, 2]).max() < 1.3e-3
     # versus the uncontrolled slew (Fig. 2: ~11.5 ft peak), the peak falls by ~two orders.
     # Peaks inside each half-interval, not only the values at t_1 and t_f: measured (ft)
-    # first half 0.0698 linear / 0.0678 MuJoCo, second half (t_1, t_f) 0.0252 / 0.0298.
-    # Bounds are the measured values + 15 % (first half) and + 25 % (second half, where the
-    # disturbance-estimate reset acts: a reset at the wrong switch doubles this peak).
-    PEAK_FT = {"linear": (0.080, 0.032), "mujoco": (0.078, 0.037)}
+    # first half 0.0699 linear / 0.0782 MuJoCo (48 links), second half (t_1, t_f) 0.0259 /
+    # 0.0270. Bounds are the measured values + 15 % (first half) and + 25 % (second half,
+    # where the disturbance-estimate reset acts: a reset at the wrong switch doubles this peak).
+    PEAK_FT = {"linear": (0.080, 0.032), "mujoco": (0.090, 0.034)}
     for plant in ("linear", "mujoco"):
         tr = res.trajectories[plant]
         first, second = tr.t < man.t1, (tr.t > man.t1) & (tr.t < man.tf)

@@ -29,7 +29,8 @@ def _rot(th):
 
 @pytest.fixture(scope="module")
 def fig6():
-    s = scenario.load("paper-fig6")
+    # the 16-link chain's grid (1.04 ms): the sampled-loop convergence below is measured from it
+    s = scenario.load("paper-fig6", ["mujoco.links=16"])
     return s, quasimodal.from_scenario(s), BangBang.from_scenario(s), mjcf.build(s)
 
 

@@ -57,7 +57,7 @@ def test_passive_damping_flies_the_tendon_trajectory_open_loop():
 
 
 def test_passive_damping_flies_the_tendon_trajectory_closed_loop(fig6_design):
-    s = scenario.load("paper-fig6")
+    s = scenario.load("paper-fig6", ["mujoco.links=16"])       # the chain whose tolerances were measured
     man = BangBang.from_scenario(s)
     out = []
     for ch in (mjcf.build(s), _legacy(s)):
@@ -73,7 +73,7 @@ def test_passive_damping_flies_the_tendon_trajectory_closed_loop(fig6_design):
 def test_joint_state_angles_equal_the_tendon_sensors():
     # the complete model has both: angle tendons with their sensors, and the joint state that
     # measure_into / SensorMap.angles sum in the tendon's own order (hub, then joint_1, ...)
-    s = scenario.load("paper-fig6")
+    s = scenario.load("paper-fig6", ["mujoco.links=16"])       # the chain whose tolerances were measured
     ch = mjcf.build(s)
     m = ch.model
     d = mujoco.MjData(m)

@@ -36,8 +36,9 @@ def fig6(fig6_run):
     return s, res, BangBang.from_scenario(s)
 
 
-def _nearest(t, th):
-    return int(np.argmin(np.abs(t - th)))
+def _before(t, th):
+    """The last sample at or before th (the left limit of the half-interval [t_i, t_h))."""
+    return int(np.flatnonzero(t <= th + 1e-9)[-1])
 
 
 def test_every_summary_key_has_a_checked_unit(fig6):
@@ -54,8 +55,8 @@ def test_tip_numbers_in_metres_and_feet(fig6, plant):
     s, res, man = fig6
     tr, sm = res.trajectories[plant], res.summary[plant]
     t, tip = tr.t, tr.tip
-    i1, i_f = _nearest(t, man.t1), _nearest(t, man.tf)
-    # definitions (README): peak over the whole run, values at the sample nearest t_1 / t_f
+    i1, i_f = _before(t, man.t1), _before(t, man.tf)
+    # definitions (README): peak over the whole run, values at the last sample at or before t_1 / t_f
     assert sm["max_abs_tip_m"] == pytest.approx(np.max(np.abs(tip)), rel=1e-12)
     assert sm["tip_at_t1_m"] == pytest.approx(tip[i1], rel=1e-12)
     assert sm["tip_at_tf_m"] == pytest.approx(tip[i_f], rel=1e-12)

@@ -275,7 +275,7 @@ def test_keep_trajectories_writes_one_npz_per_point(tmp_path):
         z = np.load(f)
         assert z["linear_t"].shape == z["linear_tip_m"].shape
         # the row's tip at t_f is the stored trajectory's sample nearest t_f (ft)
-        i = int(np.argmin(np.abs(z["linear_t"] - r["tf_s"])))
+        i = int(np.flatnonzero(z["linear_t"] <= r["tf_s"] + 1e-9)[-1])      # the last sample at or before t_f
         assert r["linear.tip_at_tf_ft"] == pytest.approx(z["linear_tip_m"][i] / 0.3048, rel=1e-12)
 
 

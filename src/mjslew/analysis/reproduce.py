@@ -245,7 +245,10 @@ def _claims_markdown(results, ric, stc, alts, zero, ladders=None) -> str:
     L.append("Columns: the design on its own model (the paper's 7-mode linear plant), then on the "
              "structure: the MuJoCo chain at the scenarios' 48 links (its discretisation error against "
              "the link ladder below), the linear plant with the truncated modes' static flexibility "
-             "(`model.residual_flexibility`), and the independent Exudyn FE beam.\n")
+             "(`model.residual_flexibility`), and the independent Exudyn FE beam, flown alone at its accuracy "
+             "step (0.471 ms: coarser than the chain's, so its sampled loop is not the chain's; an FE 'Newton "
+             "did not converge' in a high-gain loop is that loop diverging - fly `--set fe.timestep=` the "
+             "chain's step to compare like for like).\n")
     L.append("| claim | paper | linear (design model) | MuJoCo (48 links) | linear + residual flexibility | FE (Exudyn ANCF) | met (x2)? | why not |")
     L.append("|---|---|---|---|---|---|---|---|")
     why = {
