@@ -116,8 +116,8 @@ def test_truth_scales_the_chain_not_the_model():
 
 
 def test_loop_and_truth_runs_are_reproducible_and_bad_values_refused():
-    ov = ["maneuver.post_s=0.3", "loop.noise_angle=1e-5", "loop.noise_rate=1e-4", "loop.seed=2",
-          "truth.EI_scale=1.1"]
+    ov = ["mujoco.links=16", "maneuver.post_s=0.3", "loop.noise_angle=1e-5", "loop.noise_rate=1e-4",
+          "loop.seed=2", "truth.EI_scale=1.1"]
     a = run(scenario.load("paper-fig6", ov), ("linear",))
     b = run(scenario.load("paper-fig6", ov), ("linear",))
     c = run(scenario.load("paper-fig6", ov[:-2] + ["loop.seed=3"]), ("linear",))

@@ -275,6 +275,7 @@ def test_estimate_converges_to_the_modal_state_of_the_plant_it_was_designed_on()
 def cli_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("lqg") / "run"
     rc = main(["run", "paper-fig6", "--set", 'controller.kind="lqg"', "--set", "maneuver.post_s=1",
+               "--set", "mujoco.links=16",
                "--out", str(out), "--quiet"])
     assert rc == 0
     return json.loads((out / "summary.json").read_text())

@@ -82,7 +82,7 @@ def test_observer_tracks_the_tip_on_the_linear_plant(fig6):
 
 
 def _short(name=FIG6, duration=None):
-    s = scenario.load(name, ["maneuver.post_s=0.3"])
+    s = scenario.load(name, ["maneuver.post_s=0.3", "mujoco.links=16"])     # the callbacks' arithmetic, not the truth's resolution
     des = compensator.design(s)
     man = BangBang.from_scenario(s)
     ch = mjcf.build(s)

@@ -8,7 +8,7 @@ from mjslew.sweep import compare, engine
 
 def test_compare_table_band_and_resume(tmp_path, capsys):
     out = tmp_path / "cmp"
-    args = ["compare", "paper-fig6", "--set", "maneuver.post_s=1", "--methods", "bang-bang,paper compensator",
+    args = ["compare", "paper-fig6", "--set", "maneuver.post_s=1", "--set", "mujoco.links=16", "--methods", "bang-bang,paper compensator",
             "--band", "0.1", "--out", str(out), "--workers", "2", "--quiet"]
     assert main(args) == 0
     md = (out / "compare.md").read_text()

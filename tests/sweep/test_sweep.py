@@ -18,24 +18,28 @@ from mjslew.cli import main
 from mjslew.sweep import engine, spec
 from mjslew.sweep.results import ResultsFile
 
+# the engine's mechanics are checked on the 16-link chain (9x fewer steps than the 48-link
+# closed-loop default; the physics of the rows is not what these tests are about)
 SMALL = """
 base = "paper-fig6"
 plants = ["linear", "mujoco"]
 mode = "grid"
 [set]
 "maneuver.post_s" = 0.3
+"mujoco.links" = 16
 [axes]
 "compensator.alpha" = [3.0, 5.0]
 """
 
-# paper-fig7 diverges on MuJoCo at t ~ 0.23 s (docs/claims.md); with n_O = 0 its design fails
-# condition (52).  Both are rows with their status, never a crash of the sweep.
+# paper-fig7 diverges on MuJoCo (at 0.23 s on 16 links, docs/claims.md); with n_O = 0 its
+# design fails condition (52).  Both are rows with their status, never a crash of the sweep.
 FAILING = """
 base = "paper-fig7"
 plants = ["linear", "mujoco"]
 mode = "zip"
 [set]
 "maneuver.post_s" = 0.2
+"mujoco.links" = 16
 [axes]
 "compensator.n_observed" = [3, 0]
 """
@@ -256,7 +260,7 @@ def test_compound_axis_sets_several_keys_and_labels_rows(tmp_path):
 
 def test_monte_carlo_rows_identical_under_the_same_seed(tmp_path):
     text = ('base = "paper-fig6"\nplants = ["linear", "mujoco"]\nmode = "random"\n[set]\n"maneuver.post_s" = 0.3\n'
-            '[random]\nn = 2\nseed = 7\nranges = { "truth.EI_scale" = [0.9, 1.1], "truth.zeta_scale" = [0.5, 2.0] }\n')
+            '"mujoco.links" = 16\n[random]\nn = 2\nseed = 7\nranges = { "truth.EI_scale" = [0.9, 1.1], "truth.zeta_scale" = [0.5, 2.0] }\n')
     sp = spec.load(_write(tmp_path, text))
     a = engine.run_sweep(sp, tmp_path / "a", executor=engine.ProcessPool(2), quiet=True, report=False)
     b = engine.run_sweep(sp, tmp_path / "b", executor=engine.ProcessPool(2), quiet=True, report=False)
