@@ -216,19 +216,28 @@ def check_wall_fe(s, est: Estimate, elements: int, *, force: bool = False, quiet
     ``elements`` is the resolved element count (``fe.elements``, or the automatic rule).
     Returns the estimate [s].
     """
+    step_s = fe_step_s(elements)
+    return _wall_limit(
+        s, est, step_s, force=force, quiet=quiet, label="fe", step_text=f"~{1e3 * step_s:.3g} ms",
+        refusal=lambda dkey, dval, wall, step_text: (
+            f"fe.elements = {s.fe.elements} ({elements} elements), {dkey} = {dval:g}: the FE run would take "
+            f"about {wall} ({est.steps:.3g} steps at {step_text} each; limit {{limit}}); shorten it, lower "
+            "fe.elements, or pass --force to run anyway"))
+
+
+def _wall_limit(s, est: Estimate, step_s: float, *, force, quiet, label, step_text, refusal) -> float:
+    """Estimated wall = steps x step_s [s]: refused over ``MAX_WALL_S`` unless ``force`` (the
+    message from ``refusal(duration key, value, wall, step text)`` with ``{limit}`` filled
+    in), announced on stderr over ``ANNOUNCE_WALL_S`` unless ``quiet``."""
     import sys
 
     from mjslew.progress import format_s
-    step_s = fe_step_s(elements)
     wall = est.steps * step_s
     if wall > MAX_WALL_S and not force:
         dkey, dval = _duration_key(s)
-        raise ResourceError(
-            f"fe.elements = {s.fe.elements} ({elements} elements), {dkey} = {dval:g}: the FE run would take "
-            f"about {format_s(wall)} ({est.steps:.3g} steps at ~{1e3 * step_s:.3g} ms each; limit "
-            f"{format_s(MAX_WALL_S)}); shorten it, lower fe.elements, or pass --force to run anyway")
+        raise ResourceError(refusal(dkey, dval, format_s(wall), step_text).replace("{limit}", format_s(MAX_WALL_S)))
     if wall > ANNOUNCE_WALL_S and not quiet:
-        sys.stderr.write(f"fe: {est.steps:.3g} steps of dt = {est.dt:.3g} s at ~{1e3 * step_s:.3g} ms "
+        sys.stderr.write(f"{label}: {est.steps:.3g} steps of dt = {est.dt:.3g} s at {step_text} "
                          f"each: about {format_s(wall)}\n")
     return wall
 
@@ -240,19 +249,10 @@ def check_wall(s, est: Estimate, step_s: float, *, force: bool = False, quiet: b
     :data:`FLIGHT_STEP_FACTOR`); the machine-independent limits are in :func:`check_run`.
     Returns the estimate [s].
     """
-    import sys
-
-    from mjslew.progress import format_s
     step_s = FLIGHT_STEP_FACTOR * step_s
-    wall = est.steps * step_s
-    if wall > MAX_WALL_S and not force:
-        dkey, dval = _duration_key(s)
-        raise ResourceError(
+    return _wall_limit(
+        s, est, step_s, force=force, quiet=quiet, label="mujoco", step_text=f"{1e6 * step_s:.3g} us",
+        refusal=lambda dkey, dval, wall, step_text: (
             f"mujoco.links = {s.mujoco.links} ({s.mujoco.rule} rule, dt = {est.dt:.3g} s), {dkey} = {dval:g}: "
-            f"the MuJoCo run would take about {format_s(wall)} here ({est.steps:.3g} steps at "
-            f"{1e6 * step_s:.3g} us each; limit "
-            f"{format_s(MAX_WALL_S)}); shorten it, or pass --force to run anyway")
-    if wall > ANNOUNCE_WALL_S and not quiet:
-        sys.stderr.write(f"mujoco: {est.steps:.3g} steps of dt = {est.dt:.3g} s at {1e6 * step_s:.3g} us "
-                         f"each: about {format_s(wall)}\n")
-    return wall
+            f"the MuJoCo run would take about {wall} here ({est.steps:.3g} steps at {step_text} each; "
+            "limit {limit}); shorten it, or pass --force to run anyway"))

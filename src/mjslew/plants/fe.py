@@ -673,18 +673,23 @@ def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = ""
         if not abs(tipy) <= DIVERGED_TIP_OVER_L * L:
             raise SimulationError("FE (Exudyn): diverged (|tip| > 2 L)", k * dt)
 
+    def sample(k):
+        """The state at t_k: measured, checked, the command u_k formed and sample k recorded."""
+        qa = model.q_ref + np.asarray(sd.GetODE2Coordinates())
+        va = np.asarray(sd.GetODE2Coordinates_t())
+        y, obs = observe(k, qa, va)
+        check(k, qa, va, obs[6])
+        u = command(k, y)
+        if k % decim == 0:
+            record(k // decim, k, obs, u)
+        return qa, va, u
+
     def pre_step(mbs_, t):
         t_in = time.perf_counter()
         try:
             k = int(round(t / dt)) - 1
             st["k"] = k
-            qa = model.q_ref + np.asarray(sd.GetODE2Coordinates())
-            va = np.asarray(sd.GetODE2Coordinates_t())
-            y, obs = observe(k, qa, va)
-            check(k, qa, va, obs[6])
-            u = command(k, y)
-            if k % decim == 0:
-                record(k // decim, k, obs, u)
+            qa, va, u = sample(k)
             mbs_.SetLoadParameter(model.loads["T3"], "loadVector", [0.0, 0.0, float(u[2])])
             mbs_.SetLoadParameter(model.loads["T12"], "loadVector", [float(u[0]), float(u[1]), 0.0])
             for i, li in enumerate(model.loads["Te"]):
@@ -751,13 +756,7 @@ def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = ""
     if not ok or st["k"] != N - 1:
         t_fail = max(st["k"], 0) * dt
         raise SimulationError("FE (Exudyn): Newton did not converge", t_fail)
-    qa = model.q_ref + np.asarray(sd.GetODE2Coordinates())
-    va = np.asarray(sd.GetODE2Coordinates_t())
-    y, obs = observe(N, qa, va)
-    check(N, qa, va, obs[6])
-    u = command(N, y)
-    if N % decim == 0:
-        record(N // decim, N, obs, u)
+    sample(N)
     if progress is not None:
         progress.update(N * dt)
     meta = {"dt": dt, "steps": N, "wall_s": wall, "steps_per_s": N / wall if wall > 0 else float("nan"),
