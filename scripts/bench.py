@@ -306,7 +306,9 @@ def affordability(name="paper-fig6", periods=3.0):
         r = run(s, plants=("fe",), force=True)
         m = r.summary["fe"]
         per = m["wall_s"] / m["sim_time_s"]
-        print(f"  {'FE (Exudyn ANCF), default rule':34s} {r.chain.timestep:9.3g} {per:10.4f} {per / base:9.1f}")
+        from mjslew.run import _grid_step
+        dt = _grid_step(s, r.chain, ("fe",))
+        print(f"  {'FE (Exudyn ANCF), default rule':34s} {dt:9.3g} {per:10.4f} {per / base:9.1f}")
     except SimulationError as e:
         print(f"  FE (Exudyn ANCF): failed: {e}")
 
