@@ -19,7 +19,8 @@ definitions, so comparison and plotting never care where a trajectory came from:
 * ``f_est``      (T, n_W/2) closed loop only: the observer's disturbance estimate f_E_hat
 * ``qvel``       (T, nv) MuJoCo plant only, when asked for (``keep_qpos``): the joint velocities
                          at the samples [m/s, rad/s] (exact rates for the modal-energy diagnostics)
-* ``state``      (T, 6 + 2N) linear plant only, when asked for (``keep_state``): the quasimodal
+* ``state``      FE plant (keep_qpos): (T, nodes, 2) beam nodes in the hub frame, along the hub
+                 axis from its centre and lateral [m]; linear plant (T, 6 + 2N), when asked for (``keep_state``): the quasimodal
                          state x = [v_t, v_t', v3, v3', v_e, v_e'] [kg^1/2 m, kg^1/2 m/s]
 """
 

@@ -277,3 +277,20 @@ def test_output_file_replaces_an_existing_file(tmp_path):
     with pytest.raises(OutputError, match="is a file, not a directory"):
         with output_file(f / "w.mp4"):
             pass
+
+
+def test_render_fe_draws_a_third_beam(tmp_path):
+    """--fe flies the Exudyn beam too and draws it as a green band: the frames with it differ
+    from the frames without it (and only where the band is: the FE beam lies along the chain,
+    so the changed pixels are a small fraction of the frame), and the video is whole."""
+    pytest.importorskip("exudyn")
+    common = ["render", "paper-fig2", "--set", "maneuver.angle_deg=30", "--set", "maneuver.post_s=0",
+              "--fps", "2", "--width", "96", "--height", "72", "--no-ghost"]
+    a, b = tmp_path / "a.mp4", tmp_path / "b.mp4"
+    assert main(common + ["--out", str(a), "--quiet"]) == 0
+    assert main(common + ["--fe", "--out", str(b), "--quiet"]) == 0
+    fa, fb = _read(a), _read(b)
+    assert fa.shape == fb.shape
+    diff = np.abs(fa.astype(int) - fb.astype(int)).max(axis=-1) > 40
+    assert diff.any()                                      # the band is drawn
+    assert diff.mean() < 0.2                               # ... and nothing else moved much

@@ -224,3 +224,23 @@ def test_truth_scales_are_refused_for_the_fe_plant():
     from mjslew.run import run
     with pytest.raises(ScenarioError, match=r"plant = 'fe'.*\[truth\]"):
         run(load("paper-fig2", ["truth.EI_scale=1.1"]), plants=("fe",))
+
+
+def test_recorded_nodes_draw_the_beam_the_tip_metric_measures():
+    """keep_qpos records every node in the hub frame (what `mjslew render --fe` draws): the
+    last node's lateral position is the trajectory's tip deflection (to round-off: the same
+    coordinates, rotated the same way), the root node sits at the hub radius, and the drawn
+    points are the hub centre plus those node vectors at magnification 1 (1e-12 m)."""
+    from mjslew.analysis.render import ghost_from_fe
+    from mjslew.run import run
+    s = load("paper-fig2", ["maneuver.angle_deg=10", "maneuver.post_s=0.2"])
+    tr = run(s, plants=("fe",), keep_qpos=True).trajectories["fe"]
+    assert tr.state.shape == (len(tr.t), fe.resolved_elements(s) + 1, 2)
+    assert np.allclose(tr.state[:, -1, 1], tr.tip, rtol=0, atol=1e-12)
+    assert np.allclose(tr.state[:, 0], [s.hub.radius, 0.0], atol=1e-9)          # the clamp
+    g = ghost_from_fe(tr, s.hub.radius)
+    i = len(tr.t) // 2
+    x, y, th = tr.hub[i]
+    c, sn = np.cos(th), np.sin(th)
+    a, w = tr.state[i, :, 0], tr.state[i, :, 1]
+    assert np.allclose(g.points(i), np.column_stack([x + c * a - sn * w, y + sn * a + c * w]), atol=1e-12)

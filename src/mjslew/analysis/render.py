@@ -31,7 +31,7 @@ import numpy as np
 
 from mjslew.errors import GLError
 
-__all__ = ["GLError", "ensure_gl_backend", "check_gl", "Ghost", "ghost_from_linear", "nice_125",
+__all__ = ["GLError", "ensure_gl_backend", "check_gl", "Ghost", "ghost_from_linear", "ghost_from_fe", "nice_125",
            "auto_magnify", "peak_tip", "Panel", "render_run", "compare_frames", "write_video",
            "write_frames", "AUTO_THRESHOLD", "AUTO_TARGET"]
 
@@ -46,10 +46,12 @@ MAGNIFY_MAX = 1e4              # the largest factor accepted (explicit or automa
 
 # colours (RGBA, 0..1): MuJoCo beam is the chain's orange; the linear ghost, the reference line
 GHOST_RGBA = (0.35, 0.70, 1.00, 0.35)
+FE_RGBA = (0.30, 0.85, 0.35, 0.45)          # the FE beam (mjslew render --fe): a green band
 GHOST_RADIUS = 1.8             # ghost capsule radius / the chain's capsule radius (0.01 L)
 REF_RGBA = (0.35, 0.95, 0.45, 0.90)
 _MJ_RGB = (217, 140, 51)
 _LIN_RGB = (110, 185, 255)
+_FE_RGB = (90, 220, 100)
 
 
 def ensure_gl_backend() -> str:
@@ -135,12 +137,14 @@ class Ghost:
     s: np.ndarray
     hub: np.ndarray
     w: np.ndarray
+    along: np.ndarray = None      # (T, P) distance along the hub axis [m], if not r + s (FE)
 
     def points(self, i: int, magnify: float = 1.0) -> np.ndarray:
         """(P, 2) world x, y [m] of the beam at sample i, the deflection times ``magnify``."""
         x, y, th = self.hub[i]
         c, sn = math.cos(th), math.sin(th)
-        px, py = self.r + self.s, magnify * self.w[i]
+        px = self.r + self.s if self.along is None else self.along[i]
+        py = magnify * self.w[i]
         return np.column_stack([x + c * px - sn * py, y + sn * px + c * py])
 
 
@@ -168,6 +172,24 @@ def ghost_from_linear(traj, modes, r: float, n_points: int = 32) -> Ghost:
     s = np.linspace(0.0, L, n_points)
     w = traj.state[:, 6:6 + N] @ modes.w(s).T          # w(s, t) = sum_j w_j(s) v_j(t)
     return Ghost(r=float(r), s=s, hub=np.asarray(traj.hub, dtype=float), w=w)
+
+
+def ghost_from_fe(traj, r: float) -> Ghost:
+    """The :class:`Ghost` of an FE trajectory recorded with its nodes (``keep_qpos``): the
+    nodes' true positions in the hub frame (no small-deflection assumption), the lateral part
+    magnified for display like the chain's hinge angles.
+
+    Parameters
+    ----------
+    traj : mjslew.trajectory.Trajectory
+        FE trajectory with ``state`` (T, nodes, 2) [m].
+    r : float
+        Hub radius [m] (the beam root).
+    """
+    if traj.state is None or traj.state.ndim != 3:
+        raise ValueError("ghost_from_fe: the FE trajectory has no node positions (fly it with keep_qpos)")
+    along, w = traj.state[:, :, 0], traj.state[:, :, 1]
+    return Ghost(r=float(r), s=along[0] - r, hub=np.asarray(traj.hub, dtype=float), w=w, along=along)
 
 
 # -- frames --------------------------------------------------------------------------------
@@ -246,7 +268,7 @@ class _TipPlot:
             d.text((pad + 1, pad), f"tip [ft], max |tip| {self.ymax:.3g} ft", fill=(220, 220, 220, 255), font=font)
             xl = pad + 1
             for y, (rgb, dashed) in series:
-                text = "linear (dashed)" if dashed else "MuJoCo"
+                text = "linear (dashed)" if dashed else ("FE" if rgb == _FE_RGB else "MuJoCo")
                 d.text((xl, height - 1 - pad - fs), text, fill=rgb + (255,), font=font)
                 xl += d.textlength(text, font=font) + 8
         self.img = img
@@ -291,11 +313,12 @@ class Panel:
     """
 
     def __init__(self, chain, traj, qpos, *, width=640, height=480, magnify=1.0, ghost=None,
-                 linear=None, label="", reference=True, plot=True, plot_scale=None):
+                 linear=None, label="", reference=True, plot=True, plot_scale=None, fe=None, fe_ghost=None):
         import mujoco
         self.chain, self.traj, self.qpos = chain, traj, qpos
         self.width, self.height, self.magnify = width, height, float(magnify)
         self.ghost, self.linear, self.label, self.reference = ghost, linear, label, reference
+        self.fe, self.fe_ghost = fe, fe_ghost
         self.model = _render_model(chain, width, height)
         self.data = mujoco.MjData(self.model)
         self.hinge_q = np.array([self.model.joint(f"joint_{i}").qposadr[0] for i in range(1, chain.links + 1)])
@@ -309,7 +332,8 @@ class Panel:
         if plot:
             pw, ph = max(24, int(0.38 * width)), max(16, int(0.28 * height))
             self.plot = _TipPlot(traj.t, [(traj.tip, (_MJ_RGB, False)),
-                                          (None if linear is None else linear.tip, (_LIN_RGB, True))],
+                                          (None if linear is None else linear.tip, (_LIN_RGB, True)),
+                                          (None if fe is None else fe.tip, (_FE_RGB, False))],
                                  pw, ph, self.font, ymax_m=plot_scale)
             theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
             # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
@@ -349,6 +373,11 @@ class Panel:
             for a, b in zip(P[:-1], P[1:]):          # a wider band just below the solid beam
                 _add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, GHOST_RADIUS * vr,
                                [a[0], a[1], -2 * vr], [b[0], b[1], -2 * vr], GHOST_RGBA)
+        if self.fe_ghost is not None:
+            P = self.fe_ghost.points(min(i, len(self.fe_ghost.hub) - 1), K)
+            for a, b in zip(P[:-1], P[1:]):          # a band above the ghost, below the chain
+                _add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, 1.4 * vr,
+                               [a[0], a[1], -1 * vr], [b[0], b[1], -1 * vr], FE_RGBA)
         self.ngeom = scene.ngeom
         return self._decorate(self.renderer.render(), i, t)
 
@@ -364,6 +393,8 @@ class Panel:
         mag = f"deflection x{self.magnify:g}" if self.magnify != 1 else "deflection x1 (true scale)"
         line1 = f"{self.label}   {mag}" if self.label else mag
         lin = "" if self.linear is None else f"  linear {m_to_ft(self.linear.tip[i]):+.3f}"
+        if self.fe is not None:
+            lin += f"  FE {m_to_ft(self.fe.tip[min(i, len(self.fe.tip) - 1)]):+.3f}"
         line2 = (f"t = {tr.t[i]:6.2f} s   theta0 = {np.degrees(tr.theta0[i]):6.1f} deg   "
                  f"hub = {np.degrees(tr.hub[i, 2]):6.1f} deg   tip [ft]: MuJoCo {m_to_ft(tr.tip[i]):+.3f}{lin}")
         draw.text((4, 2), line1, fill=(255, 255, 255, 255), font=self.font)

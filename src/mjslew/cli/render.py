@@ -94,9 +94,11 @@ def _fly(s, args):
     from mjslew import run as runmod
     from mjslew.analysis.render import ghost_from_linear
     from mjslew.model import quasimodal
-    plants = ("mujoco",) if args.no_ghost else ("linear", "mujoco")
+    plants = (("mujoco",) if args.no_ghost else ("linear", "mujoco")) + (("fe",) if args.fe else ())
     res = run_or_fail(runmod.run, s, plants, quiet=args.quiet, keep_qpos=True, force=args.force,
                       failures="record")
+    if "fe" in (res.failures or {}):
+        print(f"mjslew: warning: {s.name}: FE plant failed ({res.failures['fe']}); not drawn", file=sys.stderr)
     if "mujoco" in (res.failures or {}):
         raise UserError(f"simulation failed: {res.failures['mujoco']}")
     lin = res.trajectories.get("linear")
@@ -107,6 +109,13 @@ def _fly(s, args):
     if lin is not None:
         ghost = ghost_from_linear(lin, quasimodal.from_scenario(s).modes, s.hub.radius)
     return res, lin, ghost
+
+
+def _fe_of(res, s):
+    """The FE trajectory and its drawable beam, or (None, None)."""
+    from mjslew.analysis.render import ghost_from_fe
+    tr = res.trajectories.get("fe")
+    return (None, None) if tr is None else (tr, ghost_from_fe(tr, s.hub.radius))
 
 
 def cmd_render(args):
@@ -160,9 +169,10 @@ def cmd_render(args):
         panels = []
         try:
             for label, s, res, lin, ghost in flown:
+                fe_tr, fe_ghost = _fe_of(res, s)
                 panels.append(rd.Panel(res.chain, res.trajectories["mujoco"], res.qpos, width=args.width,
                                        height=args.height, magnify=K, ghost=ghost, linear=lin,
-                                       label=_label(label, s), plot_scale=scale))
+                                       label=_label(label, s), plot_scale=scale, fe=fe_tr, fe_ghost=fe_ghost))
         except BaseException:
             for p in panels:
                 p.close()
@@ -197,6 +207,9 @@ def add_parser(sub):
                         "is magnified to ~10 %% of L (a 1-2-5 factor)")
     q.add_argument("--no-ghost", action="store_true",
                    help="MuJoCo only: do not fly the linear model (no ghost, no dashed curve)")
+    q.add_argument("--fe", action="store_true",
+                   help="also fly the Exudyn FE beam (pip install 'mjslew[fe]') and draw it as a green band, "
+                        "with its tip in the HUD and the plot")
     q.add_argument("--quiet", action="store_true")
     add_force(q)
     q.set_defaults(func=cmd_render)

@@ -109,12 +109,13 @@ class FEBeam:
     def fly(self, maneuver, grid, *, controller=None, compiled=False, progress=None, keep_qpos=False):
         """Build the FE model and fly it at the grid's dt; the controller's Python ``step``
         runs once per step (``compiled`` is ignored: there is no compiled FE callback).
-        qpos is always None (``keep_qpos`` records nothing extra)."""
+        qpos is always None; ``keep_qpos`` records the nodes in the hub frame in
+        ``Trajectory.state`` (what a render draws)."""
         from mjslew.plants import fe
         s = self.scenario
         model = fe.build(s, s.fe.elements)
         tr = fe.simulate(model, maneuver, grid, controller=controller, scenario=s.name, I_C=s.inertia_cm,
-                         progress=progress)
+                         progress=progress, keep_state=keep_qpos)
         return tr, None
 
 

@@ -555,7 +555,7 @@ class _Kinematics:
 
 
 def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = "", I_C: float = 0.0,
-             progress=None, initial=None) -> Trajectory:
+             progress=None, initial=None, keep_state: bool = False) -> Trajectory:
     """Fly the FE plant on ``grid`` under the maneuver's feedforward and, optionally, a controller.
 
     Parameters
@@ -577,6 +577,10 @@ def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = ""
         ``update(t)`` every ~0.25 s simulated.
     initial : tuple of arrays, optional
         (q0, v0): initial ODE2 displacements from the reference [m, -, rad] and velocities.
+    keep_state : bool
+        Also record every beam node's position in the hub frame, ``Trajectory.state``
+        (samples, nodes, 2): distance along the hub axis from the hub centre [m] and lateral
+        deflection [m] (what ``mjslew render`` draws).
 
     Returns
     -------
@@ -613,6 +617,7 @@ def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = ""
     sensors = np.full((ns, len(model.sen_s), 2), np.nan)
     controls = np.full((ns, 3 + p), np.nan)
     tip_est, f_est = [], []
+    nodes_hub = np.full((ns, len(kin.idx), 2), np.nan) if keep_state else None
     has_est = controller is not None and callable(getattr(controller, "estimates", None))
     d = model.d
     st = {"u_prev": np.zeros(3 + p), "D_prev": None, "fail": None, "k": -1, "exc": None,
@@ -682,6 +687,12 @@ def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = ""
         u = command(k, y)
         if k % decim == 0:
             record(k // decim, k, obs, u)
+            if nodes_hub is not None:                   # node positions in the hub frame
+                th = qa[2]
+                c, s_ = math.cos(th), math.sin(th)
+                rel = qa[kin.idx[:, :2]] - qa[:2]
+                nodes_hub[k // decim, :, 0] = c * rel[:, 0] + s_ * rel[:, 1]
+                nodes_hub[k // decim, :, 1] = -s_ * rel[:, 0] + c * rel[:, 1]
         return qa, va, u
 
     def pre_step(mbs_, t):
@@ -768,6 +779,8 @@ def simulate(model: FEHubBeam, man, grid, *, controller=None, scenario: str = ""
         kw["tip_est"] = np.array(tip_est)
     if has_est and len(f_est) == ns:
         kw["f_est"] = np.array(f_est)
+    if nodes_hub is not None:
+        kw["state"] = nodes_hub
     return Trajectory(plant="fe", scenario=scenario, t=grid.t, hub=hub, hub_rate=hub_rate, v_hub=v_hub,
                       tip=tip, tip_angle=tip_angle, sensors=sensors, controls=controls,
                       theta0=theta0[::decim][:ns], meta=meta, **kw)
