@@ -61,8 +61,11 @@ def _grid_step(s, chain, plants) -> float:
     or :func:`mjslew.plants.fe.auto_timestep` of the highest modelled mode)."""
     if "mujoco" in plants or "fe" not in plants:
         return chain.timestep
-    if s.fe.timestep:
-        return float(s.fe.timestep)
+    return float(s.fe.timestep) if s.fe.timestep else _fe_accuracy_step(chain)
+
+
+def _fe_accuracy_step(chain) -> float:
+    """The FE plant's automatic step [s] for the highest modelled mode (the chain's targets)."""
     import math
     from mjslew.plants.fe import auto_timestep
     return auto_timestep(2 * math.pi * float(chain.target_hz.max()))
@@ -104,10 +107,8 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     m = chain.model
     dt = _grid_step(s, chain, plants)
     if "fe" in plants and "mujoco" in plants and not quiet:
-        import math
         import sys
-        from mjslew.plants.fe import auto_timestep
-        h_fe = auto_timestep(2 * math.pi * float(chain.target_hz.max()))
+        h_fe = _fe_accuracy_step(chain)
         if dt > h_fe:
             sys.stderr.write(f"fe: the shared step {dt:.3g} s (the chain's) is above the FE accuracy step "
                              f"{h_fe:.3g} s; fly fe alone or with more links for its own step\n")

@@ -88,7 +88,7 @@ def richardson(N, f, *, assumed_order: float = 2.0) -> Extrapolation:
     -------
     Extrapolation
         With three or more levels the order p is solved from the three finest,
-        (f1 - f2) / (f2 - f3) = (h1^p - h2^p) / (h2^p - h3^p) (bisection; exact for equal
+        (f1 - f2) / (f2 - f3) = (h1^p - h2^p) / (h2^p - h3^p) (Brent's method; exact for equal
         ratios: p = ln((f1 - f2)/(f2 - f3)) / ln r), and f_inf = f3 + (f3 - f2)/((h2/h3)^p - 1).
     """
     N = np.asarray(N, dtype=float)
@@ -119,13 +119,8 @@ def richardson(N, f, *, assumed_order: float = 2.0) -> Extrapolation:
         where = f"below {lo:g}" if g(lo) > 0.0 else f"above {hi:g}"
         return _two_level(h, f, assumed_order,
                           f"observed order {where}: not asymptotic, order {assumed_order:g} assumed")
-    for _ in range(100):                       # bisection: g is monotone in p for h1 > h2 > h3
-        mid = 0.5 * (lo + hi)
-        if g(lo) * g(mid) <= 0.0:
-            hi = mid
-        else:
-            lo = mid
-    p = 0.5 * (lo + hi)
+    from scipy.optimize import brentq
+    p = float(brentq(g, lo, hi, xtol=1e-14, rtol=1e-14))   # g is monotone in p for h1 > h2 > h3
     val = f3 + (f3 - f2) / ((h2 / h3) ** p - 1.0)
     return Extrapolation(value=float(val), order=float(p), assumed=False, uncertainty=float(abs(f3 - val)))
 

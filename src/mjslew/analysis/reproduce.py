@@ -98,10 +98,13 @@ PLANT_LABEL = {"linear": "linear (design model)", "mujoco": "MuJoCo (48 links)",
 
 
 def _fe_available() -> bool:
+    """Whether the FE plant's optional Exudyn is installed (:func:`mjslew.plants.fe.require_exudyn`)."""
+    from mjslew.errors import ScenarioError
+    from mjslew.plants.fe import require_exudyn
     try:
-        import exudyn  # noqa: F401
+        require_exudyn()
         return True
-    except ImportError:
+    except ScenarioError:
         return False
 
 
