@@ -72,26 +72,26 @@ def free_decay(chain, modes=range(7), *, periods: float = 6.0, amplitude: float 
     for k in modes:
         w = float(cm.omega[k])
         phi = cm.Phi[:, k]
+        proj = phi @ cm.M                              # eta_k = Phi_k^T M q, formed once per mode
         n = int(np.ceil(periods * 2 * np.pi / w / h))
         d = mujoco.MjData(m)
         d.qpos[:] = amplitude * phi
         eta = np.empty(n)
         with physics(chain, d):
             for i in range(n):
-                eta[i] = phi @ cm.M @ d.qpos
+                eta[i] = proj @ d.qpos
                 mujoco.mj_step(m, d)
+        row = {"mode": k + 1, "f_chain_hz": w / (2 * np.pi), "f_measured_hz": float("nan"),
+               "zeta_measured": float("nan"), "steps_per_period": 2 * np.pi / w / h}
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(np.isfinite(eta)):
-            out.append({"mode": k + 1, "f_chain_hz": w / (2 * np.pi), "f_measured_hz": float("nan"),
-                        "zeta_measured": float("nan"), "steps_per_period": 2 * np.pi / w / h,
-                        "unstable": True})
+            out.append({**row, "unstable": True})
             continue
         # successive extrema of eta (sign changes of its difference), parabola-refined
         de = np.diff(eta)
         idx = np.flatnonzero(np.sign(de[1:]) != np.sign(de[:-1])) + 1
         idx = idx[(idx > 0) & (idx < n - 1)]
         if idx.size < 3:
-            out.append({"mode": k + 1, "f_chain_hz": w / (2 * np.pi), "f_measured_hz": float("nan"),
-                        "zeta_measured": float("nan"), "steps_per_period": 2 * np.pi / w / h})
+            out.append(row)
             continue
         tpk, apk = [], []
         for i in idx:
@@ -103,6 +103,5 @@ def free_decay(chain, modes=range(7), *, periods: float = 6.0, amplitude: float 
         tpk, apk = np.array(tpk), np.array(apk)
         sigma = -np.polyfit(tpk, np.log(apk), 1)[0]
         wd = np.pi / np.mean(np.diff(tpk))
-        out.append({"mode": k + 1, "f_chain_hz": w / (2 * np.pi), "f_measured_hz": wd / (2 * np.pi),
-                    "zeta_measured": float(sigma / np.hypot(sigma, wd)), "steps_per_period": 2 * np.pi / w / h})
+        out.append({**row, "f_measured_hz": wd / (2 * np.pi), "zeta_measured": float(sigma / np.hypot(sigma, wd))})
     return out
