@@ -10,12 +10,33 @@
 * :class:`SimulationError` - numerical failure of a plant (``t``: start of the failing step
   [s]; ``what``: what failed, with MuJoCo's own text when it gave one).
 * :class:`GLError` - the OpenGL backend cannot render here (how to fix it in the message).
+* :class:`WriteError` - an output could not be written (disk full, file too large,
+  permission, a directory where a file goes): ``path`` and the OS's reason (exit code 4).
+* :class:`UserCodeError` - a user's controller or maneuver raised or returned what cannot be
+  used: ``owner`` (its class), ``method``, ``plant`` and ``t`` (exit code 5).
+
+Exit codes of the ``mjslew`` command (:data:`EXIT`), one per kind of failure:
+
+====  =====================================================================================
+0     success
+1     a ``--require`` check failed (the run itself finished and wrote its outputs)
+2     bad input: a scenario key, an option, a path (nothing was computed or written)
+3     a flight failed numerically (:class:`SimulationError`); what finished is written
+4     an output could not be written (:class:`WriteError`)
+5     a user's controller or maneuver failed (:class:`UserCodeError`)
+6     a sweep or comparison finished, but some of its rows are errors (not findings)
+130   interrupted (Ctrl-C); 143 terminated (SIGTERM)
+====  =====================================================================================
 """
 
 from __future__ import annotations
 
 __all__ = ["MjslewError", "ScenarioError", "DesignConditionError", "ResourceError", "CalibrationError",
-           "RequirementError", "OutputError", "SimulationError", "GLError"]
+           "RequirementError", "OutputError", "SimulationError", "GLError", "WriteError",
+           "UserCodeError", "EXIT"]
+
+EXIT = {"ok": 0, "require": 1, "input": 2, "simulation": 3, "write": 4, "user_code": 5,
+        "rows": 6, "interrupted": 130, "terminated": 143}
 
 
 class MjslewError(Exception):
@@ -72,3 +93,27 @@ class SimulationError(MjslewError, RuntimeError):
 
 class GLError(MjslewError, RuntimeError):
     """The OpenGL backend cannot render here (one line that says how to fix it)."""
+
+
+class WriteError(MjslewError, OSError):
+    """An output that could not be written (exit code 4): ``path`` and ``reason`` (the OS's)."""
+
+    def __init__(self, path, reason: str):
+        super().__init__(f"cannot write {path}: {reason}")
+        self.path = str(path)
+        self.reason = reason
+
+
+class UserCodeError(MjslewError, RuntimeError):
+    """A user's controller or maneuver failed (exit code 5).
+
+    ``owner``: its class name; ``method``: the method that failed (``"__call__"``,
+    ``"reset"``, ``"estimates"``, ``"summary"``, ...); ``plant``: the plant it flew, or ``""``;
+    ``t``: the simulation time [s], or ``None`` outside a flight; ``what``: what went wrong.
+    """
+
+    def __init__(self, owner: str, method: str, what: str, *, plant: str = "", t=None):
+        where = f" on {plant}" if plant else ""
+        when = f" at t = {t:.4f} s" if t is not None else ""
+        super().__init__(f"{owner}.{method}{where}{when}: {what}")
+        self.owner, self.method, self.what, self.plant, self.t = owner, method, what, plant, t

@@ -76,6 +76,18 @@ def _gc_for_one_command(start: bool) -> None:
         gc.freeze()
 
 
+def _exit_code(e: BaseException) -> int:
+    """The documented exit code of an mjslew error (:data:`mjslew.errors.EXIT`)."""
+    from mjslew.errors import EXIT, SimulationError, UserCodeError, WriteError
+    if isinstance(e, WriteError):
+        return EXIT["write"]
+    if isinstance(e, UserCodeError):
+        return EXIT["user_code"]
+    if isinstance(e, SimulationError):
+        return EXIT["simulation"]
+    return EXIT["input"]
+
+
 def main(argv=None) -> int:
     """Entry point of the ``mjslew`` command; returns the exit code (2: user error)."""
     import warnings
@@ -99,7 +111,7 @@ def main(argv=None) -> int:
         sys.stdout.flush()
     except (MjslewError, scn.ScenarioError, UserError) as e:
         print(f"mjslew: error: {e}", file=sys.stderr)
-        return 2
+        return _exit_code(e)
     except KeyboardInterrupt:
         print("mjslew: interrupted", file=sys.stderr)
         return 130
