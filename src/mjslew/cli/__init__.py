@@ -1,8 +1,10 @@
-"""Command-line interface: one module per subcommand, thin wrappers over the package (``mjslew --help``).
+"""Command-line interface: one module per subcommand, thin wrappers over the package.
 
 Importing it pins BLAS to one thread (:func:`mjslew.threads.pin_blas`, unless the user set
 OPENBLAS_NUM_THREADS, OMP_NUM_THREADS or MKL_NUM_THREADS) before numpy loads, and loads
-neither MuJoCo nor numba nor scipy: the subcommands import them when they run.
+neither MuJoCo nor numba nor scipy: the subcommands import them when they run.  What
+``mjslew --help`` says is built by :func:`build_parser` from :data:`_GROUPS`, the commands'
+own one-line helps and :data:`mjslew.errors.EXIT`.
 """
 
 from __future__ import annotations
@@ -26,14 +28,69 @@ _COMMANDS = (scenarios, modes, model, run, converge, render, validity, figures, 
 _NO_GL = ("run",)          # commands that never render: MuJoCo's GL (glfw, ~0.1 s) is not loaded
 
 
+_SUMMARY = ("mjslew: fly a minimum-time slew of a flexible spacecraft (Sharony & Meirovitch 1991) - "
+            "the paper's compensator, a baseline or your own controller - on its quasimodal model and on "
+            "a MuJoCo (or Exudyn FE) truth plant, and compare them.")
+
+# what a user does -> (commands, one example); a command not listed here goes under "other"
+_GROUPS = (
+    ("run a scenario", ("scenarios", "show", "run"),
+     "mjslew run paper-fig6 --plant both --out out/fig6 --require 'mujoco.residual_tip_rms_m < 0.002'"),
+    ("compare methods", ("compare",), "mjslew compare paper-fig6 --out out/compare"),
+    ("sweep scenario keys", ("sweeps", "sweep"), "mjslew sweep alpha-layout --out out/alpha-layout"),
+    ("converge the truth plant", ("converge",), "mjslew converge paper-fig6 --levels 16,32,64"),
+    ("render a video", ("render",), "mjslew render paper-fig6 --out out/fig6.mp4"),
+    ("inspect the model and the design", ("modes", "model", "design", "validity"),
+     "mjslew modes paper; mjslew design paper-fig6"),
+    ("reproduce the paper", ("figures",), "mjslew figures --out out/figs"),
+)
+
+_EXIT_TEXT = {"ok": "success", "require": "a --require check failed (the outputs are written)",
+              "input": "bad input: a scenario key, an option or a path (nothing computed)",
+              "simulation": "a flight failed numerically (what finished is written)",
+              "write": "an output could not be written", "user_code": "your controller or maneuver failed",
+              "rows": "a sweep or comparison finished with rows that are errors",
+              "interrupted": "interrupted (Ctrl-C)", "terminated": "terminated (SIGTERM)"}
+
+
+def _help_text(sub) -> tuple:
+    """``mjslew --help``'s description (the commands by task, an example each) and epilog
+    (exit codes, where the docs are), from the registered subcommands' own helps."""
+    import textwrap
+    from mjslew.errors import EXIT
+    helps = {a.dest: a.help or "" for a in sub._choices_actions}
+    width = max(map(len, helps), default=8) + 2
+    lines, seen = textwrap.wrap(_SUMMARY, 92) + ["", "commands, by what you do (mjslew COMMAND --help for each):"], set()
+    other = [n for n in helps if not any(n in names for _, names, _ in _GROUPS)]
+    for title, names, example in _GROUPS + (("other", tuple(other), ""),):
+        names = [n for n in names if n in helps]
+        if not names:
+            continue
+        lines += ["", f"  {title}:"]
+        for n in names:
+            lines += textwrap.wrap(helps[n], 92, initial_indent=f"    {n:<{width}}",
+                                   subsequent_indent=" " * (4 + width))
+        seen.update(names)
+        if example:
+            lines.append(f"    e.g. {example}")
+    epilog = ["exit codes (mjslew.errors.EXIT):"]
+    epilog += [f"  {code:<5}{_EXIT_TEXT.get(key, key)}" for key, code in EXIT.items()]
+    epilog += ["", "A scenario is a built-in name (mjslew scenarios) or a TOML file; --set KEY=VALUE overrides a",
+               "key. Documentation: README.md (a tour), docs/cli.md (every command),",
+               "docs/scenario-reference.md (every key), docs/python-api.md (the library)."]
+    return "\n".join(lines), "\n".join(epilog)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``mjslew`` parser: ``--version`` and one subcommand per module of this package."""
     from mjslew import __version__
-    p = argparse.ArgumentParser(prog="mjslew", description=__doc__)
+    p = argparse.ArgumentParser(prog="mjslew", usage="mjslew [-h] [--version] COMMAND ...",
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"mjslew {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", help=argparse.SUPPRESS)
     for mod in _COMMANDS:
         mod.add_parser(sub)
+    p.description, p.epilog = _help_text(sub)
     return p
 
 
