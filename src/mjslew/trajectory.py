@@ -43,7 +43,62 @@ _OPTIONAL = ("tip_est", "f_est", "state", "qvel")
 
 @dataclass(frozen=True)
 class Trajectory:
-    plant: str                   # "linear" | "mujoco"
+    """One plant's flight, sampled on the run's output grid (T samples; time on axis 0).
+
+    Every plant (``"linear"``, ``"mujoco"``, ``"fe"``) fills the same fields with the same
+    definitions; SI units throughout (the summary converts lengths to ft at the boundary).
+
+    Attributes
+    ----------
+    plant : str
+        ``"linear"`` (the quasimodal LTV model), ``"mujoco"`` (the chain) or ``"fe"`` (Exudyn).
+    scenario : str
+        Name of the scenario that was flown.
+    t : ndarray, shape (T,)
+        Sample times [s], from 0 (the start of the slew).
+    hub : ndarray, shape (T, 3)
+        Hub-centre x, y [m] in the world frame and hub angle [rad].
+    hub_rate : ndarray, shape (T, 3)
+        Their rates [m/s, m/s, rad/s].
+    v_hub : ndarray, shape (T, 3)
+        Perturbation of the commanded rigid motion: the mass-centre point's x, y in the
+        commanded frame [m] and hub angle minus theta_0 [rad] (the paper's e1 v1,
+        e1 v2 + E2^T v_e, e2 v3 + E3^T v_e).
+    tip : ndarray, shape (T,)
+        Transverse tip displacement from the line of the undeformed beam, in the actual hub
+        frame [m] (MuJoCo: the tip site relative to the hub site; linear: sum_j w_j(L) v_j).
+    tip_angle : ndarray, shape (T,)
+        Absolute angle of the tip section [rad].
+    sensors : ndarray, shape (T, m/2, 2)
+        Absolute section angle [rad] and rate [rad/s] at each beam sensor site.
+    controls : ndarray, shape (T, 3 + p)
+        Commands [T1, T2, T3, T_e1..T_ep]: forces along the hub axes at the mass-centre point
+        [N], the hub torque including the maneuver's feedforward I_C Omega0' [N m], the beam
+        actuators' point torques [N m].
+    theta0 : ndarray, shape (T,)
+        Commanded hub angle theta_0 [rad].
+    meta : dict
+        ``dt`` (physics step [s]), ``steps``, ``wall_s`` [s], ``steps_per_s``, and per plant
+        e.g. ``links``, ``rule``, ``damping_form``; failure information when a flight failed.
+    tip_est : ndarray, shape (T,), optional
+        Closed loop: the tip deflection implied by the observer's estimate [m].
+    f_est : ndarray, shape (T, n_W/2), optional
+        Closed loop: the observer's disturbance estimate f_E_hat (the modal components of
+        -Omega0' Psi_bar that are estimated) [kg^1/2 m/s^2].
+    state : ndarray, optional
+        FE plant with ``keep_qpos``: (T, nodes, 2) beam nodes in the hub frame, along the hub
+        axis from its centre and lateral [m]; linear plant with ``keep_state``: (T, 6 + 2N),
+        the quasimodal state x = [v_t, v_t', v3, v3', v_e, v_e'] [kg^1/2 m, kg^1/2 m/s].
+    qvel : ndarray, shape (T, nv), optional
+        MuJoCo plant with ``keep_qpos``: the joint velocities at the samples [m/s, rad/s].
+
+    Raises
+    ------
+    ValueError
+        If an array's first axis is not the length of ``t``.
+    """
+
+    plant: str                   # "linear" | "mujoco" | "fe"
     scenario: str
     t: np.ndarray
     hub: np.ndarray
@@ -73,7 +128,7 @@ class Trajectory:
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
     def at(self, t: float) -> int:
-        """Index of the sample nearest time t."""
+        """Index of the sample nearest time ``t`` [s]."""
         return int(np.argmin(np.abs(self.t - t)))
 
     def before(self, t: float) -> int:
@@ -82,7 +137,14 @@ class Trajectory:
         return max(0, int(np.searchsorted(self.t, t + 1e-9, side="right")) - 1)
 
     def save(self, path) -> None:
-        """Atomic ``.npz``: arrays plus plant, scenario and meta (as JSON)."""
+        """Write an atomic ``.npz`` (a temporary, then renamed): the arrays plus ``plant``,
+        ``scenario`` and ``meta`` (as JSON); read it back with :meth:`load`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.npz`` file to write (replaced whole, or left untouched on failure).
+        """
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as f:
                 opt = {k: getattr(self, k) for k in _OPTIONAL if getattr(self, k) is not None}
