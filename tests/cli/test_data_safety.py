@@ -1,0 +1,240 @@
+"""Nothing of the user's is lost or overwritten by a failure (issue 18).
+
+* A folder is replaced only when mjslew's own manifest lists every file in it with the size
+  and SHA-256 it had when mjslew wrote it (checked here with :mod:`hashlib`, independently).
+* Write failures are real: a full disk is a small tmpfs (root only; skipped elsewhere), a
+  file-size limit is ``RLIMIT_FSIZE`` in a child process, a read-only file system is a tmpfs
+  mounted read-only, and a directory where a file goes is a directory.  Each is one line,
+  exit code 4 (WriteError), the previous output untouched and no temporary left.
+  EACCES is not tested: these tests run as root, for whom file permissions do not apply.
+* Killed writers (SIGKILL) leave ``.mjslew-tmp-PID-*`` temporaries that the next write
+  removes - only those of dead processes.
+"""
+import hashlib
+import json
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from mjslew.cli import main
+from mjslew.errors import EXIT, WriteError
+
+CLI = [sys.executable, "-m", "mjslew.cli"]
+RUN = ["run", "paper-fig2", "--plant", "linear", "--quiet"]      # ~0.7 s, a 333 kB folder
+
+
+def _cli(argv, preexec_fn=None, env=None, timeout=300):
+    return subprocess.run(CLI + argv, capture_output=True, text=True, timeout=timeout,
+                          preexec_fn=preexec_fn, env=env)
+
+
+def _one_line(r_or_err, rc):
+    err = r_or_err.stderr.strip().splitlines()
+    assert r_or_err.returncode == rc, (r_or_err.returncode, err)
+    assert len(err) == 1 and err[0].startswith("mjslew: error: ") and "Traceback" not in r_or_err.stderr, err
+    return err[0]
+
+
+def _snapshot(d):
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+
+
+# ------------------------------------------------------------------------------------------
+# a folder is an earlier run only if its verified manifest says so
+# ------------------------------------------------------------------------------------------
+
+def test_look_alike_files_without_manifest_are_never_replaced(tmp_path, capsys):
+    # the user's own files named like run outputs (what the pre-manifest rule replaced)
+    d = tmp_path / "paper"
+    d.mkdir()
+    (d / "fig1_my_paper.png").write_bytes(b"\x89PNG my figure")
+    (d / "claims.md").write_text("my claims")
+    before = _snapshot(d)
+    rc = main(RUN + ["--out", str(d)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == EXIT["input"] and len(err) == 1, err
+    assert str(d) in err[0] and ("'claims.md'" in err[0] or "'fig1_my_paper.png'" in err[0])
+    assert "no mjslew manifest" in err[0]
+    assert _snapshot(d) == before and sorted(p.name for p in tmp_path.iterdir()) == ["paper"]
+
+
+def test_manifest_records_each_files_size_and_sha256(tmp_path):
+    d = tmp_path / "D"
+    assert main(RUN + ["--out", str(d)]) == 0
+    man = json.loads((d / "manifest.json").read_text())
+    files = sorted(p.name for p in d.iterdir() if p.name != "manifest.json")
+    assert sorted(man["files"]) == files == sorted(man["verify"])
+    for f in files:
+        data = (d / f).read_bytes()
+        assert man["verify"][f] == {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+@pytest.mark.parametrize("change,needle", [
+    ("edit", "SHA-256 differs"),          # same size, other content: only the hash can tell
+    ("grow", "size differs"),
+    ("add", "not listed"),
+    ("old_manifest", "manifest.json"),    # a manifest without sizes and hashes cannot verify
+    ("symlink", "not a regular file"),
+])
+def test_a_run_folder_changed_by_the_user_is_refused(tmp_path, capsys, change, needle):
+    d = tmp_path / "D"
+    assert main(RUN + ["--out", str(d)]) == 0
+    s = (d / "summary.json").read_text()
+    if change == "edit":
+        (d / "summary.json").write_text(s.replace("{", "[", 1))
+    elif change == "grow":
+        (d / "summary.json").write_text(s + "my note\n")
+    elif change == "add":
+        (d / "notes.txt").write_text("mine")
+    elif change == "old_manifest":
+        man = json.loads((d / "manifest.json").read_text())
+        (d / "manifest.json").write_text(json.dumps({"command": man["command"], "files": man["files"]}))
+    elif change == "symlink":
+        (tmp_path / "thesis.tex").write_text("precious")
+        (d / "link.tex").symlink_to(tmp_path / "thesis.tex")
+    before = _snapshot(d)
+    rc = main(RUN + ["--out", str(d)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == EXIT["input"] and len(err) == 1 and needle in err[0] and str(d) in err[0], err
+    assert _snapshot(d) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["D"] + (["thesis.tex"] if change == "symlink" else []))
+    if change == "symlink":
+        assert (tmp_path / "thesis.tex").read_text() == "precious"
+
+
+def test_a_verified_run_is_replaced_whole(tmp_path):
+    d = tmp_path / "D"
+    assert main(RUN + ["--out", str(d)]) == 0
+    assert main(["run", "paper-fig2", "--plant", "linear", "--set", "maneuver.post_s=0.5", "--quiet",
+                 "--out", str(d)]) == 0
+    assert json.loads((d / "summary.json").read_text()) != {}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]      # no temporaries, no lock
+
+
+# ------------------------------------------------------------------------------------------
+# killed writers: their temporaries are removed by the next write, only theirs
+# ------------------------------------------------------------------------------------------
+
+def test_a_killed_run_leaves_a_temporary_the_next_run_removes(tmp_path):
+    d = tmp_path / "D"
+    r = _cli(RUN + ["--out", str(d)], env={**os.environ, "MJSLEW_FAULT": "kill@write"})
+    assert r.returncode == -signal.SIGKILL
+    left = [p.name for p in tmp_path.iterdir()]
+    assert not d.exists() and any(n.startswith(".mjslew-tmp-") for n in left), left
+    # a live process's temporary beside it (this test's pid) and a user's file are left alone
+    live = tmp_path / f".mjslew-tmp-{os.getpid()}-D.keepme"
+    live.mkdir()
+    (tmp_path / ".mjslew-tmp-notes").write_text("mine")
+    r = _cli(RUN + ["--out", str(d)])
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([".mjslew-tmp-notes", live.name, "D"])
+
+
+def test_stale_report_temporaries_are_removed_by_the_next_write(tmp_path):
+    # a folder without a lock (a sweep folder: report.md, results.parquet, trajectories):
+    # the next write removes temporaries of dead processes older than itself, nothing else
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    stale = tmp_path / f".mjslew-tmp-{dead}-report.md.abcdefgh.md"
+    stale.write_text("half a report")
+    live = tmp_path / f".mjslew-tmp-{os.getpid()}-report.md.abcdefgh.md"
+    live.write_text("being written")
+    mine = tmp_path / ".mjslew-tmp-x-report.md"
+    mine.write_text("a user's file in the pattern's shape but without a pid")
+    time.sleep(0.02)
+    code = ("import sys; from mjslew.io import write_text; write_text(sys.argv[1], 'ok')")
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "report.md")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, mine.name, "report.md"])
+    # a temporary newer than the writing process is not removed (it may be a writer just started)
+    young = tmp_path / f".mjslew-tmp-{dead}-x.md.abcdefgh.md"
+    young.write_text("?")
+    from mjslew.io import remove_stale_temporaries
+    assert young.name not in remove_stale_temporaries(tmp_path / "sub_never_seen")   # other folder: nothing
+    import mjslew.io as mio
+    mio._swept.discard(os.path.abspath(tmp_path))
+    assert remove_stale_temporaries(tmp_path) == []              # newer than this process
+    assert young.exists()
+
+
+# ------------------------------------------------------------------------------------------
+# write failures: one line, exit 4, the previous output untouched, no temporary left
+# ------------------------------------------------------------------------------------------
+
+def _mount_tmpfs(where, size, ro=False):
+    where.mkdir()
+    opts = f"size={size}" + (",ro" if ro else "")
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(where)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip()}): needs root")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    mounts = []
+
+    def make(name, size, ro=False):
+        p = tmp_path / name
+        _mount_tmpfs(p, size, ro)
+        mounts.append(p)
+        return p
+    yield make
+    for p in mounts:
+        subprocess.run(["umount", "-l", str(p)], capture_output=True)
+
+
+def test_full_disk_keeps_the_previous_run(small_disk):
+    # 512 kB: one linear run (333 kB) fits; while it is there, a second does not
+    disk = small_disk("disk", "512k")
+    d = disk / "D"
+    r = _cli(RUN + ["--out", str(d)])
+    assert r.returncode == 0, r.stderr
+    before = _snapshot(d)
+    r = _cli(RUN + ["--set", "maneuver.post_s=0.5", "--out", str(d)])
+    line = _one_line(r, EXIT["write"])
+    assert "No space left on device" in line and str(d) in line, line
+    assert _snapshot(d) == before
+    assert sorted(p.name for p in disk.iterdir()) == ["D"]          # no temporary, no lock
+
+
+def test_file_size_limit_is_a_write_error_not_a_kill(tmp_path):
+    # RLIMIT_FSIZE = 64 kB: the trajectory (250 kB) cannot be written. Python ignores
+    # SIGXFSZ, so the write fails with EFBIG instead of the process dying.
+    d = tmp_path / "D"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
+    r = _cli(RUN + ["--out", str(d)], preexec_fn=limit)
+    line = _one_line(r, EXIT["write"])
+    assert "File too large" in line and str(d) in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_read_only_file_system_is_refused_before_work(small_disk):
+    disk = small_disk("ro", "64k", ro=True)
+    r = _cli(RUN + ["--out", str(disk / "D")])
+    line = _one_line(r, EXIT["input"])              # checked before anything is computed
+    assert "Read-only file system" in line and str(disk / "D") in line
+    with pytest.raises(WriteError, match="Read-only file system") as e:
+        from mjslew.io import write_json
+        write_json(disk / "summary.json", {"a": 1})
+    assert e.value.path == str(disk / "summary.json")
+
+
+def test_a_directory_where_a_file_goes(tmp_path):
+    from mjslew.io import write_json, write_text
+    (tmp_path / "report.md").mkdir()
+    (tmp_path / "report.md" / "keep").write_text("mine")
+    with pytest.raises(WriteError, match="report.md") as e:
+        write_text(tmp_path / "report.md", "x")
+    assert "directory" in e.value.reason.lower()
+    assert (tmp_path / "report.md" / "keep").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md"]
+    with pytest.raises(WriteError):
+        write_json(tmp_path / "report.md" / "keep" / "x.json", {})    # a file where a folder goes
