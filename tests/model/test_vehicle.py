@@ -18,8 +18,23 @@ def _two_arrays(tip_mass=0.6, tip_inertia=0.01):
          {"name": "mx", "angle_deg": 180.0, "length": 2.0, "rho": 1.0, "EI": 120.0, "tip_mass": 0.3}])
 
 
+@pytest.fixture(scope="module")
+def paper():
+    """The paper's [hub] and [beam] tables read straight from its TOML (independent of scenario.py)."""
+    import tomllib
+    from importlib import resources
+    from types import SimpleNamespace as NS
+    d = tomllib.loads(resources.files("mjslew.scenarios").joinpath("paper.toml").read_text())
+    return NS(hub=NS(**d["hub"]), beam=NS(**d["beam"]))
+
+
 def _paper_vehicle(paper):
     return V.Vehicle.from_scenario_beam(paper)
+
+
+def _hubbeam(paper):
+    return beam.HubBeam(r=paper.hub.radius, m_h=paper.hub.mass, I_h=paper.hub.inertia,
+                        L=paper.beam.length, rho=paper.beam.rho, EI=paper.beam.EI)
 
 
 # ---------------------------------------------------------------- item 1: description
@@ -108,3 +123,146 @@ def test_mass_properties_of_two_arrays_by_quadrature():
     assert np.allclose(mp.c, c, rtol=1e-9, atol=1e-12)
     assert mp.I_C == pytest.approx(I_O - M * c @ c, rel=1e-9)
     assert mp.c[0] > 0      # px is heavier and longer: the mass centre leans toward it
+
+
+# ---------------------------------------------------------------- item 2: continuum model
+BIG = 1e12      # a hub this heavy is a clamp to 1e-12 relative in frequency (m_beam / m_hub)
+
+
+def _clamped(app_kwargs, segments):
+    """One appendage on an immovable hub of zero radius: a clamped-free beam."""
+    return V.Vehicle(V.HubBody(0.0, BIG, BIG), (V.Appendage("a", 0.0, 0.0, tuple(segments), **app_kwargs),))
+
+
+def _roots(f, n, hi=40.0):
+    import scipy.optimize
+    grid = np.linspace(0.05, hi, 40000)
+    vals = np.array([f(x) for x in grid])
+    out = [scipy.optimize.brentq(f, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15)
+           for i in range(len(grid) - 1) if np.sign(vals[i]) != np.sign(vals[i + 1])]
+    return np.array(out[:n])
+
+
+def test_exact_solver_equals_beam_exact_solver_on_the_paper_beam(paper):
+    # Two exact methods (Wittrick-Williams count vs beam.py's 6x6 determinant): 1e-12 is
+    # round-off of two root finders, 1e-9 the brief's bar.
+    ours = V.exact_frequencies(_paper_vehicle(paper), 7)
+    theirs = beam.exact_frequencies(_hubbeam(paper), 7)
+    assert np.max(np.abs(ours / theirs - 1)) < 1e-12
+
+
+def test_fe_model_equals_beam_fe_on_the_paper_beam(paper):
+    v, hb = _paper_vehicle(paper), _hubbeam(paper)
+    ours, theirs = V.modes(v, 7, 40), beam.modes(hb, 7, 40)
+    # same element matrices, assembled in another order: round-off relative to the largest entry
+    for A, B in ((ours.fe.M, theirs.fe.M), (ours.fe.K, theirs.fe.K)):
+        assert np.max(np.abs(A - B)) < 1e-13 * np.max(np.abs(B))
+    # beam.py's stiffness-form eigh carries eps * omega_max^2 / omega_1^2 = 1.6e-9 on mode 1
+    # (measured against 25-digit arithmetic; ours, in compliance form, 2e-11): 5e-9 covers it
+    assert np.max(np.abs(ours.omega / theirs.omega - 1)) < 5e-9
+    assert np.max(np.abs(ours.Phi - theirs.Phi)) < 1e-7 * np.max(np.abs(theirs.Phi))
+    assert np.max(np.abs(ours.Phi_rigid - theirs.Phi_rigid)) < 1e-13 * np.max(np.abs(theirs.Phi_rigid))
+
+
+@pytest.mark.parametrize("mt, Jt", [(0.0, 0.0), (0.7, 0.0), (0.7, 0.05)])
+def test_clamped_free_with_tip_body_closed_form(mt, Jt):
+    # Cantilever with tip mass mu = m_t/(rho L) and tip inertia j = J_t/(rho L^3), lambda = beta L:
+    # 1 + cos ch + mu l (cos sh - sin ch) - j l^3 (ch sin + sh cos) + mu j l^4 (1 - cos ch) = 0
+    L, rho, EI = 2.0, 1.1, 130.0
+    mu, j = mt / (rho * L), Jt / (rho * L**3)
+    def f(lam):
+        c, s, ch, sh = math.cos(lam), math.sin(lam), math.cosh(lam), math.sinh(lam)
+        return 1 + c * ch + mu * lam * (c * sh - s * ch) - j * lam**3 * (ch * s + sh * c) + mu * j * lam**4 * (1 - c * ch)
+    truth = _roots(f, 5) ** 2 / L**2 * math.sqrt(EI / rho)
+    v = _clamped({"tip_mass": mt, "tip_inertia": Jt}, [V.Segment(L, rho, EI)])
+    assert np.max(np.abs(V.exact_frequencies(v, 5) / truth - 1)) < 1e-10     # BIG hub: 1e-12
+    # FE, 40 elements: discretisation error <= 1.1e-5 on mode 5 (h^4), far below any modelling slip
+    assert np.max(np.abs(V.modes(v, 5, 40).omega / truth - 1)) < 3e-5
+
+
+def test_equal_segments_equal_a_uniform_beam():
+    hub = {"radius": 0.4, "mass": 30.0, "inertia": 2.0}
+    uni = V.Vehicle.from_dict(hub, [{"name": "a", "angle_deg": 30.0, "length": 3.0, "rho": 0.9, "EI": 80.0,
+                                     "tip_mass": 0.2, "tip_inertia": 0.003}])
+    seg = V.Vehicle.from_dict(hub, [{"name": "a", "angle_deg": 30.0, "tip_mass": 0.2, "tip_inertia": 0.003,
+                                     "segments": [{"length": 1.0, "rho": 0.9, "EI": 80.0}] * 3}])
+    assert np.max(np.abs(V.exact_frequencies(seg, 7) / V.exact_frequencies(uni, 7) - 1)) < 1e-12
+    # 30 elements: 10 per segment, the same nodes: the FE models agree to round-off
+    a, b = V.modes(uni, 7, 30), V.modes(seg, 7, 30)
+    assert np.max(np.abs(a.omega / b.omega - 1)) < 1e-11
+
+
+def _symmetric(tip=0.4, J=0.02):
+    app = {"segments": [{"length": 1.2, "rho": 1.0, "EI": 110.0}, {"length": 0.8, "rho": 0.6, "EI": 60.0}],
+           "tip_mass": tip, "tip_inertia": J, "radius": 0.5}
+    return V.Vehicle.from_dict({"radius": 0.5, "mass": 20.0, "inertia": 2.0},
+                               [dict(app, name="px", angle_deg=0.0), dict(app, name="mx", angle_deg=180.0)])
+
+
+def test_symmetric_pair_splits_into_two_half_problems():
+    # Two equal appendages at 0 and 180 deg (mass centre at the hub centre).  Modes with equal
+    # deflections w_px = w_mx (point-symmetric) move the hub in rotation only: each half sees
+    # a hub of inertia I_h / 2 whose translation is locked.  Opposite deflections move the hub
+    # in y only: each half sees a hub of mass m_h / 2 whose rotation is locked.
+    v = _symmetric()
+    a = v.appendages[0]
+    rot = V.Vehicle(V.HubBody(0.0, BIG, v.hub.inertia / 2), (a,))
+    tra = V.Vehicle(V.HubBody(0.0, v.hub.mass / 2, BIG), (a,))
+    union = np.sort(np.concatenate([V.exact_frequencies(rot, 6), V.exact_frequencies(tra, 6)]))[:6]
+    assert np.max(np.abs(V.exact_frequencies(v, 6) / union - 1)) < 1e-10
+    fe = V.modes(v, 6, 40)
+    assert np.max(np.abs(fe.omega / union - 1)) < 1e-5                       # FE discretisation
+    # the same split for uniform appendages against beam.py's independent exact solver
+    u = V.Vehicle.from_dict({"radius": 0.5, "mass": 20.0, "inertia": 2.0},
+                            [{"name": n, "angle_deg": ang, "length": 2.0, "rho": 1.0, "EI": 110.0}
+                             for n, ang in (("px", 0.0), ("mx", 180.0))])
+    half = np.sort(np.concatenate([
+        beam.exact_frequencies(beam.HubBeam(0.5, BIG, 1.0, 2.0, 1.0, 110.0), 5),
+        beam.exact_frequencies(beam.HubBeam(0.5, 10.0, BIG, 2.0, 1.0, 110.0), 5)]))[:5]
+    assert np.max(np.abs(V.exact_frequencies(u, 5) / half - 1)) < 1e-10
+
+
+def test_four_arms_have_hub_stationary_cantilever_modes():
+    # Four equal uniform arms at 90 deg: the pattern (+1, -1, +1, -1) leaves the hub at rest,
+    # so every clamped-free frequency (1 + cos cosh = 0) is a mode; the x/y translation
+    # families are repeated.  The Wittrick-Williams count finds both (a determinant in the
+    # hub dofs has a pole there, not a root).
+    L, rho, EI = 1.5, 0.8, 50.0
+    v = V.Vehicle.from_dict({"radius": 0.3, "mass": 10.0, "inertia": 0.4},
+                            [{"name": f"a{k}", "angle_deg": 90.0 * k, "length": L, "rho": rho, "EI": EI}
+                             for k in range(4)])
+    w = V.exact_frequencies(v, 12)
+    cant = _roots(lambda x: 1 + math.cos(x) * math.cosh(x), 2) ** 2 / L**2 * math.sqrt(EI / rho)
+    for c in cant:
+        assert np.min(np.abs(w / c - 1)) < 1e-10
+    gaps = np.diff(w) / w[1:]
+    assert np.sum(gaps < 1e-10) >= 2                     # repeated pairs (x and y translation)
+    fe = V.modes(v, 12, 24)
+    assert np.max(np.abs(fe.omega / w - 1)) < 1e-4
+
+
+def test_fe_converges_at_fourth_order_on_a_stepped_vehicle():
+    # Hermite cubics: frequency error ~ h^4.  Stepped, tip bodies, mass centre off the hub.
+    v = _two_arrays()
+    exact = V.exact_frequencies(v, 3)
+    e = [np.abs(V.modes(v, 3, n).omega / exact - 1) for n in (4, 8, 16)]
+    order = np.log2(e[1] / e[2])
+    assert np.all((order > 3.6) & (order < 4.4)), order
+
+
+def test_modes_orthonormal_momentum_free_and_rigid_modes_exact():
+    ms = V.modes(_two_arrays(), 7, 20)
+    M, K = ms.fe.M, ms.fe.K
+    P = np.hstack([ms.Phi_rigid, ms.Phi])
+    assert np.allclose(P.T @ M @ P, np.eye(10), atol=1e-10)
+    assert np.allclose(ms.Phi.T @ K @ ms.Phi, np.diag(ms.omega**2), rtol=1e-10, atol=1e-8)
+    assert np.allclose(K @ ms.Phi_rigid, 0.0, atol=1e-12)            # rigid: no strain
+    # the rotation mode is about the mass centre: its hub-centre motion is theta J (O_h - C)
+    mp = ms.mass
+    R = ms.Phi_rigid[:, 2] / ms.Phi_rigid[2, 2]
+    assert np.allclose(R[:2], [mp.c[1], -mp.c[0]], atol=1e-15)
+    # its kinetic energy is I_C (rigid rotation about C)
+    assert R @ M @ R == pytest.approx(mp.I_C, rel=1e-12)
+    assert (M[0, 0], M[1, 1]) == pytest.approx((mp.M, mp.M), rel=1e-13)
+    frac = ms.strain_energy_fractions()
+    assert np.allclose(frac.sum(axis=0), 1.0) and np.all(frac >= 0)

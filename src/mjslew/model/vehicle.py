@@ -29,7 +29,8 @@ import numpy as np
 from mjslew.errors import ScenarioError
 
 __all__ = ["Segment", "Appendage", "HubBody", "Vehicle", "MassProperties", "mass_properties",
-           "NAME_CHARS"]
+           "NAME_CHARS", "validate", "VehicleFE", "VehicleModes", "assemble", "modes", "rigid_modes",
+           "segment_dynamic_stiffness", "dynamic_stiffness", "count_below", "exact_frequencies"]
 
 # appendage names address devices ("px:0.25") and --set keys (appendages.px.tip_mass)
 NAME_CHARS = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-"
@@ -352,3 +353,460 @@ def mass_properties(v: Vehicle) -> MassProperties:
         I_O += float(np.sum(rho * (x1**3 - x0**3))) / 3.0 + a.tip_mass * tip**2 + a.tip_inertia
     c = S / M
     return MassProperties(M=M, c=c, I_O=I_O, I_C=I_O - M * float(c @ c))
+
+
+# --------------------------------------------------------------------------------------
+# Continuum model, method 1: Hermite-cubic finite elements (what the quasimodal model uses)
+# --------------------------------------------------------------------------------------
+
+IX, IY, ITH = 0, 1, 2   # hub dofs
+
+
+def _hermite(xi, h):
+    from mjslew.model.beam import hermite
+    return hermite(xi, h)
+
+
+@dataclass(frozen=True)
+class VehicleFE:
+    """Consistent-mass FE model of the free-free vehicle in the coordinates of (V1).
+
+    Appendage a has elements on every segment (nodes at the segment ends) and dofs
+    (w, w') at its non-root nodes, in ``slice(offset[a], offset[a] + 2 n_el[a])``.
+    """
+    vehicle: Vehicle
+    nodes: tuple             # per appendage: (n_el_a + 1,) node arc lengths [m]
+    offset: tuple            # per appendage: index of its first dof
+    el_seg: tuple            # per appendage: (n_el_a,) segment index of each element
+    M: np.ndarray            # (n, n) consistent mass matrix
+    K: np.ndarray            # (n, n) bending stiffness (zero on the hub dofs)
+
+    @property
+    def n(self) -> int:
+        """Number of coordinates: 3 hub dofs plus 2 per non-root node."""
+        return self.M.shape[0]
+
+    def n_el(self, a: int) -> int:
+        """Number of elements of appendage a."""
+        return len(self.nodes[a]) - 1
+
+    def element_dofs(self, a: int, e: int) -> np.ndarray:
+        """Global indices of (w_a, w'_a, w_b, w'_b) of element e of appendage a (-1: root)."""
+        o = self.offset[a]
+        left = [-1, -1] if e == 0 else [o + 2 * (e - 1), o + 2 * (e - 1) + 1]
+        return np.array(left + [o + 2 * e, o + 2 * e + 1])
+
+    def locate(self, a: int, s):
+        """Element indices and local xi in [0, 1] of arc lengths s [m] on appendage a."""
+        nd = self.nodes[a]
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, nd[-1])
+        e = np.clip(np.searchsorted(nd, s, side="right") - 1, 0, len(nd) - 2)
+        return e, (s - nd[e]) / (nd[e + 1] - nd[e])
+
+    def shape_rows(self, a: int, s, deriv: int = 0) -> np.ndarray:
+        """Rows R (len(s), n) with R @ q = w_a^(deriv)(s): deflection relative to the hub."""
+        e, xi = self.locate(a, s)
+        nd = self.nodes[a]
+        out = np.zeros((len(e), self.n))
+        for i, (ei, x) in enumerate(zip(e, xi)):
+            Ni = _hermite([x], nd[ei + 1] - nd[ei])[deriv][0]
+            for dof, val in zip(self.element_dofs(a, ei), Ni):
+                if dof >= 0:
+                    out[i, dof] += val
+        return out
+
+    def normal_rows(self, a: int, s) -> np.ndarray:
+        """Rows with R @ q = theta (r_a + s) + w_a(s): the displacement along n_a less the hub's."""
+        R = self.shape_rows(a, s)
+        R[:, ITH] += self.vehicle.appendages[a].radius + np.atleast_1d(np.asarray(s, dtype=float))
+        return R
+
+    def point_rows(self, a: int, s) -> tuple:
+        """(P_x, P_y), each (len(s), n): eps1 = (P_x q, P_y q) of (V1) at stations s of appendage a."""
+        Rn = self.normal_rows(a, s)
+        nx, ny = self.vehicle.appendages[a].normal
+        Px, Py = nx * Rn, ny * Rn
+        Px[:, IX] += 1.0
+        Py[:, IY] += 1.0
+        return Px, Py
+
+    def angle_rows(self, a: int, s) -> np.ndarray:
+        """Rows with R @ q = theta + w_a'(s): the section's rotation [rad]."""
+        R = self.shape_rows(a, s, 1)
+        R[:, ITH] += 1.0
+        return R
+
+    def quad_points(self, a: int, n_gauss: int = 6):
+        """Gauss points of appendage a: (s (k,), weight x length (k,), rho (k,), element (k,))."""
+        from mjslew.model.beam import gauss
+        xg, wg = gauss(n_gauss)
+        nd = self.nodes[a]
+        h = np.diff(nd)
+        s = (nd[:-1, None] + xg[None, :] * h[:, None]).ravel()
+        w = (wg[None, :] * h[:, None]).ravel()
+        rho = np.repeat([self.vehicle.appendages[a].segments[g].rho for g in self.el_seg[a]], len(xg))
+        return s, w, rho, np.repeat(np.arange(len(h)), len(xg))
+
+
+def _mesh(app: Appendage, n_el: int):
+    """Nodes with the segment ends among them: segment j gets max(1, round(n_el l_j / L)) elements."""
+    nodes, el_seg = [0.0], []
+    b = app.breaks
+    for j, g in enumerate(app.segments):
+        k = max(1, int(round(n_el * g.length / app.length)))
+        nodes += list(b[j] + g.length * np.arange(1, k + 1) / k)
+        el_seg += [j] * k
+    nodes = np.array(nodes)
+    nodes[-1] = b[-1]
+    return nodes, np.array(el_seg)
+
+
+def assemble(v: Vehicle, n_el: int = 40) -> VehicleFE:
+    """Consistent-mass Hermite-cubic FE model of the free-free vehicle.
+
+    Parameters
+    ----------
+    v : Vehicle
+    n_el : int
+        Elements per appendage (distributed over its segments by length, at least one each).
+
+    Returns
+    -------
+    VehicleFE
+        M = int |eps1|^2 dm over hub, appendages and tip bodies (tip rotary inertia on
+        theta + w'(L)); K = sum int EI w''^2 ds.
+    """
+    if n_el < 1:
+        raise ValueError(f"n_el = {n_el}: must be >= 1")
+    nodes, offs, segs = [], [], []
+    o = 3
+    for a in v.appendages:
+        nd, es = _mesh(a, n_el)
+        nodes.append(nd)
+        segs.append(es)
+        offs.append(o)
+        o += 2 * (len(nd) - 1)
+    n = o
+    M = np.zeros((n, n))
+    K = np.zeros((n, n))
+    fe = VehicleFE(v, tuple(nodes), tuple(offs), tuple(segs), M, K)
+    M[IX, IX] += v.hub.mass
+    M[IY, IY] += v.hub.mass
+    M[ITH, ITH] += v.hub.inertia
+    from mjslew.model.beam import gauss
+    xg, wg = gauss(6)
+    for ia, a in enumerate(v.appendages):
+        s, w, rho, _ = fe.quad_points(ia)
+        Px, Py = fe.point_rows(ia, s)
+        M += (Px.T * (rho * w)) @ Px + (Py.T * (rho * w)) @ Py
+        L = a.length
+        Px, Py = fe.point_rows(ia, [L])
+        M += a.tip_mass * (Px.T @ Px + Py.T @ Py)
+        r = fe.angle_rows(ia, [L])
+        M += a.tip_inertia * (r.T @ r)
+        nd = nodes[ia]
+        for e in range(len(nd) - 1):
+            h = nd[e + 1] - nd[e]
+            ddN = _hermite(xg, h)[2]
+            ke = a.segments[segs[ia][e]].EI * (ddN.T * wg) @ ddN * h
+            dofs = fe.element_dofs(ia, e)
+            keep = dofs >= 0
+            K[np.ix_(dofs[keep], dofs[keep])] += ke[np.ix_(keep, keep)]
+    return fe
+
+
+@dataclass(frozen=True)
+class VehicleModes:
+    """Mass-normalised modes of the nonmaneuvering vehicle (the FE model's).
+
+    ``Phi_rigid`` (n, 3): x, y translation, rotation about the mass centre C.
+    ``Phi`` (n, N): elastic modes by frequency; each signed so that the largest tip
+    deflection (first appendage on a tie within 1e-6) is positive.
+    """
+    fe: VehicleFE
+    omega: np.ndarray        # (N,) elastic natural frequencies [rad/s]
+    Phi: np.ndarray          # (n, N) Phi^T M Phi = I
+    Phi_rigid: np.ndarray    # (n, 3)
+    mass: MassProperties
+
+    @property
+    def hz(self) -> np.ndarray:
+        """(N,) elastic natural frequencies [Hz]."""
+        return self.omega / (2 * np.pi)
+
+    @property
+    def N(self) -> int:
+        """Number of elastic modes."""
+        return len(self.omega)
+
+    @property
+    def psi(self) -> np.ndarray:
+        """(N,) hub rotation in each elastic mode [rad kg^-1/2] (the paper's E_3)."""
+        return self.Phi[ITH]
+
+    def w(self, a: int, s) -> np.ndarray:
+        """(len(s), N) deflection of appendage a relative to the hub frame [m kg^-1/2]."""
+        return self.fe.shape_rows(a, s, 0) @ self.Phi
+
+    def slope(self, a: int, s) -> np.ndarray:
+        """(len(s), N) slope w_a'(s) relative to the hub frame [rad kg^-1/2]."""
+        return self.fe.shape_rows(a, s, 1) @ self.Phi
+
+    def truncate(self, N: int) -> "VehicleModes":
+        """The first ``N`` elastic modes (same FE model and rigid modes)."""
+        return VehicleModes(self.fe, self.omega[:N], self.Phi[:, :N], self.Phi_rigid, self.mass)
+
+    def strain_energy_fractions(self) -> np.ndarray:
+        """(n_app, N) share of each mode's strain energy 1/2 phi^T K phi held by each appendage."""
+        fe = self.fe
+        out = np.zeros((fe.vehicle.n_app, self.N))
+        for a in range(fe.vehicle.n_app):
+            sl = slice(fe.offset[a], fe.offset[a] + 2 * fe.n_el(a))
+            P = self.Phi[sl]
+            out[a] = np.einsum("ij,ik,kj->j", P, fe.K[sl, sl], P)
+        return out / out.sum(axis=0)
+
+
+def rigid_modes(fe: VehicleFE, mp: MassProperties) -> np.ndarray:
+    """(n, 3) rigid modes: x, y translation and rotation about C, each with phi^T M phi = 1.
+
+    A rotation theta about C moves the hub centre by theta J (O_h - C) = theta (c_y, -c_x).
+    """
+    R = np.zeros((fe.n, 3))
+    R[IX, 0] = R[IY, 1] = 1.0 / np.sqrt(mp.M)
+    R[IX, 2], R[IY, 2], R[ITH, 2] = mp.c[1], -mp.c[0], 1.0
+    R[:, 2] /= np.sqrt(R[:, 2] @ fe.M @ R[:, 2])
+    return R
+
+
+def modes(v: Vehicle, n_modes: int = 7, n_el: int = 40) -> VehicleModes:
+    """Free-free eigen-solution of the FE model: three rigid modes and ``n_modes`` elastic ones.
+
+    The hub dofs carry no stiffness, so they are condensed out exactly (an elastic mode has
+    zero linear and angular momentum: M_rr q_r + M_rw q_w = 0), leaving
+    K_ww q_w = omega^2 (M_ww - M_wr M_rr^-1 M_rw) q_w with no zero eigenvalues to drop.
+
+    Parameters
+    ----------
+    v : Vehicle
+    n_modes : int
+        Elastic modes to return.
+    n_el : int
+        Elements per appendage.
+
+    Returns
+    -------
+    VehicleModes
+    """
+    import scipy.linalg
+    fe = assemble(v, n_el)
+    mp = mass_properties(v)
+    M, K = fe.M, fe.K
+    Mrr, Mrw, Mww = M[:3, :3], M[:3, 3:], M[3:, 3:]
+    Rq = np.linalg.solve(Mrr, Mrw)
+    Mc = Mww - Mrw.T @ Rq
+    if n_modes > fe.n - 3:
+        raise ValueError(f"n_el = {n_el} gives only {fe.n - 3} elastic modes; need {n_modes}")
+    # compliance form: with K_ww = L L^T, L^-1 M_c L^-T y = omega^-2 y; the low modes are its
+    # largest eigenvalues, accurate to round-off relative to the largest (the stiffness form
+    # loses ~eps omega_max^2 / omega_1^2 on the first mode: 1.6e-9 for the paper's 40 elements)
+    Lk = np.linalg.cholesky(K[3:, 3:])
+    A = scipy.linalg.solve_triangular(Lk, scipy.linalg.solve_triangular(Lk, Mc, lower=True).T, lower=True)
+    m = fe.n - 3
+    mu, Y = scipy.linalg.eigh(0.5 * (A + A.T), subset_by_index=[m - n_modes, m - 1])
+    mu, Y = mu[::-1], Y[:, ::-1]
+    lam = 1.0 / mu
+    W = scipy.linalg.solve_triangular(Lk.T, Y, lower=False)
+    Phi = np.vstack([-Rq @ W, W])
+    Phi /= np.sqrt(np.einsum("ij,ik,kj->j", Phi, M, Phi))
+    tips = np.array([fe.shape_rows(a, [app.length])[0] @ Phi for a, app in enumerate(v.appendages)])
+    big = np.abs(tips).max(axis=0)
+    first = np.argmax(np.abs(tips) >= (1 - 1e-6) * big, axis=0)
+    Phi *= np.where(tips[first, np.arange(n_modes)] < 0, -1.0, 1.0)
+    return VehicleModes(fe=fe, omega=np.sqrt(np.maximum(lam, 0.0)), Phi=Phi,
+                        Phi_rigid=rigid_modes(fe, mp), mass=mp)
+
+
+# --------------------------------------------------------------------------------------
+# Continuum model, method 2: exact dynamic stiffness with the Wittrick-Williams count
+# --------------------------------------------------------------------------------------
+
+def _basis(beta: float, h: float):
+    """Values and first three derivatives at x = 0 and x = h of four solutions of
+    u'''' = beta^4 u on [0, h]: (D0, Dh), each (4 derivatives, 4 functions).
+
+    beta h >= 1: e^{-beta x}, e^{beta (x - h)}, cos, sin (bounded, well conditioned).
+    beta h < 1: the Krylov functions S, T/b, U/b^2, V/b^3 (series of positive terms; they
+    tend to 1, x, x^2/2, x^3/6 as beta -> 0, so nothing cancels at low frequency).
+    """
+    mu = beta * h
+    if mu >= 1.0:
+        e = math.exp(-mu)
+        c, sn = math.cos(mu), math.sin(mu)
+        def at(xi_is_h):
+            e1, e2 = (e, 1.0) if xi_is_h else (1.0, e)
+            cc, ss = (c, sn) if xi_is_h else (1.0, 0.0)
+            trig = [(cc, ss), (-ss, cc), (-cc, -ss), (ss, -cc)]
+            return np.array([[(-beta) ** k * e1, beta**k * e2, beta**k * trig[k][0], beta**k * trig[k][1]]
+                             for k in range(4)])
+        return at(False), at(True)
+    # f_j(x) = sum_k beta^{4k} x^{4k+j} / (4k+j)!,  f_j' = f_{j-1} (j >= 1), f_0' = beta^4 f_3
+    b4 = beta**4
+    def f(j, x):
+        tot, k = 0.0, 0
+        while True:
+            term = b4**k * x ** (4 * k + j) / math.factorial(4 * k + j)
+            tot += term
+            if k > 2 and abs(term) <= 1e-18 * abs(tot):
+                return tot
+            k += 1
+    def at(x):
+        vals = np.array([f(j, x) for j in range(4)])
+        rows = [vals]
+        for _ in range(3):
+            v = rows[-1]
+            rows.append(np.array([b4 * v[3], v[0], v[1], v[2]]))
+        return np.array(rows)
+    return at(0.0), at(h)
+
+
+def segment_dynamic_stiffness(EI: float, rho: float, h: float, omega: float) -> np.ndarray:
+    """Exact 4x4 dynamic stiffness of a uniform Euler-Bernoulli segment.
+
+    Nodal forces f = D(omega) d for end dofs d = (u(0), u'(0), u(h), u'(h)), with
+    f = (EI u'''(0), -EI u''(0), -EI u'''(h), EI u''(h)) (the work-conjugate end loads of
+    int EI u'' du'' - omega^2 int rho u du).  At omega = 0 it is the static stiffness
+    EI / h^3 [[12, 6h, -12, 6h], ...].
+
+    Parameters
+    ----------
+    EI : bending stiffness [N m^2]; rho : mass per length [kg/m]; h : length [m];
+    omega : circular frequency [rad/s].
+
+    Returns
+    -------
+    (4, 4) ndarray, symmetric [N/m, N, N m].
+    """
+    beta = (rho * omega**2 / EI) ** 0.25
+    D0, Dh = _basis(beta, h)
+    A = np.array([D0[0], D0[1], Dh[0], Dh[1]])
+    B = EI * np.array([D0[3], -D0[2], -Dh[3], Dh[2]])
+    D = np.linalg.solve(A.T, B.T).T                  # B A^-1
+    return 0.5 * (D + D.T)
+
+
+def _j0_clamped(mu: float) -> int:
+    """Clamped-clamped eigenvalues of a segment below mu = beta h (Wittrick-Williams):
+    i - (1 - (-1)^i sgn(1 - cosh mu cos mu)) / 2, i = floor(mu / pi); the sign evaluated
+    as sgn(e^-mu - cos mu (1 + e^-2mu) / 2), which does not overflow."""
+    i = int(mu // math.pi)
+    g = math.exp(-mu) - math.cos(mu) * 0.5 * (1.0 + math.exp(-2.0 * mu))
+    sg = 0.0 if g == 0.0 else math.copysign(1.0, g)
+    return int(round(i - 0.5 * (1.0 - (-1) ** i * sg)))
+
+
+def dynamic_stiffness(v: Vehicle, omega: float):
+    """Exact dynamic stiffness of the whole vehicle at omega and its clamped-segment count.
+
+    Nodes: the hub (X, Y, theta) and (u, u') of the total transverse displacement
+    u = (X, Y).n_a + theta (r_a + s) + w_a at every segment end but the roots, which are
+    slaved to the hub (u = (X, Y).n_a + r_a theta, u' = theta).  Lumped: -omega^2 times the
+    hub's mass and inertia, each appendage's whole mass m_a on its axial motion (X, Y).e_a
+    (inextensible), and the tip bodies (m_t on u(L), J_t on u'(L)).
+
+    Parameters
+    ----------
+    v : Vehicle
+    omega : circular frequency [rad/s]
+
+    Returns
+    -------
+    Z : (n, n) ndarray
+        Dynamic stiffness; Z(omega) x = 0 at a natural frequency.
+    J0 : int
+        Sum over segments of their clamped-clamped natural frequencies below omega.
+    """
+    n = 3 + 2 * sum(len(a.segments) for a in v.appendages)
+    Z = np.zeros((n, n))
+    w2 = omega * omega
+    Z[IX, IX] = Z[IY, IY] = -w2 * v.hub.mass
+    Z[ITH, ITH] = -w2 * v.hub.inertia
+    J0 = 0
+    o = 3
+    for a in v.appendages:
+        e, nrm = a.direction, a.normal
+        Z[:2, :2] -= w2 * a.mass * np.outer(e, e)
+        T_root = np.zeros((2, n))
+        T_root[0, :2] = nrm
+        T_root[0, ITH] = a.radius
+        T_root[1, ITH] = 1.0
+        left = T_root
+        for g in a.segments:
+            right = np.zeros((2, n))
+            right[0, o], right[1, o + 1] = 1.0, 1.0
+            T = np.vstack([left, right])              # (4, n): element dofs from global
+            Z += T.T @ segment_dynamic_stiffness(g.EI, g.rho, g.length, omega) @ T
+            J0 += _j0_clamped((g.rho * w2 / g.EI) ** 0.25 * g.length)
+            left = right
+            o += 2
+        Z[o - 2, o - 2] -= w2 * a.tip_mass
+        Z[o - 1, o - 1] -= w2 * a.tip_inertia
+    return Z, J0
+
+
+def count_below(v: Vehicle, omega: float) -> int:
+    """Wittrick-Williams: number of natural frequencies (rigid modes included) below omega.
+
+    J(omega) = J0 + s{Z(omega)}, s the number of negative eigenvalues of the exact dynamic
+    stiffness; the three rigid modes (at 0) count for any omega > 0.
+    """
+    import scipy.linalg
+    Z, J0 = dynamic_stiffness(v, omega)
+    # Sylvester: the inertia of Z is that of D in Z = L D L^T (Bunch-Kaufman, 1x1 / 2x2 blocks);
+    # unlike eigvalsh it stays exact for a graded Z (a hub 1e12 x heavier than a segment)
+    _, D, _ = scipy.linalg.ldl(Z, lower=True)
+    neg, i, n = 0, 0, len(D)
+    while i < n:
+        if i + 1 < n and D[i + 1, i] != 0.0:
+            neg += int(np.sum(np.linalg.eigvalsh(D[i:i + 2, i:i + 2]) < 0.0))
+            i += 2
+        else:
+            neg += int(D[i, i] < 0.0)
+            i += 1
+    return J0 + neg
+
+
+def exact_frequencies(v: Vehicle, n_modes: int = 7, *, rtol: float = 1e-14) -> np.ndarray:
+    """First ``n_modes`` elastic natural frequencies [rad/s], exact for Euler-Bernoulli segments.
+
+    Bisection on the Wittrick-Williams count (:func:`count_below`): no root is missed, a
+    repeated frequency comes out repeated (e.g. four identical appendages), and the hub
+    may stand still in a mode (where a determinant has a pole, not a root).
+
+    Parameters
+    ----------
+    v : Vehicle
+    n_modes : int
+        How many elastic frequencies.
+    rtol : float
+        Relative width of the final bracket.
+
+    Returns
+    -------
+    (n_modes,) ndarray [rad/s], ascending.
+    """
+    # a bracket: the lowest clamped-segment frequency scale, doubled until enough modes lie below
+    hi = 0.1 * min((g.EI / g.rho) ** 0.5 / a.length**2 for a in v.appendages for g in a.segments)
+    while count_below(v, hi) < 3 + n_modes:
+        hi *= 2.0
+    out = []
+    for k in range(1, n_modes + 1):
+        a, b = 0.0, hi
+        while b - a > rtol * b:
+            m = 0.5 * (a + b)
+            if count_below(v, m) >= 3 + k:
+                b = m
+            else:
+                a = m
+        out.append(0.5 * (a + b))
+    return np.array(out)
