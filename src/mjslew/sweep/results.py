@@ -6,6 +6,10 @@ the middle of a write) is detected on the next open — it does not end in a new
 not parse — and cut off before anything new is appended.  A point is identified by the hash
 of its resolved scenario; when a point appears more than once (``--retry-failed``), the last
 row wins.
+
+Every write failure (disk full, file-size limit, read-only file system, a directory at the
+path) is a :class:`~mjslew.errors.WriteError` naming the file and the OS's reason (exit code
+4); an append that fails leaves the file as it was before it (a partial row is cut off).
 """
 
 from __future__ import annotations
@@ -34,16 +38,22 @@ class ResultsFile:
         """Cut off a torn last line (and end a complete one with its newline); returns the bytes dropped."""
         if not self.path.exists():
             return 0
-        data = self.path.read_bytes()
+        try:
+            data = self.path.read_bytes()
+        except OSError as e:                                 # e.g. a directory where the file goes
+            raise _write_error(self.path, e) from None
         good = _torn_tail(data)
         if good < len(data) or (data and not data.endswith(b"\n")):
-            with open(self.path, "r+b") as f:
-                f.truncate(good)
-                if good and not data[:good].endswith(b"\n"):
-                    f.seek(good)
-                    f.write(b"\n")                    # a whole row that lost only its newline
-                f.flush()
-                os.fsync(f.fileno())
+            try:
+                with open(self.path, "r+b") as f:
+                    f.truncate(good)
+                    if good and not data[:good].endswith(b"\n"):
+                        f.seek(good)
+                        f.write(b"\n")                    # a whole row that lost only its newline
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError as e:
+                raise _write_error(self.path, e) from None
         return len(data) - good
 
     def rows(self) -> list:
@@ -78,12 +88,69 @@ class ResultsFile:
         return {r["hash"]: r for r in self.rows() if "hash" in r}
 
     def append(self, row: dict) -> None:
-        """Append one row and make it durable (flush + fsync) before returning."""
-        line = json.dumps(row, separators=(",", ":"), allow_nan=False) + "\n"
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(line)
-            f.flush()
-            os.fsync(f.fileno())
+        """Append one row and make it durable before returning: written whole (``os.write``
+        until every byte is out, no buffer in this process) and ``fsync``-ed.
+
+        Raises
+        ------
+        ValueError
+            A non-finite float in ``row`` (JSON has no NaN; rows use None).
+        mjslew.errors.WriteError
+            The row could not be written (the OS's reason); the file is cut back to its
+            length before the call, so no partial row stays behind.
+        """
+        data = (json.dumps(row, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        except OSError as e:
+            raise _write_error(self.path, e) from None
+        try:
+            start = os.lseek(fd, 0, os.SEEK_END)
+            try:
+                view = memoryview(data)
+                while view:
+                    n = os.write(fd, view)
+                    view = view[n:]
+                os.fsync(fd)
+            except OSError as e:
+                try:
+                    os.ftruncate(fd, start)          # no partial row for the next reader to trip on
+                    os.fsync(fd)
+                except OSError:
+                    pass
+                raise _write_error(self.path, e) from None
+        finally:
+            os.close(fd)
+
+    def check_writable(self, need_bytes: int = 1 << 16) -> None:
+        """Refuse, before any point is computed, a results file that cannot take rows.
+
+        Opens it for appending (creating it when missing, writing nothing) and checks that
+        its file system has ``need_bytes`` [bytes] free (a row is ~1-3 kB).
+
+        Raises
+        ------
+        mjslew.errors.WriteError
+            A directory at the path, no permission, a read-only file system, too little space.
+        """
+        import errno
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+            try:
+                st = os.fstatvfs(fd)
+            finally:
+                os.close(fd)
+        except OSError as e:
+            raise _write_error(self.path, e) from None
+        free = st.f_bavail * st.f_frsize
+        if free < need_bytes:
+            raise _write_error(self.path, OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} "
+                                                                f"({free} bytes free)"))
+
+
+def _write_error(path, e):
+    from mjslew.io import write_error
+    return write_error(path, e)
 
 
 def _parse(raw: bytes):
@@ -120,7 +187,8 @@ def write_table(rows: list, out_dir) -> Path:
     """Write ``results.parquet`` (pyarrow) or, without pyarrow, ``results.csv``; atomic.
 
     List-valued columns (layouts) stay lists in Parquet and are JSON text in CSV.
-    Returns the path written.
+    Returns the path written.  A write failure is a :class:`~mjslew.errors.WriteError`
+    naming that path (the previous table is kept).
     """
     from mjslew.io import atomic_path
     out_dir = Path(out_dir)
@@ -139,7 +207,10 @@ def write_table(rows: list, out_dir) -> Path:
                 arrays[k] = pa.array([None if x is None else json.dumps(x) for x in v])
         path = out_dir / "results.parquet"
         with atomic_path(path) as tmp:
-            pq.write_table(pa.table(arrays), tmp)
+            try:
+                pq.write_table(pa.table(arrays), tmp)
+            except OSError as e:                            # Arrow's IO errors carry no errno
+                raise _write_error(path, e) from None
         return path
     import csv
     cols = table(rows)
