@@ -7,10 +7,18 @@
   cells the truth-plant linearisation predicts unstable (``spectral_radius_post`` > 1) framed in
   red — the stability boundary — and a panel of the plant agreement (tip NRMSE);
 * one swept key: the metric against it per plant, with the spectral radius on a second axis;
-* otherwise (random, zip, more axes): the metric against each swept key, as scatter.
+* otherwise (random, zip, more axes): the metric against each numeric swept key, as scatter,
+  one colour per method (the swept keys whose values are not numbers: ``controller.kind``, a
+  compound axis's label) and one marker per plant;
+* a random sweep (a Monte Carlo): per method and plant the median, the quartiles and the
+  range of the metric over the points that finished ok, as a table and as ``spread.png``
+  (boxes, legends naming the methods).
 
-The markdown carries the status counts, the best points, and every disagreement between the
-predicted stability and what the run did (a finding, not an error).
+Map cells are labelled with the value (two significant digits, the shorter of ``0.0071`` and
+``7.1e-3``) at the largest font up to 8 pt that fits the cell, or not at all below 5 pt; the
+y tick labels are drawn on the first panel only and the layout is constrained, so colour bars
+and labels do not collide.  The markdown carries the status counts, the best points, and every
+disagreement between the predicted stability and what the run did (a finding, not an error).
 """
 
 from __future__ import annotations
@@ -21,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_report", "default_metric", "load_rows"]
+__all__ = ["write_report", "default_metric", "load_rows", "method_stats"]
 
 _TAG = {"diverged": "div", "design_failed": "dsg", "error": "err"}
 
@@ -76,6 +84,8 @@ def _cell_status(r, plant: str) -> str:
 
 
 def _heatmap(ax, rows, key, kx, ky, xs, ys, title, log=True, limits=None, plant=""):
+    """Draw one panel; returns the image and the cell labels to place once the layout is
+    fixed (:func:`_place_labels`: their font depends on the cell size)."""
     import matplotlib.colors as mcolors
     Z = np.full((len(ys), len(xs)), np.nan)
     status = {}
@@ -90,22 +100,67 @@ def _heatmap(ax, rows, key, kx, ky, xs, ys, title, log=True, limits=None, plant=
     norm = mcolors.LogNorm(vmin=lo, vmax=max(hi, lo * 1.0001)) if log and good.size else None
     im = ax.imshow(np.where(np.isfinite(Z) & ((Z > 0) | (not log)), Z, np.nan), origin="lower",
                    aspect="auto", cmap="viridis", norm=norm)
+    labels = []
     for (i, j), st in status.items():
         if st != "ok":
             ax.add_patch(_hatch(j, i))
-            ax.text(j, i, _TAG.get(st, st[:3]), ha="center", va="center", color="k", fontsize=8,
-                    fontweight="bold")
+            labels.append((j, i, _TAG.get(st, st[:3]), "k", "bold"))
         elif np.isfinite(Z[i, j]):
             light = norm is not None and norm(Z[i, j]) > 0.6           # dark text on the yellow end
-            ax.text(j, i, f"{Z[i, j]:.2g}", ha="center", va="center", color="k" if light else "w", fontsize=7)
+            labels.append((j, i, _short(Z[i, j]), "k" if light else "w", "normal"))
         if np.isfinite(rho[i, j]) and rho[i, j] > 1.0:
             ax.add_patch(_frame(j, i))
-    ax.set_xticks(range(len(xs)), [_label(json.loads(x)) for x in xs], rotation=30, ha="right", fontsize=7)
-    ax.set_yticks(range(len(ys)), [_label(json.loads(y)) for y in ys], fontsize=7)
+    # at most MAX_TICKS tick labels per axis (every k-th value on a finer grid): they must not overlap
+    sx, sy = math.ceil(len(xs) / MAX_TICKS[0]), math.ceil(len(ys) / MAX_TICKS[1])
+    ax.set_xticks(range(0, len(xs), sx), [_label(json.loads(x)) for x in xs[::sx]], rotation=30, ha="right",
+                  fontsize=7)
+    ax.set_yticks(range(0, len(ys), sy), [_label(json.loads(y)) for y in ys[::sy]], fontsize=7)
     ax.set_xlabel(kx)
-    ax.set_ylabel(ky)
     ax.set_title(title, fontsize=9)
-    return im
+    return im, labels
+
+
+MAX_TICKS = (14, 24)      # tick labels on the x (rotated) and y axis of a map panel
+
+
+LABEL_PT = (5.0, 8.0)     # cell labels: smallest legible and largest font [pt]; below the smallest, none
+
+
+def _short(v: float) -> str:
+    """The shortest two-significant-digit form of a cell value: ``0.017``, ``1.1``, ``7.1e-4``."""
+    a = f"{v:.2g}"
+    m, _, e = f"{v:.1e}".partition("e")
+    b = f"{m.rstrip('0').rstrip('.')}e{int(e)}"
+    return a if len(a) <= len(b) else b
+
+
+def _place_labels(fig, ax, labels, shape) -> float:
+    """Write the cell labels at the largest font in :data:`LABEL_PT` at which the widest one
+    fits its cell (measured with the figure's renderer, 10 % margin); none when even the
+    smallest does not fit.  Returns the font size used [pt] (0: labels skipped)."""
+    if not labels:
+        return 0.0
+    fig.canvas.draw()                                        # fixes the layout (and the cell size)
+    ny, nx = shape
+    bb = ax.get_window_extent()
+    cell_w, cell_h = 0.9 * bb.width / nx, 0.9 * bb.height / ny   # [px]
+    px_per_pt = fig.dpi / 72.0
+    size = min(LABEL_PT[1], cell_h / px_per_pt / 1.3)        # a line is ~1.3 font sizes high
+    texts = []
+    for x, y, s, color, weight in labels:
+        texts.append(ax.text(x, y, s, ha="center", va="center", color=color, fontweight=weight,
+                             fontsize=size, clip_on=True))
+    renderer = fig.canvas.get_renderer()
+    widest = max(tx.get_window_extent(renderer).width for tx in texts)
+    if widest > cell_w:
+        size *= cell_w / widest                              # text width scales with the font size
+    if size < LABEL_PT[0]:
+        for tx in texts:
+            tx.remove()
+        return 0.0
+    for tx in texts:
+        tx.set_fontsize(size)
+    return size
 
 
 def _hatch(x, y):
@@ -142,6 +197,42 @@ def _numeric_axis(key: str, xs: list):
     return None, key
 
 
+def _map_figure(sp, rows, metric):
+    """The heatmaps of a two-key grid: per plant the metric (one log colour scale for both),
+    then the plant agreement.  Returns the figure and, per panel, the cell-label font size
+    used [pt] (0: the cells were too small for labels)."""
+    import matplotlib.pyplot as plt
+    kx, ky = list(sp.keys)[:2]
+    xs, ys = _uniq(rows, kx), _uniq(rows, ky)
+    pm = _plants_metric(metric, sp.plants)
+    panels = pm + ([("agreement", "tip_nrmse")] if len(sp.plants) == 2 else [])
+    # cells of at least ~0.45 in where the figure stays printable; the y tick labels only
+    # on the first panel (shared axis), so no colour bar sits next to another panel's labels
+    w = min(6.5, max(3.6, 0.45 * len(xs) + 1.6))       # [in] per panel
+    h = min(8.0, max(3.6, 0.4 * len(ys) + 2.0))
+    fig, axes = plt.subplots(1, len(panels), figsize=(w * len(panels) + 1.5, h), squeeze=False,
+                             sharey=True, layout="constrained")
+    shared = [v for _, key in pm for v in (_num(r.get(key)) for r in rows) if v > 0]
+    limits = (min(shared), max(shared)) if shared else None       # one colour scale for both plants
+    placed = []
+    for n, (ax, (plant, key)) in enumerate(zip(axes[0], panels)):
+        title = (f"{plant}: {key.split('.', 1)[-1]}" if plant not in ("", "agreement")
+                 else ("plant agreement: tip NRMSE" if plant == "agreement" else key))
+        im, labels = _heatmap(ax, rows, key, kx, ky, xs, ys, title,
+                              limits=limits if plant != "agreement" else None, plant=plant)
+        if n == 0:
+            ax.set_ylabel(ky)
+        else:
+            ax.tick_params(axis="y", labelleft=False)
+        cb = fig.colorbar(im, ax=ax, shrink=0.9, pad=0.02)
+        cb.ax.tick_params(labelsize=7)
+        placed.append((ax, labels))
+    fig.suptitle(f"sweep {sp.name}: hatched = run not ok, red frame = linearised truth plant "
+                 "unstable after t_f", fontsize=9)
+    sizes = [_place_labels(fig, ax, labels, (len(ys), len(xs))) for ax, labels in placed]
+    return fig, sizes
+
+
 def _plot_maps(sp, rows, out: Path, metric: str) -> list:
     import matplotlib
     matplotlib.use("Agg")
@@ -152,19 +243,7 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
     if sp.mode == "grid" and len(keys) == 2:
         kx, ky = keys[0], keys[1]
         xs, ys = _uniq(rows, kx), _uniq(rows, ky)
-        panels = pm + ([("agreement", "tip_nrmse")] if len(sp.plants) == 2 else [])
-        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
-        shared = [v for _, key in pm for v in (_num(r.get(key)) for r in rows) if v > 0]
-        limits = (min(shared), max(shared)) if shared else None       # one colour scale for both plants
-        for ax, (plant, key) in zip(axes[0], panels):
-            title = (f"{plant}: {key.split('.', 1)[-1]}" if plant not in ("", "agreement")
-                     else ("plant agreement: tip NRMSE" if plant == "agreement" else key))
-            im = _heatmap(ax, rows, key, kx, ky, xs, ys, title,
-                          limits=limits if plant != "agreement" else None, plant=plant)
-            fig.colorbar(im, ax=ax, shrink=0.85)
-        fig.suptitle(f"sweep {sp.name}: hatched = run not ok, red frame = linearised truth plant "
-                     "unstable after t_f", fontsize=9)
-        fig.tight_layout()
+        fig, _ = _map_figure(sp, rows, metric)
         files.append(_save(fig, out / "map.png"))
         curves = _curves(sp, rows, kx, ky, xs, ys, pm, metric, out)
         if curves is not None:
@@ -214,24 +293,138 @@ def _plot_maps(sp, rows, out: Path, metric: str) -> list:
         fig.tight_layout()
         files.append(_save(fig, out / "curve.png"))
     else:
+        mkeys = _method_keys(sp, rows)
+        methods = _uniq_methods(rows, mkeys)
+        marker = {"linear": "^", "mujoco": "o", "fe": "s"}
         for k in keys:
-            vals = [r.get(k) for r in rows]
-            if not all(isinstance(v, (int, float)) for v in vals):
+            if k in mkeys or not all(_isnum(r.get(k)) for r in rows):
                 continue
-            fig, ax = plt.subplots(figsize=(5.6, 3.8))
-            for plant, key in pm:
-                ok = [r for r in rows if r.get("status") == "ok"]
-                ax.semilogy([r[k] for r in ok], [_num(r.get(key)) for r in ok], "o", ms=3, label=plant or key)
+            fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+            for mi, m in enumerate(methods):
+                for plant, key in pm:
+                    ok = [r for r in rows if _method_of(r, mkeys) == m and _cell_status(r, plant) == "ok"]
+                    ax.semilogy([r[k] for r in ok], [_num(r.get(key)) for r in ok], marker.get(plant, "o"),
+                                ms=4, color=f"C{mi}", mfc="none" if plant == "linear" else f"C{mi}",
+                                label=f"{m} ({plant or key})" if mkeys else (plant or key))
             bad = [r for r in rows if r.get("status") != "ok"]
             if bad:
                 y0 = min((_num(r.get(pm[0][1])) for r in rows if r.get("status") == "ok"), default=1.0)
                 ax.plot([r[k] for r in bad], [y0] * len(bad), "rx", label="not ok")
             ax.set_xlabel(k)
             ax.set_ylabel(metric.split(".", 1)[-1])
-            ax.legend(fontsize=8)
-            fig.tight_layout()
+            ax.set_title(f"sweep {sp.name}: {metric.split('.', 1)[-1]} vs {k}", fontsize=9)
+            ax.legend(fontsize=7, ncol=2 if len(methods) * len(pm) > 4 else 1)
             files.append(_save(fig, out / f"scatter-{k.replace('.', '_')}.png"))
+        if sp.mode == "random":
+            files.append(_spread_plot(sp, rows, pm, metric, mkeys, methods, out))
     return files
+
+
+# -- Monte Carlo: per-method distributions ------------------------------------------------------
+
+def _isnum(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _method_keys(sp, rows) -> list:
+    """The swept keys that name a method rather than a number (``controller.kind``, a compound
+    axis's label): a Monte Carlo's rows are grouped by them."""
+    return [k for k in sp.keys if any(not _isnum(r.get(k)) for r in rows)]
+
+
+def _method_of(r, mkeys) -> str:
+    return " / ".join(_label(r.get(k)) for k in mkeys) if mkeys else "all points"
+
+
+def _uniq_methods(rows, mkeys) -> list:
+    out = []
+    for r in rows:
+        m = _method_of(r, mkeys)
+        if m not in out:
+            out.append(m)
+    return out
+
+
+def method_stats(sp, rows: list, metric: str) -> list:
+    """Per method and plant: the distribution of the metric over the points that finished ok.
+
+    Parameters
+    ----------
+    sp : SweepSpec
+        The sweep (its swept keys and plants).
+    rows : list of dict
+        Its rows; a row counts for a plant when its status on that plant is ``ok`` and the
+        metric is a finite number.
+    metric : str
+        The sweep's metric (``mujoco.X`` is taken per plant as ``linear.X``, ``mujoco.X``).
+
+    Returns
+    -------
+    list of dict
+        ``method``, ``plant``, ``n`` (points of the method), ``n_ok``, and over the ok points
+        ``median``, ``q25``, ``q75`` (quartiles, :func:`numpy.percentile`'s linear
+        interpolation), ``min``, ``max`` in the metric's unit (NaN when no point is ok).
+    """
+    mkeys = _method_keys(sp, rows)
+    out = []
+    for m in _uniq_methods(rows, mkeys):
+        mine = [r for r in rows if _method_of(r, mkeys) == m]
+        for plant, key in _plants_metric(metric, sp.plants):
+            v = np.array([_num(r.get(key)) for r in mine if _cell_status(r, plant) == "ok"])
+            v = v[np.isfinite(v)]
+            q = np.percentile(v, [0, 25, 50, 75, 100]) if v.size else np.full(5, np.nan)
+            out.append({"method": m, "plant": plant or key, "n": len(mine), "n_ok": int(v.size),
+                        "min": float(q[0]), "q25": float(q[1]), "median": float(q[2]),
+                        "q75": float(q[3]), "max": float(q[4])})
+    return out
+
+
+def _spread_plot(sp, rows, pm, metric, mkeys, methods, out: Path) -> Path:
+    """Write ``spread.png`` (:func:`_spread_figure`)."""
+    return _save(_spread_figure(sp, rows, pm, metric, mkeys, methods), out / "spread.png")
+
+
+def _spread_figure(sp, rows, pm, metric, mkeys, methods):
+    """One panel per plant: per method a box (quartiles, median line, whiskers min-max) over
+    the points that finished ok, the points themselves beside it, a legend naming each method."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+    fig, axes = plt.subplots(1, len(pm), figsize=(max(4.0, 1.1 * len(methods) + 2.2) * len(pm), 4.2),
+                             squeeze=False, sharey=True, layout="constrained")
+    rng = np.random.default_rng(0)                       # jitter of the points only (display)
+    for ax, (plant, key) in zip(axes[0], pm):
+        handles = []
+        for mi, m in enumerate(methods):
+            v = np.array([_num(r.get(key)) for r in rows
+                          if _method_of(r, mkeys) == m and _cell_status(r, plant) == "ok"])
+            v = v[np.isfinite(v) & (v > 0)]
+            n_all = sum(1 for r in rows if _method_of(r, mkeys) == m)
+            color = f"C{mi}"
+            if v.size:
+                ax.boxplot([v], positions=[mi], widths=0.5, whis=(0, 100), showfliers=False,
+                           patch_artist=True, boxprops={"facecolor": color, "alpha": 0.35, "edgecolor": color},
+                           medianprops={"color": "k"}, whiskerprops={"color": color}, capprops={"color": color})
+                ax.plot(mi + 0.33 + 0.06 * rng.standard_normal(v.size), v, ".", ms=3, color=color)
+            handles.append(Patch(facecolor=color, alpha=0.5, label=f"{m} ({v.size}/{n_all} ok)"))
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(methods)), methods, rotation=20, ha="right", fontsize=8)
+        ax.set_title(f"{plant or key}: {metric.split('.', 1)[-1]}", fontsize=9)
+        ax.legend(handles=handles, fontsize=7, title="method", title_fontsize=7)
+    axes[0][0].set_ylabel(metric.split(".", 1)[-1])
+    fig.suptitle(f"sweep {sp.name}: box = quartiles, line = median, whiskers = min-max over the "
+                 "points that finished ok", fontsize=9)
+    return fig
+
+
+def _stats_section(sp, rows, metric) -> list:
+    """The markdown table of :func:`method_stats` (random sweeps: a Monte Carlo)."""
+    stats = method_stats(sp, rows, metric)
+    lines = [f"## Per-method spread of `{metric.split('.', 1)[-1]}` (over the points that finished ok)", "",
+             "| method | plant | ok / points | median | IQR (25–75 %) | min–max |", "|---|---|---|---|---|---|"]
+    for s in stats:
+        lines.append(f"| {s['method']} | {s['plant']} | {s['n_ok']} / {s['n']} | {_fmt(s['median'])} | "
+                     f"{_fmt(s['q25'])}–{_fmt(s['q75'])} | {_fmt(s['min'])}–{_fmt(s['max'])} |")
+    return lines + [""]
 
 
 def _curves(sp, rows, kx, ky, xs, ys, pm, metric, out: Path):
@@ -306,6 +499,8 @@ def write_report(sp, rows: list, out) -> Path:
               "Status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + ".", ""]
     for f in files:
         lines += [f"![{f.stem}]({f.name})", ""]
+    if sp.mode == "random" and rows:
+        lines += _stats_section(sp, rows, metric)
     ok = [r for r in rows if r.get("status") == "ok" and isinstance(r.get(metric), (int, float))]
     ok.sort(key=lambda r: r[metric])
     cols = keys + [metric] + [c for c in ("tip_nrmse", "spectral_radius_post", "spectral_radius_t1",
