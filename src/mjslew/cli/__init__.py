@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjslew", usage="mjslew [-h] [--version] COMMAND ...",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"mjslew {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", help=argparse.SUPPRESS)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", help=argparse.SUPPRESS,
+                           prog="mjslew")         # "mjslew run ...", not the usage line above
     for mod in _COMMANDS:
         mod.add_parser(sub)
     p.description, p.epilog = _help_text(sub)
