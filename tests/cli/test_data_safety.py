@@ -238,3 +238,119 @@ def test_a_directory_where_a_file_goes(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md"]
     with pytest.raises(WriteError):
         write_json(tmp_path / "report.md" / "keep" / "x.json", {})    # a file where a folder goes
+
+
+# ------------------------------------------------------------------------------------------
+# video: a temporary, checked (ffmpeg's status, read back, frame count), then renamed
+# ------------------------------------------------------------------------------------------
+
+# a 30 deg slew of the paper spacecraft, t_f = 2 sqrt(theta/c) = 2.047 s, MuJoCo only (~1 s)
+RENDER = ["render", "paper", "--set", "maneuver.angle_deg=30", "--set", "maneuver.post_s=0", "--no-ghost",
+          "--fps", "5", "--quiet"]
+SMALL_V = ["--width", "64", "--height", "48"]
+BIG_V = ["--width", "320", "--height", "240"]
+
+
+def _frames(path):
+    import imageio_ffmpeg
+    return imageio_ffmpeg.count_frames_and_secs(str(path))[0]
+
+
+@pytest.fixture(scope="module")
+def good_video(tmp_path_factory):
+    """A small good video (11 frames: floor(2.047 s x 5 fps) + 1), made once."""
+    p = tmp_path_factory.mktemp("good") / "v.mp4"
+    r = _cli(RENDER + SMALL_V + ["--out", str(p)])
+    assert r.returncode == 0, r.stderr
+    assert _frames(p) == 11
+    return p.read_bytes()
+
+
+def test_render_over_a_file_size_limit_keeps_the_previous_video(tmp_path, good_video):
+    v = tmp_path / "v.mp4"
+    v.write_bytes(good_video)
+
+    def limit():                          # 4 kB: the 320x240 video (~25 kB) cannot be written
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+    r = _cli(RENDER + BIG_V + ["--out", str(v)], preexec_fn=limit)
+    line = _one_line(r, EXIT["write"])
+    assert str(v) in line and "file size limit" in line, line
+    assert v.read_bytes() == good_video
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+
+
+def test_render_on_a_full_disk_keeps_the_previous_video(small_disk, good_video):
+    disk = small_disk("vdisk", "128k")
+    v = disk / "v.mp4"
+    v.write_bytes(good_video)
+    fd = os.open(disk / "filler", os.O_WRONLY | os.O_CREAT)
+    try:                                  # leave ~8 kB free: the lock fits, the video does not
+        os.write(fd, b"\0" * (128 * 1024 - len(good_video) - 12 * 1024))
+    finally:
+        os.close(fd)
+    r = _cli(RENDER + BIG_V + ["--out", str(v)])
+    line = _one_line(r, EXIT["write"])
+    assert str(v) in line and "No space left on device" in line, line
+    assert v.read_bytes() == good_video
+    assert sorted(p.name for p in disk.iterdir()) == ["filler", "v.mp4"]
+
+
+def test_a_video_is_accepted_only_whole(tmp_path, good_video):
+    from mjslew.analysis.render import check_video
+    v = tmp_path / "v.mp4"
+    v.write_bytes(good_video)
+    check_video(v, 11)                                   # the real thing passes
+    with pytest.raises(WriteError, match="holds 11 frames, 12 were rendered"):
+        check_video(v, 12)
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(good_video[: len(good_video) // 2])  # what a full disk leaves without the check
+    with pytest.raises(WriteError, match="cannot be read back"):
+        check_video(cut, 11, name=v)
+
+
+def test_a_killed_render_leaves_the_previous_video_and_a_temporary_the_next_render_removes(tmp_path, good_video):
+    v = tmp_path / "v.mp4"
+    v.write_bytes(good_video)
+    p = subprocess.Popen(CLI + RENDER + BIG_V + ["--fps", "30", "--out", str(v)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(n.name.startswith(".mjslew-tmp-") and n.suffix == ".mp4"
+                                             for n in tmp_path.iterdir()):
+        time.sleep(0.02)
+    time.sleep(0.5)                                      # into the flight or the frames
+    os.killpg(p.pid, signal.SIGKILL)                     # the CLI and its ffmpeg
+    p.wait()
+    assert v.read_bytes() == good_video
+    assert any(n.name.startswith(".mjslew-tmp-") for n in tmp_path.iterdir())
+    r = _cli(RENDER + SMALL_V + ["--out", str(v)])
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"] and _frames(v) == 11
+
+
+def test_an_absurd_render_is_refused_before_anything_is_simulated(tmp_path, capsys, monkeypatch):
+    import math
+    import mjslew.run
+    from mjslew.analysis import render as rd
+
+    def no_run(*a, **k):
+        raise AssertionError("simulated before the render was estimated")
+    monkeypatch.setattr(mjslew.run, "run", no_run)
+    v = tmp_path / "v.mp4"
+    # post_s = 2900 s at 240 fps: ~700 000 frames of 4096x4096
+    rc = main(["render", "paper", "--set", "maneuver.post_s=2900", "--fps", "240", "--width", "4096",
+               "--height", "4096", "--out", str(v)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == EXIT["input"] and len(err) == 1, err
+    tf = 2 * math.sqrt(math.radians(180) / 0.5)          # the paper's 180 deg slew at c = 0.5 rad/s^2
+    frames = math.floor((tf + 2900) * 240) + 1
+    assert f"{frames} frames of 4096x4096" in err[0] and "--force" in err[0], err
+    assert "TB of raw RGB" in err[0] and "days to render" in err[0]
+    assert list(tmp_path.iterdir()) == []
+    # the estimate's parts, against their definitions
+    e = rd.estimate_render(tf + 2900, 240, 4096, 4096)
+    assert e.frames == frames and e.raw_bytes == 3 * 4096 * 4096 * frames
+    assert e.seconds == pytest.approx(frames * (rd.RENDER_FRAME_S + 4096 ** 2 * (rd.RENDER_PIXEL_S
+                                                                                 + rd.ENCODE_PIXEL_S)))
+    # the defaults of a paper render are far inside the limits
+    ok = rd.estimate_render(tf + 3.0, 30, 640, 480, panels=2)
+    assert ok.frames < rd.MAX_RENDER_FRAMES / 100 and ok.seconds < rd.MAX_RENDER_S / 50

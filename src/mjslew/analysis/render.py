@@ -18,7 +18,8 @@ What a frame shows (:class:`Panel`):
 
 ``K`` is a number or chosen by :func:`auto_magnify` (a peak tip below 2 % of L is magnified
 to appear ~10 % of L, K a 1-2-5 value). :func:`compare_frames` puts two panels side by side.
-Frames are written as H.264 (yuv420p) through imageio-ffmpeg, atomically.
+Frames are written as H.264 (yuv420p) by imageio-ffmpeg's ffmpeg, to a temporary that is checked
+(exit status, container read back, frame count) before it is renamed over the target.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ from mjslew.errors import GLError
 
 __all__ = ["GLError", "ensure_gl_backend", "check_gl", "Ghost", "ghost_from_linear", "ghost_from_fe", "nice_125",
            "auto_magnify", "peak_tip", "Panel", "render_run", "compare_frames", "write_video",
-           "write_frames", "AUTO_THRESHOLD", "AUTO_TARGET"]
+           "write_frames", "AUTO_THRESHOLD", "AUTO_TARGET", "RenderEstimate", "estimate_render",
+           "check_render", "check_video", "MAX_RENDER_FRAMES", "MAX_RENDER_S"]
 
 
 _GL_BACKENDS = ("egl", "glfw", "osmesa")
@@ -450,23 +452,262 @@ def compare_frames(panels, *, fps=30, quiet=True):
             p.close()
 
 
-def write_frames(frames, path, *, fps=30) -> int:
-    """Encode frames as H.264 (yuv420p) into ``path`` as it is (no temporary); returns the count."""
-    import imageio.v2 as imageio
-    n = 0
-    w = imageio.get_writer(str(path), format="FFMPEG", fps=fps, codec="libx264",
-                           pixelformat="yuv420p", macro_block_size=1, quality=7)
+# -- estimate before rendering ---------------------------------------------------------------
+
+MAX_RENDER_FRAMES = 108_000     # one hour of video at 30 fps
+MAX_RENDER_S = 3600.0           # estimated wall time of the frames and their encoding [s]
+# cost model, measured on the 2-core OSMesa build machine (paper-fig2, 21 frames per size,
+# 160x120 .. 2048x1536): per frame and panel 20-45 ms of scene + ~30-45 ns per pixel to render
+# and ~20 ns per pixel to encode (libx264 CRF 15) plus ~2 ns to read back; rounded up
+RENDER_FRAME_S = 0.035          # fixed cost of a frame per panel [s]
+RENDER_PIXEL_S = 45e-9          # drawing cost per pixel [s]
+ENCODE_PIXEL_S = 25e-9          # encoding + read-back cost per pixel [s]
+VIDEO_BYTES_PER_PIXEL_MIN = 0.002   # H.264 size per pixel and frame, smallest measured (2048x1536)
+
+
+@dataclass(frozen=True)
+class RenderEstimate:
+    """What a render will cost, known before anything is simulated.
+
+    ``frames`` video frames; ``width`` x ``height`` pixels of the whole video (all panels side
+    by side); ``raw_bytes`` [bytes] the RGB frames piped to ffmpeg; ``seconds`` [s] the
+    estimated wall time (drawing + encoding, not the simulation); ``video_bytes_min`` [bytes]
+    a lower bound of the mp4's size.
+    """
+    frames: int
+    width: int
+    height: int
+    panels: int
+    raw_bytes: int
+    seconds: float
+    video_bytes_min: int
+
+    def describe(self) -> str:
+        """``"700001 frames of 4096x4096 (1 panel): ~35 PB of raw RGB, ~9.8 days to render"``."""
+        return (f"{self.frames} frames of {self.width}x{self.height} ({self.panels} panel"
+                f"{'s' if self.panels > 1 else ''}): ~{_bytes(self.raw_bytes)} of raw RGB, "
+                f"~{_duration(self.seconds)} to render")
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB", "EB"):
+        if n < 1000 or unit == "EB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+
+
+def _duration(t: float) -> str:
+    for unit, sec in (("days", 86400), ("h", 3600), ("min", 60)):
+        if t >= sec:
+            return f"{t / sec:.3g} {unit}"
+    return f"{t:.2g} s"
+
+
+def estimate_render(duration: float, fps: float, width: int, height: int, panels: int = 1) -> RenderEstimate:
+    """Frames, bytes and wall time of a render, from the run's duration alone.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time covered [s] (t_f + maneuver.post_s; the longest side of a comparison).
+    fps : float
+        Frames per simulated second [1/s]; frames = floor(duration fps) + 1 (both ends drawn).
+    width, height : int
+        Pixels of one panel.
+    panels : int
+        Panels side by side (2 for ``--compare``).
+
+    Returns
+    -------
+    RenderEstimate
+        With the cost model of :data:`RENDER_FRAME_S`, :data:`RENDER_PIXEL_S` and
+        :data:`ENCODE_PIXEL_S` (measured; rounded up).
+    """
+    frames = int(math.floor(duration * fps + 1e-9)) + 1
+    px = int(width) * int(height) * int(panels)
+    secs = frames * (panels * RENDER_FRAME_S + px * (RENDER_PIXEL_S + ENCODE_PIXEL_S))
+    return RenderEstimate(frames=frames, width=int(width) * int(panels), height=int(height), panels=int(panels),
+                          raw_bytes=3 * px * frames, seconds=secs,
+                          video_bytes_min=int(VIDEO_BYTES_PER_PIXEL_MIN * px * frames))
+
+
+def check_render(est: RenderEstimate, out, *, force: bool = False) -> None:
+    """Refuse a render over the limits, in one line with its estimate (before simulating).
+
+    Limits: :data:`MAX_RENDER_FRAMES` frames, :data:`MAX_RENDER_S` of estimated wall time,
+    and the video's lower-bound size within the free space of the folder of ``out``.
+    ``force`` lifts them all.
+
+    Raises
+    ------
+    mjslew.errors.ResourceError
+        Naming the estimate, the limit exceeded and what lowers it (exit code 2).
+    """
+    import shutil
+    from pathlib import Path
+
+    from mjslew.errors import ResourceError
+    if force:
+        return
+    why = []
+    if est.frames > MAX_RENDER_FRAMES:
+        why.append(f"more than {MAX_RENDER_FRAMES} frames (1 h of video at 30 fps)")
+    if est.seconds > MAX_RENDER_S:
+        why.append(f"over the {_duration(MAX_RENDER_S)} limit of estimated rendering")
+    folder = Path(out).resolve().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
     try:
-        for f in frames:
-            w.append_data(f)
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        free = None
+    if free is not None and est.video_bytes_min > free:
+        why.append(f"the video (at least ~{_bytes(est.video_bytes_min)}) does not fit in the "
+                   f"{_bytes(free)} free at {str(folder)!r}")
+    if why:
+        raise ResourceError(f"render: {est.describe()}: {'; '.join(why)}; lower --fps, --width/--height "
+                            "or maneuver.post_s, or give --force")
+
+
+def _ffmpeg_failure(rc: int, err: bytes) -> str:
+    """ffmpeg's own reason (its last message line) or how it ended."""
+    lines = [ln.strip() for ln in err.decode("utf-8", "replace").splitlines() if ln.strip()]
+    if rc < 0:
+        import signal
+        try:
+            name = signal.Signals(-rc).name
+        except ValueError:
+            name = f"signal {-rc}"
+        why = {"SIGXFSZ": "file size limit exceeded", "SIGKILL": "killed"}.get(name, "")
+        return f"ffmpeg was stopped by {name}" + (f" ({why})" if why else "")
+    import re
+    lines = [re.sub(r"^(\[[^\]]*\]\s*)+", "", ln) for ln in lines]       # "[out#0/mp4 @ 0x...] "
+    for key in ("No space left", "File too large", "Read-only", "Permission denied", "Is a directory",
+                "Disk quota"):
+        for ln in reversed(lines):
+            if key in ln:
+                return f"ffmpeg: {ln}"
+    return f"ffmpeg exited with status {rc}" + (f": {lines[-1]}" if lines else "")
+
+
+def write_frames(frames, path, *, fps=30, name=None, verify=True) -> int:
+    """Encode frames as H.264 (yuv420p, CRF 15) into ``path`` as it is (no temporary); returns the count.
+
+    ffmpeg (imageio-ffmpeg's binary) reads the raw RGB frames on a pipe.  The file is accepted
+    only when ffmpeg exits with status 0 and (``verify``) the written container can be read
+    back and holds exactly the frames sent (ffmpeg decodes it: ~1-3 % of the encoding time).
+
+    Parameters
+    ----------
+    frames : iterable of numpy.ndarray
+        RGB frames (height, width, 3) uint8, all of one size.
+    path : str or os.PathLike
+        The file ffmpeg writes (an ``.mp4`` container is forced whatever its name).
+    fps : float
+        Frames per second [1/s] of the video.
+    name : str or os.PathLike, optional
+        The path named in errors (the final file, when ``path`` is its temporary).
+    verify : bool
+        Read the container back and check the frame count.
+
+    Raises
+    ------
+    mjslew.errors.WriteError
+        ffmpeg failed (disk full, file-size limit, ...: its reason), the file cannot be read
+        back, or it holds another number of frames.
+    ValueError
+        No frames, or frames of different sizes.
+    """
+    import subprocess
+    import threading
+    from fractions import Fraction
+
+    import imageio_ffmpeg
+    from mjslew.errors import WriteError
+    name = str(path if name is None else name)
+    it = iter(frames)
+    try:
+        first = np.ascontiguousarray(next(it), dtype=np.uint8)
+    except StopIteration:
+        raise ValueError("write_frames: no frames") from None
+    h, w = first.shape[:2]
+    rate = str(Fraction(fps).limit_denominator())
+    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-hide_banner", "-loglevel", "error",
+           "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}", "-pix_fmt", "rgb24", "-r", rate,
+           "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", "15", "-f", "mp4",
+           str(path)]
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         start_new_session=True)          # a terminal's Ctrl-C is ours to handle
+    err = bytearray()
+
+    def drain():
+        for chunk in iter(lambda: p.stderr.read(4096), b""):
+            err.extend(chunk)
+            del err[:-65536]                             # keep the end: ffmpeg's last words
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    n = 0
+    ok = False
+    try:
+        frame = first
+        while frame is not None:
+            if frame.shape != first.shape:
+                raise ValueError(f"write_frames: frame {n} is {frame.shape}, the first was {first.shape}")
+            try:
+                p.stdin.write(memoryview(frame).cast("B"))
+            except BrokenPipeError:                      # ffmpeg stopped: its status says why
+                break
             n += 1
+            nxt = next(it, None)
+            frame = None if nxt is None else np.ascontiguousarray(nxt, dtype=np.uint8)
+        try:
+            p.stdin.close()
+        except BrokenPipeError:
+            pass
+        rc = p.wait()
+        reader.join(timeout=10)
+        ok = True
     finally:
-        w.close()
+        if not ok:                                       # an error or interrupt while encoding
+            p.kill()
+            p.wait()
+    if rc != 0:
+        raise WriteError(name, _ffmpeg_failure(rc, bytes(err)))
+    if verify:
+        check_video(path, n, name=name)
     return n
 
 
+def check_video(path, frames: int, *, name=None) -> None:
+    """Check that the video at ``path`` can be read back (ffmpeg decodes it) and holds ``frames`` frames.
+
+    Raises
+    ------
+    mjslew.errors.WriteError
+        Naming ``name`` (default ``path``): the container cannot be read, or the count differs.
+    """
+    import imageio_ffmpeg
+    from mjslew.errors import WriteError
+    name = str(path if name is None else name)
+    try:
+        got, _ = imageio_ffmpeg.count_frames_and_secs(str(path))
+    except (RuntimeError, OSError) as e:
+        last = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+        raise WriteError(name, "the encoded video cannot be read back"
+                         + (f" ({last[-1]})" if last else "")) from None
+    if got != frames:
+        raise WriteError(name, f"the encoded video holds {got} frames, {frames} were rendered")
+
+
 def write_video(frames, path, *, fps=30) -> int:
-    """Write frames to an H.264 mp4 atomically (temporary beside it, renamed); returns the count."""
+    """Write frames to an H.264 mp4 atomically; returns the count.
+
+    The video goes to a temporary beside ``path`` (``.mjslew-tmp-*``, see :mod:`mjslew.io`),
+    is checked (:func:`write_frames`: ffmpeg's exit status, the container read back, the
+    frame count) and only then renamed over ``path``.  On any failure ``path`` keeps the
+    previous video and the temporary is removed; the failure is a
+    :class:`~mjslew.errors.WriteError` naming ``path`` (exit code 4 from the CLI).
+    """
     from mjslew.io import atomic_path
     with atomic_path(path, suffix=".mp4") as tmp:
-        return write_frames(frames, tmp, fps=fps)
+        return write_frames(frames, tmp, fps=fps, name=path)

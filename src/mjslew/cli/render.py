@@ -12,7 +12,7 @@ overrides win over it.  For example::
 from __future__ import annotations
 
 from mjslew.errors import MjslewError
-from mjslew.cli.common import UserError, add_force, run_or_fail
+from mjslew.cli.common import UserError, run_or_fail
 
 COMPARE_SYNTAX = "NAME_OR_TOML [KEY=VALUE ...] in one quoted word"
 
@@ -58,7 +58,8 @@ def _label(name: str, s) -> str:
 
 
 def _sides(args):
-    """[(label, scenario)] for the one scenario or the two --compare sides, all loaded and checked."""
+    """[(label, scenario, duration [s])] for the one scenario or the two --compare sides, all
+    loaded and checked; the duration is the run's t_f + maneuver.post_s."""
     from mjslew import maneuvers, scenario as scn
     from mjslew.controllers import resolve as resolve_controller
     sets = list(args.set or [])
@@ -75,7 +76,7 @@ def _sides(args):
     for text, src, own in items:
         try:
             s = scn.load(src, sets + own)
-            maneuvers.from_scenario(s)                   # a maneuver that cannot be built fails here
+            man = maneuvers.from_scenario(s)             # a maneuver that cannot be built fails here
             if s.controller is not None:
                 resolve_controller(s.controller.kind)    # an unknown controller fails here
         except scn.ScenarioError as e:
@@ -84,7 +85,7 @@ def _sides(args):
             side = "A" if text == args.compare[0] else "B"
             blame = f" (with --set {' '.join(sets)})" if sets and not own else ""
             raise UserError(f"--compare {text!r} (side {side}){blame}: {e}") from None
-        out.append((text, s))
+        out.append((text, s, float(man.tf) + float(s.maneuver.post_s)))
     return out
 
 
@@ -129,11 +130,26 @@ def cmd_render(args):
         (even pixel counts in 16..4096, per panel), ``magnify`` ("auto" or a render-only
         deflection factor in (0, 1e4], dimensionless), ``no_ghost``, ``quiet``, ``force``.
 
+    The video is written to a temporary beside ``--out``, checked (ffmpeg's exit status, the
+    container read back, the frame count) and renamed over ``--out`` only then: a full disk or
+    a file-size limit leaves the previous video as it was (exit code 4, one line).
+
+    Before anything is simulated the render is estimated (:func:`mjslew.analysis.render.estimate_render`:
+    frames = floor(duration x fps) + 1, the raw RGB bytes piped to ffmpeg, the wall time from
+    a measured cost per pixel) and refused (exit code 2, one line with the estimate) above
+    :data:`~mjslew.analysis.render.MAX_RENDER_FRAMES` frames (one hour of video at 30 fps) or
+    :data:`~mjslew.analysis.render.MAX_RENDER_S` of estimated wall time (one hour), or when
+    the estimated video does not fit in the free space at ``--out``; ``--force`` lifts these.
+
     Raises
     ------
     mjslew.cli.common.UserError
         For an invalid option (the options and both scenarios are checked before anything is
         simulated).
+    mjslew.errors.ResourceError
+        The estimated render exceeds a limit (see above).
+    mjslew.errors.WriteError
+        The video could not be written or does not read back whole.
     """
     import math
 
@@ -151,10 +167,12 @@ def cmd_render(args):
     from mjslew.io import output_file
     from mjslew.analysis import render as rd
     from mjslew.units import m_to_ft
+    est = rd.estimate_render(max(d for _, _, d in sides), args.fps, args.width, args.height, len(sides))
+    rd.check_render(est, args.out, force=args.force)  # an absurd video is refused before simulating
     rd.check_gl(args.width, args.height)            # fail on the GL backend before simulating
     with output_file(args.out) as tmp:
         flown = []
-        for i, (label, s) in enumerate(sides):
+        for i, (label, s, _) in enumerate(sides):
             try:
                 flown.append((label, s, *_fly(s, args)))
             except MjslewError as e:
@@ -177,7 +195,8 @@ def cmd_render(args):
             for p in panels:
                 p.close()
             raise
-        n = rd.write_frames(rd.compare_frames(panels, fps=args.fps, quiet=args.quiet), tmp, fps=args.fps)
+        n = rd.write_frames(rd.compare_frames(panels, fps=args.fps, quiet=args.quiet), tmp, fps=args.fps,
+                            name=args.out)
     if not args.quiet:
         how = "auto" if magnify == "auto" else "as given"
         print(f"deflection x{K:g} ({how}; peak |tip| {m_to_ft(scale):.3g} ft = {100 * ratio:.4g} % of L; "
@@ -211,6 +230,9 @@ def add_parser(sub):
                    help="also fly the Exudyn FE beam (pip install 'mjslew[fe]') and draw it as a green band, "
                         "with its tip in the HUD and the plot")
     q.add_argument("--quiet", action="store_true")
-    add_force(q)
+    q.add_argument("--force", action="store_true",
+                   help="run even when the estimated steps or wall time exceed the run's limits, or the "
+                        "render exceeds its own: 108000 frames (1 h of video at 30 fps), 1 h of estimated "
+                        "rendering, or an estimated video larger than the free disk space at --out")
     q.set_defaults(func=cmd_render)
     return q
