@@ -106,3 +106,36 @@ def test_help_lists_every_command_and_exit_code():
         assert re.search(rf"^\s+{code}\s", text, re.M), f"exit code {code} missing from mjslew --help"
     assert "docs/" in text and len(_COMMANDS) > 0
     assert "pin_blas" not in text                          # the module docstring is not the help
+
+
+def _examples(text: str) -> list:
+    """The ``mjslew ...`` command lines of a help text (after ``e.g.`` or indented), without
+    comments, shell redirections and ``;``-joined seconds split apart."""
+    out = []
+    for ln in text.splitlines():
+        s = ln.strip()
+        s = s[5:] if s.startswith("e.g. ") else s
+        if not s.startswith("mjslew "):
+            continue
+        for cmd in s.split(";"):
+            cmd = cmd.split("#")[0].split(">")[0].strip()
+            if cmd:
+                out.append(shlex.split(cmd)[1:])
+    return out
+
+
+def test_every_example_in_the_help_texts_parses():
+    """An example that names a removed option or a wrong command would teach the user an
+    error: each one is parsed by the real parser (not run)."""
+    from mjslew.cli import build_parser
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    texts = [parser.format_help()] + [q.format_help() for q in sub.choices.values()]
+    examples = [e for t in texts for e in _examples(t)]
+    assert len(examples) >= 15
+    for argv in examples:
+        try:
+            parser.parse_args(argv)
+        except SystemExit:
+            pytest.fail(f"help example does not parse: mjslew {' '.join(argv)}")
+    assert sub.choices["run"].prog == "mjslew run"

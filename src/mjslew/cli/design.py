@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
+import textwrap
+
 import json
 
 import numpy as np
@@ -17,7 +20,15 @@ __all__ = ["add_parser", "cmd_design"]
 
 def add_parser(subparsers):
     """Add ``design SCENARIO [--set KEY=VALUE ...] [--json]`` to an argparse subparsers object."""
-    q = subparsers.add_parser("design", help="compensator design: Riccati deviations, K_D, pi, alpha*")
+    q = subparsers.add_parser("design", help="compensator design: Riccati deviations, K_D, pi, alpha*",
+                              description="Design the paper's compensator for a scenario without flying it: "
+                                          "the Riccati DEs (19), (37a) on both half-intervals, K_D (60), the "
+                                          "conditions (52), (58), (61), the supremum time constant pi and alpha* "
+                                          "(eqs. 78-83).",
+                              epilog="examples:\n  mjslew design paper-fig6\n"
+                                     "  mjslew design paper-fig6 --set compensator.alpha=8 --no-search --json",
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.description = textwrap.fill(q.description, 88)   # the epilog keeps its lines
     add_scenario_args(q)
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.add_argument("--no-search", action="store_true", help="skip the alpha* search (eq. 83)")

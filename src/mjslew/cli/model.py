@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
+import textwrap
+
 from mjslew.cli.common import UserError, add_scenario_args, load
 
 def cmd_model(args):
@@ -41,7 +44,14 @@ def cmd_model(args):
 
 def add_parser(sub):
     """Add ``model`` to an argparse subparsers object."""
-    q = sub.add_parser("model", help="write the generated MJCF of a scenario")
+    q = sub.add_parser("model", help="write the generated MJCF of a scenario",
+                       description="Write the MuJoCo model of a scenario's truth chain: a standalone MJCF "
+                                   "(calibrated springs, modal damping as tendon dampers, sensors, actuators) "
+                                   "usable in any MuJoCo without mjslew.",
+                       epilog="example:\n  mjslew model paper -o out/paper_spacecraft.xml --scene out/scene.xml\n"
+                              "models/paper_spacecraft.xml is the committed copy; models/README.md derives "
+                              "its numbers", formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.description = textwrap.fill(q.description, 88)   # the epilog keeps its lines
     add_scenario_args(q)
     q.add_argument("-o", "--output", required=True, help="output .xml")
     q.add_argument("--scene", default=None, help="also write a scene .xml (lights, camera) including it")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
+import textwrap
+
 import json
 
 from mjslew import scenario as scn
@@ -42,7 +45,11 @@ def cmd_modes(args):
 
 def add_parser(sub):
     """Add ``modes`` to an argparse subparsers object."""
-    q = sub.add_parser("modes", help="elastic frequencies: paper, continuum FEM, MuJoCo chain")
+    q = sub.add_parser("modes", help="elastic frequencies: paper, continuum FEM, MuJoCo chain",
+                       description="The elastic frequencies of a scenario's spacecraft: the paper's table, "
+                                   "the continuum FEM and the MuJoCo chain, with their errors and the slope MAC.",
+                       epilog="examples:\n  mjslew modes paper\n  mjslew modes paper --links 48 --json", formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.description = textwrap.fill(q.description, 88)   # the epilog keeps its lines
     add_scenario_args(q)
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.add_argument("--links", type=int, default=None, help="override mujoco.links")

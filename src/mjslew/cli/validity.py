@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
+import textwrap
+
 from mjslew import scenario as scn
 from mjslew.cli.common import UserError, add_force, add_scenario_args, command_line, load, run_or_fail
 
@@ -38,12 +41,16 @@ def cmd_validity(args):
 
 def add_parser(sub):
     """Add ``validity`` to an argparse subparsers object."""
-    q = sub.add_parser("validity", help="linear-model validity map: tip NRMSE and peak/L against c")
+    q = sub.add_parser("validity", help="linear-model validity map: tip NRMSE and peak/L against c",
+                       description="Fly the open-loop slew on both plants at several hub accelerations c and "
+                                   "map where the linear model holds: tip NRMSE and peak tip / L per c.",
+                       epilog="example:\n  mjslew validity paper --out out/validity --c 0.005,0.02,0.1,0.5", formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.description = textwrap.fill(q.description, 88)   # the epilog keeps its lines
     add_scenario_args(q)
     q.add_argument("--out", required=True, help="output directory")
     q.add_argument("--c", default="0.005,0.01,0.02,0.05,0.1,0.2,0.5",
                    help="comma-separated hub accelerations [rad/s^2]")
-    q.add_argument("--quiet", action="store_true")
+    q.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     add_force(q)
     q.set_defaults(func=cmd_validity)
     return q
