@@ -139,3 +139,10 @@ def test_every_example_in_the_help_texts_parses():
         except SystemExit:
             pytest.fail(f"help example does not parse: mjslew {' '.join(argv)}")
     assert sub.choices["run"].prog == "mjslew run"
+
+
+def test_cli_page_lists_the_exit_codes_of_the_code():
+    from mjslew.errors import EXIT
+    text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    table = dict(re.findall(r"^\| (\d+) \| `(\w+)` \|", text, re.M))
+    assert {int(c): k for c, k in table.items()} == {c: k for k, c in EXIT.items()}
