@@ -53,8 +53,36 @@ class Beam:
     zeta: float = 0.01       # zeta [-]     modal damping factor on every elastic mode
 
 
+# A field whose metadata has OMIT_DEFAULT is left out of Scenario.to_dict() while it holds its
+# default (keys added later: `mjslew show` output and the sweep's scenario hash stay as before).
+OMIT_DEFAULT = {"omit_default": True}
+
+
 @dataclass(frozen=True)
 class Maneuver:
+    """The commanded slew (``[maneuver]``).  ``kind`` names it:
+
+    * a built-in (:mod:`mjslew.maneuvers`): ``bang-bang`` (eq. 10), ``zv`` / ``zvd`` / ``ei``,
+      ``time-optimal`` / ``time-optimal-robust``, ``smooth``;
+    * ``"table"``: Omega0'(t) from a CSV file ``file`` with columns ``t`` [s] and ``accel``
+      [rad/s^2] (:mod:`mjslew.maneuvers.table`); ``interpolation`` = ``"constant"`` (each row's
+      value up to the next row; the last row's accel must be 0) or ``"linear"``.  The slew angle is
+      what the table integrates to: ``angle_deg`` may be left out, and if given must agree with it
+      to :data:`mjslew.maneuvers.table.ANGLE_RTOL`; ``c`` and ``tf`` are not used (leave them out);
+    * ``"path/to/file.py:Name"``, ``"package.module:Name"`` or a name published in the
+      entry-point group ``mjslew.maneuvers``: the user's own class with the
+      :class:`mjslew.maneuvers.Maneuver` protocol (:mod:`mjslew.maneuvers.user`), built by its
+      ``from_scenario(s)`` and checked to be rest-to-rest when the run starts.  ``params`` is a free
+      table for its own settings.
+
+    Relative paths (``file``, a ``FILE.py`` kind) are resolved against the directory of the
+    scenario file that names them (the working directory for ``--set`` and for a dict) when the
+    scenario is loaded, so the resolved scenario holds absolute paths.
+
+    ``c`` and ``tf`` are alternatives: give exactly one (> 0).  One given in a scenario file (or by
+    ``--set``) replaces the other *inherited* through ``extends`` or from a built-in, but both given
+    by the user (in the file, by ``--set``, or one in each) is an error.
+    """
     kind: str = "bang-bang"          # registered maneuver (mjslew.maneuvers); "bang-bang" is eq. (10)
     angle_deg: float = 180.0         # theta_f [deg]  slew angle
     c: float = 0.0                   # c  [rad/s^2]   bang-bang hub acceleration (eq. 10); 0 -> from tf
@@ -62,20 +90,33 @@ class Maneuver:
     post_s: float = 5.0              # [s]            post-maneuver period simulated after t_f
     shaper_modes: tuple[int, ...] = (1,)   # elastic modes (1-based) zv, zvd, ei, time-optimal(-robust) are designed on
     ei_tolerance: float = 0.05       # [-]            vibration tolerance V of the EI shaper
+    file: str = field(default="", metadata=OMIT_DEFAULT)              # kind "table": CSV of t [s], accel [rad/s^2]
+    interpolation: str = field(default="constant", metadata=OMIT_DEFAULT)   # kind "table": "constant" | "linear"
+    params: dict = field(default_factory=dict, metadata=OMIT_DEFAULT)  # free table for a user maneuver
 
     @property
     def theta_f(self) -> float:
         """Slew angle [rad]."""
         return math.radians(self.angle_deg)
 
+    def _table(self):
+        from mjslew.maneuvers.table import read_table
+        return read_table(self.file, self.interpolation)
+
     @property
     def accel(self) -> float:
-        """c [rad/s^2], derived from t_f when only t_f is given (theta_f = c t_f^2 / 4)."""
+        """c [rad/s^2], derived from t_f when only t_f is given (theta_f = c t_f^2 / 4); for
+        ``kind = "table"`` the table's peak |Omega0'|."""
+        if self.kind == "table":
+            return self._table().c
         return self.c if self.c > 0 else 4.0 * abs(self.theta_f) / self.tf**2
 
     @property
     def duration(self) -> float:
-        """t_f [s], derived from c when only c is given."""
+        """t_f [s], derived from c when only c is given; for ``kind = "table"`` the table's
+        last time minus its first."""
+        if self.kind == "table":
+            return self._table().duration
         return self.tf if self.tf > 0 else 2.0 * math.sqrt(abs(self.theta_f) / self.c)
 
 
@@ -273,10 +314,16 @@ def _to_dict(obj) -> dict:
         v = getattr(obj, f.name)
         if v is None:
             continue
+        if f.metadata.get("omit_default"):
+            default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+            if v == default:
+                continue
         if dataclasses.is_dataclass(v):
             out[f.name] = _to_dict(v)
         elif isinstance(v, tuple):
             out[f.name] = list(v)
+        elif isinstance(v, dict):
+            out[f.name] = dict(v)
         else:
             out[f.name] = v
     return out
@@ -373,6 +420,11 @@ N_ELEMENTS_MAX = 400           # FEM elements (400 takes ~15 s; 40 is converged 
 TRUTH_SCALE = (0.5, 2.0)       # [truth] scales: beyond, the nominal timestep is near its explicit limit
 LINKS_RANGE = (2, 400)      # beam links the truth plant supports (calibration is exact over all of it)
 FE_ELEMENTS_RANGE = (2, 256)   # ANCF elements of the FE plant (0: automatic)
+TABLE_INTERPOLATIONS = ("constant", "linear")   # maneuver.interpolation of kind "table"
+NAME_MAX = 200                 # characters of a scenario name (one line in every message and file)
+# loop.beam_torque_limit below this fraction of the slew's own torque I_C c clips every beam
+# command to (numerically) nothing: refused as a meaningless run rather than flown.
+SATURATION_MIN_FRACTION = 1e-6
 
 
 def _positive(key, v):
@@ -388,8 +440,50 @@ def _positions(key, ps, *, allow_empty=True):
             raise ScenarioError(f"{key} = {list(ps)!r}: every y/L must lie in (0, 1], got {p!r}")
 
 
+def _validate_maneuver_kind(kind: str) -> bool:
+    """Check the form of ``maneuver.kind``; True for a built-in (registered) kind.
+
+    A ``FILE.py:Name`` must name an existing file; a ``module:Name`` or an entry point is only
+    imported when the maneuver is built (:func:`mjslew.maneuvers.from_scenario`).
+    """
+    from mjslew.maneuvers import builtin_kinds, kinds as maneuver_kinds
+    if kind in builtin_kinds():
+        return True
+    if ":" in kind:
+        src, _, name = kind.rpartition(":")
+        if not src or not name.isidentifier():
+            raise ScenarioError(f"maneuver.kind = {kind!r}: expected FILE.py:Name or module:Name")
+        if src.endswith(".py") and not Path(src).is_file():
+            raise ScenarioError(f"maneuver.kind = {kind!r}: no such file {src!r}")
+        return False
+    if kind in maneuver_kinds():
+        return False                                         # an entry point of mjslew.maneuvers
+    raise ScenarioError(f"maneuver.kind = {kind!r}: must be one of {', '.join(maneuver_kinds())}, "
+                        "a FILE.py:Name or a module:Name")
+
+
+def _validate_table(m: "Maneuver") -> None:
+    """``maneuver.kind = "table"``: the file reads (one line naming the row otherwise), c and tf
+    are not given, and angle_deg agrees with what the table integrates to."""
+    from mjslew.maneuvers.table import ANGLE_RTOL, read_table
+    for key in ("c", "tf"):
+        v = getattr(m, key)
+        if v != 0:
+            raise ScenarioError(f"maneuver.{key} = {v!r}: not used by maneuver.kind = 'table' (the table gives "
+                                "Omega0'); leave it out")
+    tab = read_table(m.file, m.interpolation)
+    deg = math.degrees(tab.theta_f)
+    if not abs(m.angle_deg - deg) <= ANGLE_RTOL * abs(deg):
+        raise ScenarioError(f"maneuver.angle_deg = {m.angle_deg!r}: the table {m.file!r} integrates to "
+                            f"{deg:.10g} deg (they must agree to {ANGLE_RTOL:g} relative; leave angle_deg out "
+                            "to take the table's)")
+
+
 def validate(s: Scenario) -> Scenario:
     """Check every value; raise :class:`ScenarioError` naming the first bad key."""
+    if not (s.name.strip() and s.name.isprintable() and len(s.name) <= NAME_MAX):
+        raise ScenarioError(f"name = {s.name[:NAME_MAX + 1]!r}: must be a non-empty single line of at most "
+                            f"{NAME_MAX} printable characters")
     _positive("hub.radius", s.hub.radius) if s.hub.radius != 0 else None
     if s.hub.radius < 0:
         raise ScenarioError(f"hub.radius = {s.hub.radius!r}: must be >= 0")
@@ -406,16 +500,22 @@ def validate(s: Scenario) -> Scenario:
     if not (0 <= s.beam.zeta < 1):
         raise ScenarioError(f"beam.zeta = {s.beam.zeta!r}: must lie in [0, 1)")
     m = s.maneuver
-    from mjslew.maneuvers import kinds as maneuver_kinds
-    if m.kind not in maneuver_kinds():
-        raise ScenarioError(f"maneuver.kind = {m.kind!r}: must be one of {', '.join(maneuver_kinds())}")
+    builtin_kind = _validate_maneuver_kind(m.kind)
+    if m.interpolation not in TABLE_INTERPOLATIONS:
+        raise ScenarioError(f"maneuver.interpolation = {m.interpolation!r}: must be one of "
+                            f"{', '.join(TABLE_INTERPOLATIONS)} (maneuver.kind = 'table')")
+    if m.kind == "table":
+        _validate_table(m)
+    elif m.file and builtin_kind:
+        raise ScenarioError(f"maneuver.file = {m.file!r}: read only by maneuver.kind = 'table' "
+                            f"(maneuver.kind = {m.kind!r}); leave it out")
     if not (0 < abs(m.angle_deg) <= 3600):
         raise ScenarioError(f"maneuver.angle_deg = {m.angle_deg!r}: must be nonzero, |angle| <= 3600")
     if m.c < 0 or not math.isfinite(m.c):
         raise ScenarioError(f"maneuver.c = {m.c!r}: must be finite and > 0 (or 0 to derive it from maneuver.tf)")
     if m.tf < 0 or not math.isfinite(m.tf):
         raise ScenarioError(f"maneuver.tf = {m.tf!r}: must be finite and > 0 (or 0 to derive it from maneuver.c)")
-    if (m.c > 0) == (m.tf > 0):
+    if m.kind != "table" and (m.c > 0) == (m.tf > 0):
         raise ScenarioError(f"maneuver.c = {m.c!r}, maneuver.tf = {m.tf!r}: give exactly one of them (> 0)")
     if not m.shaper_modes or any(not (1 <= k <= s.model.n_modes) for k in m.shaper_modes) \
             or len(set(m.shaper_modes)) != len(m.shaper_modes):
@@ -531,6 +631,18 @@ def _validate_loop(s: "Scenario") -> None:
         raise ScenarioError(f"loop.seed = {lp.seed!r}: must be a non-negative integer")
     if not (0 <= lp.delay_steps <= 10_000):
         raise ScenarioError(f"loop.delay_steps = {lp.delay_steps!r}: must lie in 0..10000 physics steps")
+    run_s = _known_run_length(s)
+    dt = s.mujoco.timestep if s.fe.timestep == 0 else min(s.mujoco.timestep, s.fe.timestep)
+    if lp.delay_steps and s.mujoco.timestep > 0 and run_s is not None and lp.delay_steps * dt >= run_s:
+        raise ScenarioError(f"loop.delay_steps = {lp.delay_steps}: {lp.delay_steps * dt:.4g} s at mujoco.timestep "
+                            f"= {dt:g} s, as long as the whole run ({run_s:.4g} s = t_f + maneuver.post_s): the "
+                            "controller would never see a measurement")
+    if lp.beam_torque_limit > 0 and s.controller is not None:
+        scale = s.inertia_cm * abs(s.maneuver.accel)
+        if lp.beam_torque_limit < SATURATION_MIN_FRACTION * scale:
+            raise ScenarioError(f"loop.beam_torque_limit = {lp.beam_torque_limit!r}: below "
+                                f"{SATURATION_MIN_FRACTION:g} x the slew's torque I_C c = {scale:.4g} N m, it "
+                                "clips every beam command to nothing (0: no limit)")
     if lp.rolloff_order not in (1, 2):
         raise ScenarioError(f"loop.rolloff_order = {lp.rolloff_order!r}: must be 1 or 2")
     if not (0 <= lp.modal_filter_modes <= s.model.n_modes):
@@ -544,6 +656,20 @@ def _validate_loop(s: "Scenario") -> None:
                                                                "noise_velocity", "delay_steps", "rolloff_hz",
                                                                "sample_hz", "beam_torque_limit", "modal_filter_modes")):
         raise ScenarioError("loop: acts between plant and controller; add a [controller] table (closed loop)")
+
+
+def _known_run_length(s: "Scenario"):
+    """t_f + maneuver.post_s [s] when it follows from the scenario alone (bang-bang, smooth,
+    table), else None (shaped, time-optimal and user slews are known only once built)."""
+    m = s.maneuver
+    if m.kind == "bang-bang":
+        return m.duration + m.post_s
+    if m.kind == "smooth":
+        return math.sqrt(2.0) * m.duration + m.post_s       # h = sqrt(2 theta / c), t_f = 2 h
+    if m.kind == "table":
+        from mjslew.maneuvers.table import read_table
+        return read_table(m.file, m.interpolation).tf + m.post_s
+    return None
 
 
 def _validate_demo(d: "RiccatiDemo") -> None:
@@ -578,41 +704,137 @@ def _read_builtin(name: str) -> dict:
     return tomllib.loads(pkg.read_text())
 
 
-def _read_source(source: str) -> dict:
-    """A built-in name, or a path to a TOML file. ``extends = "name"`` merges onto a base."""
-    p = Path(source)
-    if source in builtin_names():
-        data = _read_builtin(source)
-        data.setdefault("name", source)
-    elif p.suffix == ".toml" or p.exists():
+def _parse_toml_file(p: Path, source: str) -> dict:
+    """The TOML table of a scenario file (UTF-8, a leading BOM allowed); one-line errors."""
+    try:
+        text = p.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"scenario = {source!r}: not UTF-8 text (byte 0x{e.object[e.start]:02x} "
+                            f"at offset {e.start}); TOML files must be UTF-8") from None
+    except OSError as e:
+        raise ScenarioError(f"scenario = {source!r}: cannot read ({e.strerror or e})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"scenario = {source!r}: invalid TOML ({e})") from None
+
+
+def code_path(kind: Any, base_dir: Path) -> Any:
+    """``kind`` with the file of a ``FILE.py:Name`` made absolute against ``base_dir``.
+
+    Anything else (a registered kind, ``module:Name``, an absolute path, a non-string) is
+    returned unchanged.  Used for ``controller.kind`` and ``maneuver.kind`` of a scenario file
+    (``base_dir``: the file's directory), of ``--set`` and of a dict (the working directory),
+    and by a sweep file for its own keys.
+    """
+    if not isinstance(kind, str):
+        return kind
+    src, sep, name = kind.rpartition(":")
+    if not sep or not src.endswith(".py"):
+        return kind
+    p = Path(src).expanduser()
+    return kind if p.is_absolute() else f"{(base_dir / p).resolve()}:{name}"
+
+
+def data_path(value: Any, base_dir: Path) -> Any:
+    """A data-file path (``maneuver.file``) made absolute against ``base_dir`` ("" and non-strings unchanged)."""
+    if not isinstance(value, str) or not value:
+        return value
+    p = Path(value).expanduser()
+    return value if p.is_absolute() else str((base_dir / p).resolve())
+
+
+# (table, key, rewrite) of the keys that name a user file, resolved relative to where they are given
+_PATH_KEYS = (("controller", "kind", code_path), ("maneuver", "kind", code_path),
+              ("maneuver", "file", data_path))
+
+
+def _resolve_paths(data: dict, base_dir: Path) -> None:
+    for table, key, fix in _PATH_KEYS:
+        tab = data.get(table)
+        if isinstance(tab, dict) and key in tab:
+            tab[key] = fix(tab[key], base_dir)
+
+
+def _layers(source) -> tuple[dict, dict, str]:
+    """(inherited, own, label) of a scenario source.
+
+    ``inherited`` is what the source builds on (a built-in's whole table; a file's or dict's
+    ``extends`` base, fully merged); ``own`` is what the user wrote in the file or dict itself,
+    with its file paths made absolute; ``label`` names the source in messages.
+    """
+    if isinstance(source, dict):
+        import copy
+        own, base_dir, label = copy.deepcopy(source), Path.cwd(), "the scenario dict"
+    elif not isinstance(source, (str, Path)):
+        raise ScenarioError(f"scenario = {source!r}: must be a built-in name, a TOML path or a dict")
+    elif str(source) in builtin_names():
+        return _read_source(str(source)), {}, str(source)
+    else:
+        source = str(source)
+        p = Path(source)
+        if not (p.suffix == ".toml" or p.exists()):
+            raise ScenarioError(f"scenario = {source!r}: not a built-in ({', '.join(builtin_names())}) "
+                                "and not a TOML file")
         if p.is_dir():
             raise ScenarioError(f"scenario = {source!r}: is a directory, expected a TOML file")
         if not p.is_file():
             raise ScenarioError(f"scenario = {source!r}: no such file")
-        try:
-            data = tomllib.loads(p.read_bytes().decode("utf-8"))
-        except UnicodeDecodeError as e:
-            raise ScenarioError(f"scenario = {source!r}: not UTF-8 text (byte 0x{e.object[e.start]:02x} "
-                                f"at offset {e.start}); TOML files must be UTF-8") from None
-        except OSError as e:
-            raise ScenarioError(f"scenario = {source!r}: cannot read ({e.strerror or e})") from None
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"scenario = {source!r}: invalid TOML ({e})") from None
-        data.setdefault("name", p.stem)
+        own, base_dir, label = _parse_toml_file(p, source), p.resolve().parent, source
+        own.setdefault("name", p.stem)
+    _resolve_paths(own, base_dir)
+    base = own.pop("extends", None)
+    if base is None:
+        return {}, own, label
+    if not isinstance(base, str) or base not in builtin_names():
+        raise ScenarioError(f"extends = {base!r}: must name a built-in scenario ({', '.join(builtin_names())})")
+    return _read_source(base), own, label
+
+
+def _read_source(source: str) -> dict:
+    """A built-in name, or a path to a TOML file. ``extends = "name"`` merges onto a base.
+
+    Returns the merged plain table (what :func:`load` validates, before ``--set``); file paths
+    in it are absolute (:func:`code_path`, :func:`data_path`).
+    """
+    if isinstance(source, str) and source in builtin_names():
+        data = _read_builtin(source)
+        data.setdefault("name", source)
+        base = data.pop("extends", None)
+        if base is None:
+            return data
+        inherited, own = _read_source(base), data
     else:
-        raise ScenarioError(f"scenario = {source!r}: not a built-in ({', '.join(builtin_names())}) "
-                            "and not a TOML file")
-    base = data.pop("extends", None)
-    if base is not None:
-        if not isinstance(base, str) or base not in builtin_names():
-            raise ScenarioError(f"extends = {base!r}: must name a built-in scenario ({', '.join(builtin_names())})")
-        merged = _read_source(base)
-        _deep_merge(merged, data)
-        data = merged
+        inherited, own, _ = _layers(source)
+    return _combine(inherited, own)
+
+
+def _combine(inherited: dict, own: dict) -> dict:
+    """``own`` merged onto ``inherited``: an own c or tf replaces the inherited other; for
+    ``maneuver.kind = "table"`` the inherited c, tf and angle_deg are dropped and angle_deg is
+    the table's unless the user gave it."""
+    import copy
+    data = copy.deepcopy(inherited)
+    _deep_merge(data, copy.deepcopy(own))
+    m, own_m = data.get("maneuver"), own.get("maneuver")
+    own_m = own_m if isinstance(own_m, dict) else {}
+    if isinstance(m, dict) and m.get("kind") == "table":
+        for k in ("c", "tf", "angle_deg"):
+            if k not in own_m:
+                m.pop(k, None)
+        if "angle_deg" not in m:
+            from mjslew.maneuvers.table import read_table
+            try:
+                m["angle_deg"] = math.degrees(read_table(m.get("file", ""), m.get("interpolation", "constant"))
+                                              .theta_f)
+            except (ScenarioError, TypeError):
+                pass                                     # validate() reports the table's problem
     return data
 
 
 def _deep_merge(dst: dict, src: dict) -> None:
+    """Merge ``src`` into ``dst`` (tables recursively).  c and tf are alternatives: a c (tf)
+    merged into a table drops that table's tf (c) - the rule of an inherited value replaced."""
     for k, v in src.items():
         if isinstance(v, dict) and isinstance(dst.get(k), dict):
             _deep_merge(dst[k], v)
@@ -624,7 +846,8 @@ def _deep_merge(dst: dict, src: dict) -> None:
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
-    """``"beam.EI=300"`` -> (["beam", "EI"], 300.0). Values are TOML literals; a bare word is a string."""
+    """``"beam.EI=300"`` -> (["beam", "EI"], 300.0). Values are TOML literals; a bare word (letters,
+    digits and ``_-./:~``, e.g. ``zvd`` or ``my_slew.py:Slew``) is a string."""
     if "=" not in text:
         raise ScenarioError(f"--set {text!r}: expected dotted.key=value")
     key, raw = text.split("=", 1)
@@ -634,18 +857,93 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        if raw and all(ch.isalnum() or ch in "_-" for ch in raw):
+        if raw and all(ch.isalnum() or ch in "_-./:~" for ch in raw):
             value = raw
         else:
             raise ScenarioError(f"--set {key}={raw}: value is not a TOML literal") from None
     return key.split("."), value
 
 
-def load(source: str | dict, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Load a built-in scenario name, a TOML path or a dict, apply ``--set`` overrides, validate."""
-    data = dict(source) if isinstance(source, dict) else _read_source(source)
+def _set_path(own: dict, inherited: dict, path: list, value, what: str) -> None:
+    """Set ``path`` = ``value`` in ``own`` (creating tables), refusing to go through a value."""
+    cur, inh = own, inherited
+    for part in path[:-1]:
+        inh = inh.get(part) if isinstance(inh, dict) else None
+        if part not in cur and inh is not None and not isinstance(inh, dict):
+            raise ScenarioError(f"{what} {'.'.join(path)}: {part!r} is not a table")
+        nxt = cur.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            raise ScenarioError(f"{what} {'.'.join(path)}: {part!r} is not a table")
+        cur = nxt
+    cur[path[-1]] = value
+
+
+def _check_alternatives(own: dict, where: dict) -> None:
+    """Both maneuver.c and maneuver.tf given (> 0) by the user: the "give exactly one" error."""
+    m = own.get("maneuver")
+    if not isinstance(m, dict):
+        return
+    c, tf = m.get("c"), m.get("tf")
+    def given(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and v != 0
+    if given(c) and given(tf):
+        raise ScenarioError(f"maneuver.c = {c!r} ({where['c']}), maneuver.tf = {tf!r} ({where['tf']}): give "
+                            "exactly one of them (> 0); the other is derived (set it to 0 to switch)")
+
+
+def load(source: str | dict, overrides: list[str] | tuple[str, ...] = (), *,
+         replace: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load a built-in scenario name, a TOML path or a dict, apply ``--set`` overrides, validate.
+
+    Parameters
+    ----------
+    source : str or dict
+        A built-in name (:func:`builtin_names`), a path to a TOML file, or a dict of the same
+        tables.  A file or dict may ``extends = "<built-in>"``: its tables are merged onto the
+        built-in's.  Relative paths in a file (``controller.kind`` / ``maneuver.kind`` of the form
+        ``FILE.py:Name``, ``maneuver.file``) are resolved against the file's directory; in a dict
+        and in ``overrides``, against the working directory.
+    overrides : list of str
+        ``dotted.key=value`` (TOML literal values, :func:`parse_override`): the user's own layer,
+        together with the file or dict.
+    replace : list of str
+        Like ``overrides``, but applied last as a replacement of whatever came before (a tool that
+        varies one key, e.g. ``maneuver.c``, over a user's scenario): ``maneuver.c`` given here
+        drops a ``maneuver.tf`` of the user's, and vice versa.
+
+    Layers and the ``c`` / ``tf`` rule: the built-in (or the ``extends`` base) is inherited; the
+    file or dict and ``--set`` are the user's.  A ``c`` (``tf``) of the user's replaces an inherited
+    ``tf`` (``c``); ``c`` and ``tf`` both > 0 in the user's layers (both in the file, or one in the
+    file and one by ``--set``) is refused with one line naming where each came from.
+
+    Returns
+    -------
+    Scenario
+        Validated (:func:`validate`).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the key, the value and what is allowed.
+    """
+    inherited, own, label = _layers(source)
+    where = {"c": label, "tf": label}
+    cwd = Path.cwd()
     for text in overrides:
         path, value = parse_override(text)
+        for table, key, fix in _PATH_KEYS:
+            if path == [table, key]:
+                value = fix(value, cwd)
+        _set_path(own, inherited, path, value, "--set")
+        if path[0] == "maneuver" and len(path) == 2 and path[1] in where:
+            where[path[1]] = "--set"
+    _check_alternatives(own, where)
+    data = _combine(inherited, own)
+    for text in replace:
+        path, value = parse_override(text)
+        for table, key, fix in _PATH_KEYS:
+            if path == [table, key]:
+                value = fix(value, cwd)
         cur = data
         for part in path[:-1]:
             nxt = cur.setdefault(part, {})
