@@ -1,4 +1,5 @@
 """Vehicle (hub + appendages) model against closed forms, beam.py's solvers and a second method."""
+import dataclasses
 import math
 
 import numpy as np
@@ -266,3 +267,191 @@ def test_modes_orthonormal_momentum_free_and_rigid_modes_exact():
     assert (M[0, 0], M[1, 1]) == pytest.approx((mp.M, mp.M), rel=1e-13)
     frac = ms.strain_energy_fractions()
     assert np.allclose(frac.sum(axis=0), 1.0) and np.all(frac >= 0)
+
+
+# ---------------------------------------------------------------- item 3: quasimodal model
+YS = [0.25, 0.5, 0.75, 1.0]
+
+
+def _asymmetric():
+    """Two unequal stepped appendages at 0 and 120 deg with tip bodies: C off both hub axes."""
+    return V.Vehicle.from_dict(
+        {"radius": 0.5, "mass": 40.0, "inertia": 4.0},
+        [{"name": "px", "angle_deg": 0.0, "zeta": 0.02, "tip_mass": 0.6, "tip_inertia": 0.01,
+          "segments": [{"length": 1.0, "rho": 1.2, "EI": 150.0}, {"length": 1.5, "rho": 0.8, "EI": 90.0}]},
+         {"name": "q2", "angle_deg": 120.0, "radius": 0.45, "zeta": 0.005, "length": 1.6, "rho": 1.0,
+          "EI": 120.0, "tip_mass": 0.3}])
+
+
+def test_quasimodal_reproduces_the_paper_matrices(paper):
+    from mjslew.model import quasimodal as Q
+    hb, v = _hubbeam(paper), _paper_vehicle(paper)
+    L = hb.L
+    ms0 = beam.modes(hb, 7, 40)
+    q0 = Q.build(ms0, zeta=paper.beam.zeta, act_s=[y * L for y in YS], sen_s=[y * L for y in YS])
+    dev = [(0, y * L) for y in YS]
+    vm = V.modes(v, 7, 40)
+    fields = ["Lambda", "D_bar", "G_bar", "K_bar", "Psi_bar", "E_bar", "C_bar", "E_e_star", "C_e_star",
+              "tip_w", "tip_slope", "e1", "e2"]
+    # (a) the formulas alone, on beam.py's own modes: round-off (measured <= 6e-16 of the largest entry)
+    same = V.build(V.VehicleModes(vm.fe, ms0.omega, ms0.Phi, ms0.Phi_rigid, vm.mass), act=dev, sen=dev)
+    # (b) the whole path on our eigen-solution: beam.py's mode 1 carries 1.6e-9 (see above);
+    #     measured <= 7e-11 of the largest entry
+    own = V.build(vm, act=dev, sen=dev)
+    for qm, tol in ((same, 1e-14), (own, 1e-9)):
+        for f in fields:
+            a, b = np.asarray(getattr(qm, f)), np.asarray(getattr(q0, f))
+            assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b)), f
+    assert np.array_equal(own.zeta, np.full(7, paper.beam.zeta))
+    # the truncated model is the first N modes
+    t = own.truncate(3)
+    assert t.N == 3 and np.allclose(t.K22, own.K22[:3, :3], rtol=0, atol=1e-12)
+
+
+def test_quasimodal_structure_for_an_asymmetric_vehicle():
+    v = _asymmetric()
+    mp = V.mass_properties(v)
+    assert abs(mp.c[0]) > 0.05 and abs(mp.c[1]) > 0.05      # mass centre off both hub axes
+    qm = V.quasimodal(v, 7, 24, ((0, 1.25), (1, 1.6)), ((0, 2.5), (1, 0.8)))
+    # eq. (2a): the translational block [[0, -1], [1, 0]]; no translation-elastic coupling
+    # (elastic modes carry no linear momentum)
+    G = qm.G_bar
+    assert np.allclose(G[:2, :2], [[0, -1], [1, 0]], atol=1e-12)
+    assert np.max(np.abs(G[:2, 2:])) < 1e-12 and np.max(np.abs(G[2:, :2])) < 1e-12
+    # Non-collinear appendages: elastic modes move the hub in x and y, and the Coriolis
+    # coupling int eps1_i . J eps1_j dm reduces (zero momentum: int u_n n_a dm = -M t) to
+    # G_ij = M (X_i Y_j - Y_i X_j), t = (X, Y) the hub translation in each mode.  Not zero here.
+    X, Y = qm.modes.Phi[0], qm.modes.Phi[1]
+    closed = mp.M * (np.outer(X, Y) - np.outer(Y, X))
+    assert np.allclose(qm.G_ee, closed, rtol=1e-10, atol=1e-13)
+    assert np.max(np.abs(closed)) > 1e-3
+    # collinear appendages (0 and 180 deg): the hub's x motion is rigid, so G_ee = 0 (the paper's case)
+    sym = V.quasimodal(_symmetric(), 6, 16)
+    assert np.max(np.abs(sym.G_ee)) < 1e-12 and sym.collinear and not qm.collinear
+    # K_bar = diag(1, 1, 0) + K_22, no rigid-elastic coupling
+    K = qm.K_bar
+    assert np.allclose(K[:3, :3], np.diag([1, 1, 0]), atol=1e-10)
+    assert np.max(np.abs(K[:3, 3:])) < 1e-9 and np.allclose(K, K.T, atol=1e-12)
+    # orthogonality to the rigid rotation about C: Psi_bar_e = -I_C psi, Psi_bar_rigid = 0
+    assert np.allclose(qm.Psi_e, -mp.I_C * qm.E3, rtol=1e-9, atol=1e-12)
+    assert np.allclose(qm.Psi_bar[:3], 0.0, atol=1e-9)
+    # rigid rows of E_bar: unit force at C moves the mass centre by 1/M; unit torque by 1/I_C
+    assert np.allclose(qm.E_bar[:3, :3], np.diag([qm.e1, qm.e1, qm.e2]), atol=1e-12)
+    assert np.allclose(qm.E_e_star[:, 1], qm.modes.slope(1, [1.6])[0], atol=1e-13)
+
+
+NGRID = 1501
+
+
+def test_centrifugal_stiffness_is_the_second_variation_of_exact_kinematics():
+    # q^T (M - K_c) q is the second-order part of int |rho|^2 dm (the centrifugal potential
+    # 1/2 Omega^2 int |rho|^2).  Truth: the exact positions of the inextensible appendages,
+    # rho = (X, Y) - c + R(theta) [(r + int cos w') e_a + (int sin w') n_a], and the rigid hub
+    # and tip bodies, integrated on a fine grid; second central difference in the amplitude.
+    v = _asymmetric()
+    ms = V.modes(v, 3, 12)
+    fe, mp = ms.fe, ms.mass
+    G, Kc, _ = V.centrifugal_matrices(ms)
+    rng = np.random.default_rng(7)
+    q = rng.standard_normal(fe.n) * 0.05
+    grids = []                                    # per appendage: stations, rho, w'(s) of q
+    for a, app in enumerate(v.appendages):        # a grid per segment: rho is smooth on each
+        s = np.concatenate([np.linspace(b0, b1, NGRID) for b0, b1 in zip(app.breaks[:-1], app.breaks[1:])])
+        rho = np.concatenate([np.full(NGRID, g.rho) for g in app.segments])
+        grids.append((s, rho, fe.shape_rows(a, s, 1) @ q))
+    def F(eps):
+        X, Y, th = eps * q[:3]
+        R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+        t = np.array([X, Y]) - mp.c
+        tot = v.hub.inertia + v.hub.mass * t @ t
+        for app, (s, rho, dw) in zip(v.appendages, grids):
+            phi = eps * dw
+            h = np.diff(s)
+            ax = app.radius + np.concatenate([[0], np.cumsum(0.5 * h * (np.cos(phi[1:]) + np.cos(phi[:-1])))])
+            tr = np.concatenate([[0], np.cumsum(0.5 * h * (np.sin(phi[1:]) + np.sin(phi[:-1])))])
+            pos = t[None, :] + (np.outer(ax, app.direction) + np.outer(tr, app.normal)) @ R.T
+            f = np.sum(pos**2, axis=1)
+            # rho is constant between breaks; a zero-length step at each break carries no weight
+            tot += np.sum(0.5 * h * (rho[1:] * f[1:] + rho[:-1] * f[:-1]) * (h > 0))
+            tot += app.tip_mass * pos[-1] @ pos[-1] + app.tip_inertia
+        return tot
+    e = 1e-2
+    d2 = [(F(k * e) - 2 * F(0.0) + F(-k * e)) / (k * e) ** 2 for k in (1, 2)]
+    second = (4 * d2[0] - d2[1]) / 3                     # Richardson: O(e^4)
+    ours = q @ (fe.M - Kc) @ q * 2
+    # trapezoid error (1500 intervals per segment) ~1e-7 relative; a factor-2 or sign slip
+    # in any tension, tip or cross term is >= 1e-3 of this sum
+    assert second == pytest.approx(ours, rel=2e-6)
+    # and the pieces matter: without the tip loads in the tension the sum moves by > 1e-4
+    ms0 = V.modes(V.Vehicle(v.hub, tuple(dataclasses.replace(a, tip_mass=0.0) for a in v.appendages)), 3, 12)
+    assert abs(q @ (fe.M - V.centrifugal_matrices(ms0)[1]) @ q * 2 - ours) > 1e-4 * abs(ours)
+    assert np.allclose(G, -G.T)
+
+
+def test_southwell_coefficient_with_a_tip_mass():
+    # Immovable hub of zero radius (C at the root), cantilever with tip mass m_t: in the
+    # rotating frame omega^2 = omega_0^2 + (K_s - 1) Omega^2 to first order, with
+    # K_s = int T w'^2 / (int rho w^2 + m_t w(L)^2), T = rho (L^2 - s^2) / 2 + m_t L, from the
+    # closed-form mode shape w = ch - cos - sg (sh - sin), sg = (ch + cos) / (sh + sin) at the
+    # root of the tip-mass frequency equation (independent of the FE model).
+    from scipy.integrate import quad
+    L, rho, EI, mt = 1.0, 1.0, 1.0, 0.5
+    mu = mt / (rho * L)
+    b = _roots(lambda x: 1 + math.cos(x) * math.cosh(x) + mu * x * (math.cos(x) * math.sinh(x)
+                                                                   - math.sin(x) * math.cosh(x)), 1)[0]
+    sg = (math.cosh(b) + math.cos(b)) / (math.sinh(b) + math.sin(b))
+    w = lambda x: math.cosh(b * x) - math.cos(b * x) - sg * (math.sinh(b * x) - math.sin(b * x))
+    dw = lambda x: b * (math.sinh(b * x) + math.sin(b * x) - sg * (math.cosh(b * x) - math.cos(b * x)))
+    K_s = (quad(lambda x: (0.5 * rho * (1 - x * x) + mt) * dw(x) ** 2, 0, 1, epsabs=1e-14)[0]
+           / (quad(lambda x: rho * w(x) ** 2, 0, 1, epsabs=1e-14)[0] + mt * w(1.0) ** 2))
+    v = _clamped({"tip_mass": mt}, [V.Segment(L, rho, EI)])
+    qm = V.build(V.modes(v, 3, 40))
+    # 40 Hermite elements: FE error ~1e-9; hub mobility 1e-12
+    assert -qm.K22[0, 0] == pytest.approx(K_s - 1.0, rel=1e-6)
+    # the tension carries the tip's load m_t X0(L) at the tip and the whole appendage's at the root
+    assert V.tension(v, 0, [0.0, 1.0]) == pytest.approx([0.5 * rho * L**2 + mt * L, mt * L], rel=1e-9)
+
+
+def test_modal_damping_is_strain_energy_weighted():
+    v = _asymmetric()
+    ms = V.modes(v, 7, 16)
+    z = V.modal_zeta(ms)
+    f = ms.strain_energy_fractions()
+    assert np.allclose(z, 0.02 * f[0] + 0.005 * f[1], rtol=1e-14)
+    assert np.all((z >= 0.005 - 1e-15) & (z <= 0.02 + 1e-15))
+    qm = V.build(ms)
+    assert np.allclose(np.diag(qm.D_e), 2 * z * ms.omega, rtol=1e-14)
+    # equal zetas: every mode gets exactly that zeta
+    sym = V.modal_zeta(V.modes(_symmetric(), 6, 16))
+    assert np.allclose(sym, 0.01, rtol=1e-13)
+
+
+def test_device_addresses():
+    v = _asymmetric()
+    assert V.device(v, "sensors.positions", "q2:0.5") == (1, 0.8)
+    assert V.device(v, "sensors.positions", 0.4) == (0, 1.0)
+    for bad, msg in [("zz:0.5", r"no appendage 'zz' \(have: px, q2\)"), ("px:0", r"y/L must lie in \(0, 1\]"),
+                     ("px:x", r"must be a number"), ("px", r"must be 'NAME:y'"), (True, r"must be 'NAME:y'"),
+                     (1.5, r"y/L must lie")]:
+        with pytest.raises(ScenarioError, match=r"^actuators\.positions = .*" + msg):
+            V.device(v, "actuators.positions", bad)
+
+
+def test_residual_modes_complete_the_static_compliance():
+    # Every FE elastic mode's static response, sum_k tip_w_k E3_k / omega_k^2, is the tip
+    # deflection of the free vehicle under a unit hub torque with the rigid acceleration
+    # relieved: K_ww w = f - M_w a_rigid.  Solve that directly as the truth.
+    v = _asymmetric()
+    qm = V.quasimodal(v, 5, 8, (), ())
+    res = qm.residual()
+    assert res.K == qm.modes.fe.n - 3 - 5 and res.omega[0] > qm.omega[-1]
+    total = (np.sum(qm.tip_w * qm.E3 / qm.omega**2) + np.sum(res.tip_w * res.E3 / res.omega**2))
+    fe = qm.modes.fe
+    R = np.hstack([qm.modes.Phi_rigid])
+    f = np.zeros(fe.n); f[2] = 1.0
+    relieved = f - fe.M @ R @ (R.T @ f)                    # inertia relief: subtract rigid acceleration
+    x = np.zeros(fe.n)
+    x[3:] = np.linalg.solve(fe.K[3:, 3:], relieved[3:])
+    x -= R @ (R.T @ fe.M @ x)                             # the elastic part (M-orthogonal to rigid)
+    tip = fe.shape_rows(0, [v.appendages[0].length])[0] @ x
+    assert total == pytest.approx(tip, rel=1e-9)

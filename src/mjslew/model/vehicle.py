@@ -21,6 +21,7 @@ is the vehicle ``Vehicle.from_beam(...)``, whose matrices equal :mod:`mjslew.mod
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -30,7 +31,8 @@ from mjslew.errors import ScenarioError
 
 __all__ = ["Segment", "Appendage", "HubBody", "Vehicle", "MassProperties", "mass_properties",
            "NAME_CHARS", "validate", "VehicleFE", "VehicleModes", "assemble", "modes", "rigid_modes",
-           "segment_dynamic_stiffness", "dynamic_stiffness", "count_below", "exact_frequencies"]
+           "segment_dynamic_stiffness", "dynamic_stiffness", "count_below", "exact_frequencies",
+           "tension", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device"]
 
 # appendage names address devices ("px:0.25") and --set keys (appendages.px.tip_mass)
 NAME_CHARS = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-"
@@ -380,6 +382,7 @@ class VehicleFE:
     el_seg: tuple            # per appendage: (n_el_a,) segment index of each element
     M: np.ndarray            # (n, n) consistent mass matrix
     K: np.ndarray            # (n, n) bending stiffness (zero on the hub dofs)
+    n_el_arg: int = 40       # elements per appendage asked of assemble()
 
     @property
     def n(self) -> int:
@@ -489,7 +492,7 @@ def assemble(v: Vehicle, n_el: int = 40) -> VehicleFE:
     n = o
     M = np.zeros((n, n))
     K = np.zeros((n, n))
-    fe = VehicleFE(v, tuple(nodes), tuple(offs), tuple(segs), M, K)
+    fe = VehicleFE(v, tuple(nodes), tuple(offs), tuple(segs), M, K, int(n_el))
     M[IX, IX] += v.hub.mass
     M[IY, IY] += v.hub.mass
     M[ITH, ITH] += v.hub.inertia
@@ -810,3 +813,335 @@ def exact_frequencies(v: Vehicle, n_modes: int = 7, *, rtol: float = 1e-14) -> n
                 a = m
         out.append(0.5 * (a + b))
     return np.array(out)
+
+
+# --------------------------------------------------------------------------------------
+# Quasimodal model of a vehicle: eqs. (1)-(4) of the paper, derivation in docs/vehicle.md
+# --------------------------------------------------------------------------------------
+
+def _X0(v: Vehicle, mp: MassProperties, a: int, s):
+    """X0_a(s) = (r_a + s) - c.e_a: distance along e_a of station s from the mass centre [m]."""
+    app = v.appendages[a]
+    return app.radius + np.asarray(s, dtype=float) - float(mp.c @ app.direction)
+
+
+def tension(v: Vehicle, a: int, s, mp: MassProperties | None = None):
+    """Centrifugal tension per unit Omega^2 of appendage a spinning about the mass centre C.
+
+    T_a(s) = int_s^L rho X0_a ds' + m_t X0_a(L_a)  [N s^2 = kg m]: the beam outboard of s
+    and the tip body, each pulled outward by its distance from C (negative: compression,
+    where the appendage root lies on the far side of C).
+
+    Parameters
+    ----------
+    v : Vehicle; a : appendage index; s : arc lengths [m]; mp : its mass properties (computed if None).
+
+    Returns
+    -------
+    ndarray like s [kg m].
+    """
+    mp = mass_properties(v) if mp is None else mp
+    app = v.appendages[a]
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    b = app.breaks
+    x0 = app.radius - float(mp.c @ app.direction)
+    out = np.full(s.shape, app.tip_mass * (x0 + app.length))
+    for j, g in enumerate(app.segments):
+        lo = np.clip(s, b[j], b[j + 1])          # the part of segment j outboard of s
+        out += g.rho * ((x0 * (b[j + 1] - lo)) + 0.5 * (b[j + 1] ** 2 - lo**2))
+    return out
+
+
+def centrifugal_matrices(ms: VehicleModes):
+    """FE-coordinate matrices G, K_c and the inertial load Psi_in of eq. (Q2) for a vehicle.
+
+    G = int (P_y P_x^T - P_x P_y^T) dm (skew; a rigid tip body adds nothing),
+    q^T K_c q = -2 int rho0 . eps2 dm
+              = (I_C - sum J_t) theta^2 + sum_a [2 theta int X0_a w_a dm + int T_a w_a'^2 ds
+                + J_t (theta + w_a'(L))^2],
+    Psi_in . q = int eps1 . J rho0 dm (tip bodies: + J_t (theta + w_a'(L))).
+
+    Parameters
+    ----------
+    ms : VehicleModes
+
+    Returns
+    -------
+    G : (n, n); Kc : (n, n); Psi_in : (n,)
+    """
+    fe, v, mp = ms.fe, ms.fe.vehicle, ms.mass
+    n = fe.n
+    c = mp.c
+    G = np.zeros((n, n))
+    Kc = np.zeros((n, n))
+    Psi = np.zeros(n)
+    eth = np.zeros(n)
+    eth[ITH] = 1.0
+    # hub: int p dm = 0 about its own centre
+    G[IY, IX] += v.hub.mass
+    G[IX, IY] -= v.hub.mass
+    Psi[IX] += v.hub.mass * c[1]
+    Psi[IY] -= v.hub.mass * c[0]
+    Psi[ITH] += v.hub.inertia
+    Kc[ITH, ITH] += mp.I_C - sum(a.tip_inertia for a in v.appendages)
+    for ia, app in enumerate(v.appendages):
+        s, wq, rho, _ = fe.quad_points(ia)
+        L = app.length
+        # stations: the Gauss points with dm = rho w, and the tip point with dm = m_t
+        ss = np.concatenate([s, [L]])
+        dm = np.concatenate([rho * wq, [app.tip_mass]])
+        Px, Py = fe.point_rows(ia, ss)
+        G += (Py.T * dm) @ Px - (Px.T * dm) @ Py
+        p0 = (app.radius + ss)[:, None] * app.direction[None, :] - c[None, :]      # rho0 (k, 2)
+        Jr = np.column_stack([-p0[:, 1], p0[:, 0]])                                  # J rho0
+        Psi += Px.T @ (dm * Jr[:, 0]) + Py.T @ (dm * Jr[:, 1])
+        W = fe.shape_rows(ia, ss)                                                    # w_a rows
+        x0 = _X0(v, mp, ia, ss)
+        cross = W.T @ (dm * x0)
+        Kc += np.outer(eth, cross) + np.outer(cross, eth)
+        dW = fe.shape_rows(ia, s, 1)
+        Kc += (dW.T * (tension(v, ia, s, mp) * wq)) @ dW
+        r = fe.angle_rows(ia, [L])[0]
+        Kc += app.tip_inertia * np.outer(r, r)
+        Psi += app.tip_inertia * r
+    return G, Kc, Psi
+
+
+def _collinear(v: Vehicle) -> bool:
+    e0 = v.appendages[0].direction
+    return all(abs(e0[0] * a.direction[1] - e0[1] * a.direction[0]) < 1e-12 for a in v.appendages)
+
+
+def modal_zeta(ms: VehicleModes) -> np.ndarray:
+    """(N,) damping factor of each elastic mode: sum_a zeta_a x (strain-energy share of a).
+
+    One appendage, or all with the same zeta: every mode gets that zeta exactly.
+    """
+    z = np.array([a.zeta for a in ms.fe.vehicle.appendages])
+    return z @ ms.strain_energy_fractions()
+
+
+def _quasimodal_cls():
+    from mjslew.model.quasimodal import Quasimodal
+
+    @dataclass(frozen=True)
+    class VehicleQuasimodal(Quasimodal):
+        """:class:`mjslew.model.quasimodal.Quasimodal` of a vehicle (same fields and methods).
+
+        ``modes`` is a :class:`VehicleModes`; ``zeta`` is (N,), one factor per mode
+        (:func:`modal_zeta`); devices sit at ``act_s`` / ``sen_s`` [m] on the appendages
+        ``act_app`` / ``sen_app`` (indices); ``tip_w``/``tip_slope`` are the first
+        appendage's, ``tips_w``/``tips_slope`` (n_app, N) every appendage's.
+        """
+        act_app: np.ndarray = None       # (p,) appendage index of each actuator
+        sen_app: np.ndarray = None       # (m/2,) appendage index of each sensor pair
+        tips_w: np.ndarray = None        # (n_app, N) tip deflection w_a(L_a) per unit v_j
+        tips_slope: np.ndarray = None    # (n_app, N) tip slope w_a'(L_a)
+        n_el: int = 40                   # elements per appendage of the FE model
+
+        @property
+        def G_ee(self) -> np.ndarray:
+            """(N, N) elastic block of G_bar, eq. (2a): M (X_i Y_j - Y_i X_j) (docs/vehicle.md).
+
+            Zero when every appendage lies on one line through the hub centre (the paper's
+            case, where eq. (5a) holds as printed); otherwise the elastic modes couple through
+            the Coriolis term 2 Omega0 G_ee v' and the Omega0' G_ee v term (:meth:`A_full`).
+            """
+            return self.G_bar[3:, 3:]
+
+        @property
+        def collinear(self) -> bool:
+            """Every appendage on one line through the hub centre (angles equal mod 180 deg)."""
+            return _collinear(self.modes.fe.vehicle)
+
+        def A_full(self, Omega0, dOmega0=0.0) -> np.ndarray:
+            """Eq. (5a) with the Coriolis terms kept:
+            [[0, I], [-Lambda_e - Omega0' G_ee + Omega0^2 K_22, -D_e - 2 Omega0 G_ee]] (2N x 2N).
+            Equals :meth:`A` when G_ee = 0 (collinear appendages)."""
+            A = self.A(Omega0)
+            N = self.N
+            A[N:, :N] -= dOmega0 * self.G_ee
+            A[N:, N:] -= 2.0 * Omega0 * self.G_ee
+            return A
+
+        def truncate(self, N: int):
+            """The same vehicle and devices with only the first N elastic modes."""
+            return build(self.modes.truncate(N), act=tuple(zip(self.act_app, self.act_s)),
+                         sen=tuple(zip(self.sen_app, self.sen_s)))
+
+        def residual(self, n_modes: int | None = None):
+            """The truncated modes above N (see :func:`mjslew.model.quasimodal.residual`)."""
+            return residual(self, n_modes)
+
+    return VehicleQuasimodal
+
+
+_VQ = None
+
+
+def _VQcls():
+    global _VQ
+    if _VQ is None:
+        _VQ = _quasimodal_cls()
+    return _VQ
+
+
+def build(ms: VehicleModes, *, act=(), sen=()):
+    """Assemble eqs. (1)-(4) for a vehicle from its free-free modes and device stations.
+
+    Parameters
+    ----------
+    ms : VehicleModes
+    act, sen : sequences of (appendage index, arc length s [m]) for the torque actuators
+        T_i and the angle/rate sensor pairs.
+
+    Returns
+    -------
+    VehicleQuasimodal
+        Lambda, D_bar (2 zeta_j omega_j, zeta_j from :func:`modal_zeta`), G_bar, K_bar,
+        Psi_bar, E_bar, C_bar and the derived blocks, as for the one-beam model.
+    """
+    fe, v, mp = ms.fe, ms.fe.vehicle, ms.mass
+    act = [(int(a), float(s)) for a, s in act]
+    sen = [(int(a), float(s)) for a, s in sen]
+    n = fe.n
+    Phi = np.hstack([ms.Phi_rigid, ms.Phi])           # (n, 3+N)
+    G, Kc, Psi_in = centrifugal_matrices(ms)
+    e_th = np.zeros(n)
+    e_th[ITH] = 1.0
+    zeta = modal_zeta(ms)
+    Lambda = np.diag(np.concatenate([np.zeros(3), ms.omega**2]))              # eq. (1a)
+    D_bar = np.diag(np.concatenate([np.zeros(3), 2.0 * zeta * ms.omega]))     # eq. (1a)
+    G_bar = Phi.T @ G @ Phi                                                   # eq. (2a)
+    K_bar = Phi.T @ (fe.M - Kc) @ Phi                                         # eq. (2a)
+    Psi_bar = Phi.T @ Psi_in - mp.I_C * (Phi.T @ e_th)                        # eq. (1a)
+    # eq. (2b): T1, T2 forces along the hub axes at the mass-centre point c (hub-fixed),
+    # which moves by (X, Y) + theta J c; T3 a hub torque; T_i pure torques on sections
+    fx = np.zeros(n); fx[IX] = 1.0; fx[ITH] = -mp.c[1]
+    fy = np.zeros(n); fy[IY] = 1.0; fy[ITH] = mp.c[0]
+    act_rows = [fe.angle_rows(a, [s])[0] for a, s in act]
+    sen_rows = [fe.angle_rows(a, [s])[0] for a, s in sen]
+    E_bar = Phi.T @ np.column_stack([fx, fy, e_th] + act_rows)
+    C_bar = np.vstack([fx, fy, e_th] + sen_rows) @ Phi
+    E2, E3 = E_bar[3:, 1], E_bar[3:, 2]
+    E_e, C_e = E_bar[3:, 3:], C_bar[3:, 3:]
+    tips_w = np.array([ms.w(a, [app.length])[0] for a, app in enumerate(v.appendages)])
+    tips_slope = np.array([ms.slope(a, [app.length])[0] for a, app in enumerate(v.appendages)])
+    return _VQcls()(
+        modes=ms, zeta=zeta, act_s=np.array([s for _, s in act]), sen_s=np.array([s for _, s in sen]),
+        e1=1.0 / np.sqrt(mp.M), e2=1.0 / np.sqrt(mp.I_C),
+        Lambda=Lambda, D_bar=D_bar, G_bar=G_bar, K_bar=K_bar, Psi_bar=Psi_bar,
+        E_bar=E_bar, C_bar=C_bar, E2=E2, E3=E3, E_e=E_e, C_e=C_e,
+        E_e_star=E_e - np.outer(E3, np.ones(len(act))),      # eq. (4)
+        C_e_star=C_e - np.outer(np.ones(len(sen)), E3),      # eq. (4)
+        tip_w=tips_w[0], tip_slope=tips_slope[0],
+        act_app=np.array([a for a, _ in act], dtype=int), sen_app=np.array([a for a, _ in sen], dtype=int),
+        tips_w=tips_w, tips_slope=tips_slope, n_el=_n_el_of(fe))
+
+
+def _n_el_of(fe: VehicleFE) -> int:
+    """The n_el that :func:`assemble` was called with (stored on the FE model)."""
+    return fe.n_el_arg
+
+
+def _freeze(obj):
+    import dataclasses
+    for f in dataclasses.fields(obj):
+        val = getattr(obj, f.name)
+        if isinstance(val, np.ndarray):
+            val.setflags(write=False)
+    return obj
+
+
+@functools.lru_cache(maxsize=32)
+def quasimodal(v: Vehicle, n_modes: int = 7, n_el: int = 40, act: tuple = (), sen: tuple = ()):
+    """Quasimodal model of a vehicle, cached by its inputs (arrays read-only, shared).
+
+    Parameters
+    ----------
+    v : Vehicle
+    n_modes : number of elastic modes N.
+    n_el : elements per appendage of the FE model.
+    act, sen : tuples of (appendage index, s [m]) (see :func:`device`).
+
+    Returns
+    -------
+    VehicleQuasimodal
+    """
+    qm = build(_modes_cached(v, int(n_modes), int(n_el)), act=act, sen=sen)
+    return _freeze(qm)
+
+
+@functools.lru_cache(maxsize=8)
+def _modes_cached(v: Vehicle, n_modes: int, n_el: int) -> VehicleModes:
+    ms = modes(v, n_modes, n_el)
+    for a in (ms.omega, ms.Phi, ms.Phi_rigid, ms.fe.M, ms.fe.K):
+        a.setflags(write=False)
+    return ms
+
+
+def residual(qm, n_modes: int | None = None):
+    """The elastic modes N+1..N+K that a vehicle's quasimodal model truncates (same devices).
+
+    As :func:`mjslew.model.quasimodal.residual`: K defaults to all the FE model has.
+
+    Returns
+    -------
+    mjslew.model.quasimodal.Residual
+    """
+    from mjslew.model.quasimodal import Residual
+    fe = qm.modes.fe
+    n_all = fe.n - 3
+    K = n_all - qm.N if n_modes is None else int(n_modes)
+    if not (1 <= K <= n_all - qm.N):
+        raise ValueError(f"residual n_modes = {n_modes!r}: must lie in 1..{n_all - qm.N}")
+    full = build(modes(fe.vehicle, n_all, _n_el_of(fe)), act=tuple(zip(qm.act_app, qm.act_s)),
+                 sen=tuple(zip(qm.sen_app, qm.sen_s)))
+    if not np.allclose(full.omega[:qm.N], qm.omega, rtol=1e-9, atol=0.0):
+        raise ValueError("residual: the model's modes are not the first N of its FE model's eigen-solution")
+    k = slice(qm.N, qm.N + K)
+    return _freeze(Residual(N=qm.N, omega=full.omega[k].copy(), E_bar=full.E_bar[3:][k].copy(),
+                            E2=full.E2[k].copy(), E3=full.E3[k].copy(), E_e_star=full.E_e_star[k].copy(),
+                            C_e=full.C_e[:, k].copy(), Psi_e=full.Psi_e[k].copy(),
+                            tip_w=full.tip_w[k].copy(), tip_slope=full.tip_slope[k].copy()))
+
+
+def device(v: Vehicle, key: str, spec) -> tuple:
+    """(appendage index, s [m]) of one device address: ``"px:0.25"`` or a bare y/L (first appendage).
+
+    Parameters
+    ----------
+    v : Vehicle
+    key : the scenario key it came from (for the error), e.g. ``"actuators.positions"``.
+    spec : str ``"NAME:y"`` or a number y, with y = s / L_a in (0, 1].
+
+    Returns
+    -------
+    (int, float)
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``key``, the value and what is allowed.
+    """
+    if isinstance(spec, str):
+        name, sep, y = spec.partition(":")
+        if not sep:
+            raise ScenarioError(f"{key} = {spec!r}: must be 'NAME:y' (NAME one of "
+                                f"{', '.join(a.name for a in v.appendages)}) or a bare y/L")
+        try:
+            a = v.index(name)
+        except ScenarioError:
+            raise ScenarioError(f"{key} = {spec!r}: no appendage {name!r} (have: "
+                                f"{', '.join(x.name for x in v.appendages)})") from None
+        try:
+            yv = float(y)
+        except ValueError:
+            raise ScenarioError(f"{key} = {spec!r}: y/L after ':' must be a number in (0, 1]") from None
+    elif isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        a, yv = 0, float(spec)
+    else:
+        raise ScenarioError(f"{key} = {spec!r}: must be 'NAME:y' or a bare y/L")
+    if not (0.0 < yv <= 1.0):
+        raise ScenarioError(f"{key} = {spec!r}: y/L must lie in (0, 1]")
+    return a, yv * v.appendages[a].length
