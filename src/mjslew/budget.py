@@ -15,6 +15,11 @@ Limits (per run):
   ``FORCE_MEMORY_FRACTION`` of the machine's physical memory, never beyond.
 * ``MAX_GRID_POINTS`` of the compensator's gain schedule (t_f / compensator.grid_dt):
   1e6, 200x the paper's 5e3.
+* ``MAX_WALL_S`` also bounds the maneuver's own work, estimated before it is built
+  (:func:`check_maneuver`): the time-optimal design's linear programs and refinement, and a
+  shaped slew's impulse sums (a shaper on k modes has 2^k (ZV) or 3^k (ZVD, EI) impulses, and
+  every evaluation of the command sums all of them).  Work estimated over
+  ``ANNOUNCE_WALL_S`` is announced on stderr before it starts.
 * ``MIN_STEPS_PER_HALF``: each half of the bang-bang (t_1 - t_0, t_f - t_1) spans at least
   10 physics steps, else the slew is not resolved (a t_f shorter than dt would run with
   the hub never rotating).  Not overridable: such a run has no meaning.
@@ -30,6 +35,7 @@ from mjslew.errors import ResourceError, ScenarioError
 
 __all__ = ["ResourceError", "Estimate", "estimate_run", "check_run", "check_resolution",
            "measure_step_s", "check_wall", "check_wall_fe", "fe_step_s", "check_design", "MAX_WALL_S",
+           "maneuver_design_s", "shaper_terms", "check_maneuver", "check_maneuver_steps",
            "MAX_STEPS", "MAX_BYTES", "MAX_GRID_POINTS", "MIN_STEPS_PER_HALF"]
 
 MAX_STEPS = 50_000_000
@@ -256,3 +262,112 @@ def check_wall(s, est: Estimate, step_s: float, *, force: bool = False, quiet: b
             f"mujoco.links = {s.mujoco.links} ({s.mujoco.rule} rule, dt = {est.dt:.3g} s), {dkey} = {dval:g}: "
             f"the MuJoCo run would take about {wall} here ({est.steps:.3g} steps at {step_text} each; "
             "limit {limit}); shorten it, or pass --force to run anyway"))
+
+
+# ------------------------------------------------------------------------------------------
+# the maneuver's own work: the time-optimal design, a shaped slew's impulse sums
+# ------------------------------------------------------------------------------------------
+
+# The time-optimal design (mjslew.maneuvers.timeoptimal) bisects the slew time with a linear
+# program over n_cells piecewise-constant cells and one row per condition (1 + 2 m, robust
+# 1 + 4 m for m modes), then refines the switch times.  Its wall time, measured on this
+# project's 2-core machines (paper spacecraft, modes 1..m, one thread):
+#   plain  m = 4, 5, 6, 7: 1.6, 2.9, 4.1, 6.8 s;  robust m = 4, 5, 6: 2.2, 4.8, 13.3 s,
+# fits TO_DESIGN_S_AT_1E5 * (W / 1e5)^TO_DESIGN_EXPONENT in W = n_cells x rows within a factor
+# ~2 (the refinement grows faster than the programs with the switch count, hence > 1).
+TO_DESIGN_S_AT_1E5 = 6.0        # [s] at W = 1e5 cell-rows
+TO_DESIGN_EXPONENT = 1.4
+# A shaped slew's command is a Python sum over its impulses: per impulse and evaluated time
+# ~SHAPED_TERM_ELEMENT_S inside numpy arrays, ~SHAPED_TERM_CALL_S per scalar call (the NumPy
+# reference linear plant, the FE plant and the Python paths call it several times a step).
+SHAPED_TERM_ELEMENT_S = 5e-9    # [s] per impulse per array element (measured 3-5 ns)
+SHAPED_TERM_CALL_S = 1.5e-6     # [s] per impulse per scalars(t) call (measured ~1.2 us)
+ANNOUNCE_MANEUVER_S = 5.0       # a maneuver's work estimated longer than this says so
+
+
+def shaper_terms(s) -> int:
+    """Impulses of a shaped slew (``maneuver.kind`` zv, zvd, ei) on ``maneuver.shaper_modes``; 1 otherwise."""
+    m = s.maneuver
+    per = {"zv": 2, "zvd": 3, "ei": 3}.get(m.kind)
+    return per ** len(tuple(m.shaper_modes)) if per else 1
+
+
+def maneuver_design_s(s) -> float:
+    """Estimated wall time [s] of the time-optimal design of ``s`` (0 for other maneuvers).
+
+    From the cell and condition counts of :mod:`mjslew.maneuvers.timeoptimal` (its
+    ``_CELLS_PER_PERIOD``, ``_MIN_CELLS``, ``_MAX_CELLS``) at the rigid slew time plus half a
+    mode-1 period, and the fit ``TO_DESIGN_S_AT_1E5 (W / 1e5)^TO_DESIGN_EXPONENT``.
+    """
+    m = s.maneuver
+    if m.kind not in ("time-optimal", "time-optimal-robust"):
+        return 0.0
+    from mjslew.maneuvers import timeoptimal as to
+    from mjslew.model import beam
+    modes = tuple(m.shaper_modes)
+    ms = beam.modes(beam.HubBeam.from_scenario(s), max(modes), s.model.n_elements)
+    w = [float(ms.omega[k - 1]) for k in modes]
+    T = 2.0 * math.sqrt(abs(m.theta_f) / float(m.accel)) + math.pi / min(w)
+    cells = min(to._MAX_CELLS, max(to._MIN_CELLS, to._CELLS_PER_PERIOD * T * max(w) / (2 * math.pi)))
+    rows = 1 + (4 if m.kind == "time-optimal-robust" else 2) * len(modes)
+    return TO_DESIGN_S_AT_1E5 * (cells * rows / 1e5) ** TO_DESIGN_EXPONENT
+
+
+def _modes_text(s) -> str:
+    modes = list(s.maneuver.shaper_modes)
+    return f"{modes[0]}-{modes[-1]}" if modes == list(range(modes[0], modes[-1] + 1)) and len(modes) > 2 \
+        else ", ".join(str(k) for k in modes)
+
+
+def _maneuver_limit(s, what: str, wall: float, *, force: bool, quiet: bool, fix: str) -> None:
+    import sys
+
+    from mjslew.progress import format_s
+    if wall > MAX_WALL_S and not force:
+        raise ResourceError(f"maneuver.shaper_modes = {list(s.maneuver.shaper_modes)} "
+                            f"(maneuver.kind = {s.maneuver.kind!r}): {what} would take about {format_s(wall)} "
+                            f"(limit {format_s(MAX_WALL_S)}); {fix}, or pass --force to run anyway")
+    if wall > ANNOUNCE_MANEUVER_S and not quiet:
+        sys.stderr.write(f"maneuver: {what}: about {format_s(wall)} (estimated)\n")
+
+
+def check_maneuver(s, *, force: bool = False, quiet: bool = True) -> float:
+    """Estimate the maneuver's own work before it is built: refuse it over ``MAX_WALL_S``
+    (``force`` lifts it), announce it on stderr over ``ANNOUNCE_MANEUVER_S`` unless ``quiet``.
+
+    The time-optimal design (:func:`maneuver_design_s`) and, for a shaped slew, the
+    piecewise-constant table of its command (every impulse at every segment's sample points:
+    ~15 n^2 term evaluations for n impulses).  Returns the estimate [s].
+    """
+    m = s.maneuver
+    if m.kind in ("time-optimal", "time-optimal-robust"):
+        wall = maneuver_design_s(s)
+        _maneuver_limit(s, f"the {m.kind} design on modes {_modes_text(s)}", wall, force=force, quiet=quiet,
+                        fix="design on fewer modes")
+        return wall
+    n = shaper_terms(s)
+    if n > 1:
+        wall = SHAPED_TERM_ELEMENT_S * n * 15.0 * (3 * n + 2) * 2
+        _maneuver_limit(s, f"the {m.kind.upper()} shaper on modes {_modes_text(s)} ({n} impulses): its "
+                        "command table", wall, force=force, quiet=quiet, fix="shape fewer modes")
+        return wall
+    return 0.0
+
+
+def check_maneuver_steps(s, man, est: Estimate, plants, *, python_linear: bool = True, force: bool = False,
+                         quiet: bool = True) -> float:
+    """The shaped command evaluated at every step of a Python-path flight: its estimated cost [s].
+
+    The NumPy reference linear plant (a closed loop without a compiled form, or through the
+    ``[loop]`` wrapper; ``python_linear``) calls ``scalars(t)`` 3 times a step, the FE plant
+    once or more; each call sums every impulse.  Refused over ``MAX_WALL_S`` (``force`` lifts it), announced over
+    ``ANNOUNCE_MANEUVER_S``.
+    """
+    n = len(getattr(man, "amplitudes", ()))
+    if n <= 1:
+        return 0.0
+    calls = 3.0 * ("linear" in plants and python_linear) + 2.0 * ("fe" in plants)
+    wall = est.steps * calls * n * SHAPED_TERM_CALL_S
+    _maneuver_limit(s, f"the {s.maneuver.kind.upper()} command ({n} impulses) at each of {est.steps:.3g} steps "
+                    "of the Python-path plants", wall, force=force, quiet=quiet, fix="shape fewer modes")
+    return wall

@@ -5,7 +5,10 @@ dotted path into ``summary.json`` (``mujoco.max_abs_tip_ft``, ``tip_nrmse``,
 ``design.alpha``), optionally indexed (``mujoco.tip_at_th_ft[1]``) and optionally wrapped in
 ``abs(...)``.  A list-valued key must hold for every element.  ``mjslew run`` exits 1 and
 prints the failed requirements when one fails, 0 when all hold, 2 for a bad expression or
-a key the summary does not have.
+a key the summary does not have - checked before the simulation against the keys the run's
+summary will have (:func:`check_keys`; the keys a controller's own ``summary()`` adds under
+``design.`` / ``controller.`` are checked when it has run).  Every length metric is there in
+metres and in feet (``residual_tip_rms_m`` and ``residual_tip_rms_ft``).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from dataclasses import dataclass
 
 from mjslew.errors import RequirementError
 
-__all__ = ["Requirement", "parse", "evaluate", "RequirementError"]
+__all__ = ["Requirement", "parse", "evaluate", "check_keys", "RequirementError"]
 
 _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt}
 _EXPR = re.compile(r"^\s*(abs\(\s*)?([A-Za-z_][\w.]*)(\[\s*-?\d+\s*\])?(\s*\))?\s*(<=|>=|<|>)\s*(\S+)\s*$")
@@ -74,6 +77,24 @@ def parse(text: str) -> Requirement:
     idx = int(m.group(3).strip("[] ")) if m.group(3) else None
     return Requirement(text=text.strip(), key=m.group(2), index=idx, absolute=bool(m.group(1)),
                        op=m.group(5), value=value)
+
+
+def check_keys(reqs, skeleton: dict, *, deferred=()) -> None:
+    """Refuse (:class:`RequirementError`) a requirement whose key the summary will not have.
+
+    Parameters
+    ----------
+    reqs : list of Requirement
+    skeleton : dict
+        A summary with the run's keys (:func:`mjslew.analysis.compare.summary_skeleton`).
+    deferred : iterable of str
+        Top-level keys filled by the controller after the run (``"design"``, ``"controller"``):
+        requirements under them are checked then.
+    """
+    for r in reqs:
+        if r.key.split(".")[0] in deferred:
+            continue
+        r.lookup(skeleton)
 
 
 def evaluate(reqs, summary: dict) -> list:

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 from mjslew import budget, maneuvers
 from mjslew.analysis.compare import summary
 from mjslew.controllers import loop as loop_effects
-from mjslew.errors import SimulationError
+from mjslew.errors import ScenarioError, SimulationError, UserCodeError
 from mjslew.controllers import PlantContext, make as make_controller, resolve as resolve_controller
+from mjslew.controllers.base import Guarded, noting_interrupts
 from mjslew.model import mjcf
 from mjslew.plants import PLANTS as PLANT_TYPES
 from mjslew.plants.common import time_grid
@@ -21,8 +22,40 @@ PLANTS = tuple(PLANT_TYPES)              # ("linear", "mujoco", "fe"): every pla
 DEFAULT_PLANTS = ("linear", "mujoco")    # what run() flies unless told (fe is optional: mjslew[fe])
 
 
+# A plant whose |tip| exceeds this many beam lengths has diverged (the MuJoCo plant's rule,
+# mjslew.plants.mujoco.DIVERGED_TIP_OVER_L); run() applies it to the open-loop linear model too.
+DIVERGED_TIP_OVER_L = 2.0
+
+
 @dataclass(frozen=True)
 class RunResult:
+    """What :func:`run` returns (or, on a failure, attaches to the error as ``e.result``).
+
+    Attributes
+    ----------
+    scenario : mjslew.scenario.Scenario
+    trajectories : dict
+        Plant name -> :class:`mjslew.trajectory.Trajectory` of every plant that finished
+        (SI units, time on axis 0; see :mod:`mjslew.trajectory`).
+    summary : dict
+        The numbers of summary.json (:func:`mjslew.analysis.compare.summary`), plus
+        ``"design"`` / ``"controller"`` (the controller's ``summary()``) and ``"failures"``
+        (plant -> ``{"what", "t_s"}``) when a plant failed.
+    chain : mjslew.model.mjcf.Chain
+        The MuJoCo chain flown (with the ``[truth]`` scales applied).
+    qpos, qvel : np.ndarray or None
+        MuJoCo joint positions [m, rad] and velocities per sample (``keep_qpos``).
+    design : object or None
+        The compensator design of a ``controller.kind = "paper"`` scenario.
+    controller : object or None
+        The controller that flew the plants (closed loop).
+    failures : dict
+        Plant name -> :class:`~mjslew.errors.SimulationError` of the plants that failed
+        numerically (``failures="record"``).
+    partial : dict
+        Plant name -> Trajectory up to the failure of a plant that did not finish (its
+        samples before the failing step; missing when none finished).
+    """
     scenario: object
     trajectories: dict          # plant name -> Trajectory
     summary: dict
@@ -32,6 +65,7 @@ class RunResult:
     controller: object = None   # the Controller that flew the plants (closed loop)
     failures: dict = None       # plant name -> SimulationError, when run(..., failures="record")
     qvel: object = None         # MuJoCo joint velocities per sample (with keep_qpos)
+    partial: dict = None        # plant name -> Trajectory up to its failure
 
 
 def truth_chain(s):
@@ -99,6 +133,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
             from mjslew.errors import ScenarioError
             raise ScenarioError("plant = 'fe': the [truth] scales perturb the MuJoCo chain only; "
                                 "fly the FE beam without them (or perturb beam.* itself)")
+    budget.check_maneuver(s, force=force, quiet=quiet)   # a design or a shaper that takes long: before it
     man = maneuvers.from_scenario(s)
     ctl_kind = s.controller.kind if s.controller is not None else None
     if ctl_kind is not None:
@@ -122,40 +157,116 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
         from mjslew.plants.fe import auto_elements
         budget.check_wall_fe(s, est, s.fe.elements or auto_elements(s.model.n_modes), force=force, quiet=quiet)
     grid = time_grid(man.tf + s.maneuver.post_s, dt, output_dt)
-    I_C = s.inertia_cm
-    trajs, qpos = {}, None
-    ctl = None
     if s.controller is not None:
-        loop_effects.check_rate(s.loop, grid.dt, grid.t[-1])
-        k = loop_effects.sample_steps(s.loop, grid.dt)          # sampled-data: designed for k dt
-        ctx = PlantContext(scenario=s, maneuver=man, dt=k * grid.dt,
-                           layout=MeasurementLayout(len(s.sensors.positions)),
-                           inputs=InputLayout(len(s.actuators.positions)), I_C=I_C)
-        what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
-        with phase("design", what, quiet=quiet):
-            ctl = make_controller(s, ctx)
-        if loop_effects.active(s.loop):
-            ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt,
-                                           Cy=ctx.linear_plant.Cy if s.loop.modal_filter_modes else None)
+        _check_loop(s.loop, grid)
+    elif "fe" in plants:
+        budget.check_maneuver_steps(s, man, est, plants, python_linear=False, force=force, quiet=quiet)
+    I_C = s.inertia_cm
+    L = s.beam.length
+    trajs, qpos, partial = {}, None, {}
+    ctl = guard = None
     failed = {}
-    for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo, then FE
-        plant = PLANT_TYPES[name](s, chain)
-        pr = Progress(name, grid.t[-1], quiet=quiet)
-        try:
-            trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
-                                       compiled=bool(s.controller is not None and s.controller.compiled))
-        except SimulationError as e:
-            if failures == "raise":
+
+    def result():
+        """What finished so far, as a RunResult (also what a failure carries as ``e.result``)."""
+        sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None), L=L)
+        if failed:
+            sm["failures"] = {p: {"what": e.what, "t_s": e.t} for p, e in failed.items()}
+        mj = trajs.get("mujoco")
+        return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
+                         qvel=getattr(mj, "qvel", None), design=getattr(ctl, "design", None),
+                         controller=ctl, failures=failed, partial=partial)
+
+    with noting_interrupts():
+        if s.controller is not None:
+            loop_effects.check_rate(s.loop, grid.dt, grid.t[-1])
+            k = loop_effects.sample_steps(s.loop, grid.dt)          # sampled-data: designed for k dt
+            ctx = PlantContext(scenario=s, maneuver=man, dt=k * grid.dt,
+                               layout=MeasurementLayout(len(s.sensors.positions)),
+                               inputs=InputLayout(len(s.actuators.positions)), I_C=I_C)
+            what = f"controller {s.controller.kind!r}: design and its compiled step (numba, cached on disk)"
+            with phase("design", what, quiet=quiet):
+                ctl = make_controller(s, ctx)
+            guard = ctl if isinstance(ctl, Guarded) else None
+            if loop_effects.active(s.loop):
+                ctl = loop_effects.LoopEffects(ctl, s.loop, ctx.layout, ctx.inputs, grid.dt,
+                                               Cy=ctx.linear_plant.Cy if s.loop.modal_filter_modes else None)
+            compiled_form = bool(s.controller.compiled) and callable(getattr(ctl, "compiled_step", None)) \
+                and callable(getattr(ctl, "compiled_params", None))
+            budget.check_maneuver_steps(s, man, est, plants, python_linear=not compiled_form, force=force,
+                                        quiet=quiet)
+        for name in (p for p in PLANTS if p in plants):      # always linear first, then MuJoCo, then FE
+            plant = PLANT_TYPES[name](s, chain)
+            if guard is not None:
+                guard.plant = name
+            pr = Progress(name, grid.t[-1], quiet=quiet)
+            try:
+                trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
+                                           compiled=bool(s.controller is not None and s.controller.compiled))
+                if name == "linear" and ctl is None:
+                    _check_linear_bounded(trajs, L)
+            except (SimulationError, UserCodeError) as e:
+                trajs.pop(name, None)
+                if getattr(e, "partial", None) is not None:
+                    partial[name] = e.partial
+                if isinstance(e, UserCodeError):
+                    e.result = result()
+                    raise
+                failed[name] = e
+                if failures == "raise":
+                    e.result = result()
+                    raise
+                continue
+            finally:
+                pr.close()
+            qpos = q if q is not None else qpos
+        res = result()
+        if guard is not None:
+            guard.plant, guard.t = "", None                   # summary() is of the whole run
+        if ctl is not None and callable(getattr(ctl, "summary", None)):
+            try:
+                res.summary["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
+            except UserCodeError as e:
+                e.result = res
                 raise
-            failed[name] = e
-            continue
-        finally:
-            pr.close()
-        qpos = q if q is not None else qpos
-    sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None))
-    if ctl is not None and callable(getattr(ctl, "summary", None)):
-        sm["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
-    mj = trajs.get("mujoco")
-    return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
-                     qvel=getattr(mj, "qvel", None),
-                     design=getattr(ctl, "design", None), controller=ctl, failures=failed)
+    return res
+
+
+def _check_loop(lp, grid) -> None:
+    """Refuse ``[loop]`` settings that leave nothing to control in this run (exit code 2).
+
+    A delay of ``loop.delay_steps`` physics steps as long as the run: the controller would
+    act on nothing but the zeros before the first measurement arrives.
+    """
+    if lp is None:
+        return
+    run_s = float(grid.t[-1])
+    if lp.delay_steps and lp.delay_steps * grid.dt >= run_s:
+        raise ScenarioError(f"loop.delay_steps = {lp.delay_steps}: a delay of {lp.delay_steps * grid.dt:.4g} s "
+                            f"(dt = {grid.dt:.4g} s) is as long as the {run_s:.4g} s run; the controller would "
+                            "never see a measurement (must be < "
+                            f"{max(0, int(run_s / grid.dt + 1e-9) - 1)} steps)")
+
+
+def _check_linear_bounded(trajs: dict, L: float) -> None:
+    """The open-loop linear model diverged when its |tip| exceeds ``DIVERGED_TIP_OVER_L`` L [m]
+    (the MuJoCo plant's rule): a :class:`SimulationError` at the first such sample, carrying
+    the trajectory before it as ``partial``."""
+    import numpy as np
+    tr = trajs["linear"]
+    bad = np.flatnonzero(~(np.abs(tr.tip) <= DIVERGED_TIP_OVER_L * L))
+    if bad.size:
+        e = SimulationError(f"linear model: diverged (|tip| > {DIVERGED_TIP_OVER_L:g} L = "
+                            f"{DIVERGED_TIP_OVER_L * L:.4g} m, which no inextensible beam reaches: far outside "
+                            "the model's small-deflection validity)", float(tr.t[bad[0]]))
+        if bad[0] > 1:
+            e.partial = _head(tr, int(bad[0]), failed=str(e), failed_at_s=e.t)
+        raise e
+
+
+def _head(tr, n: int, **meta):
+    """The first ``n`` samples of a Trajectory (every per-sample array cut), ``meta`` added."""
+    import dataclasses
+    from mjslew.trajectory import _ARRAYS, _OPTIONAL
+    cut = {k: getattr(tr, k)[:n] for k in _ARRAYS + _OPTIONAL if getattr(tr, k) is not None}
+    return dataclasses.replace(tr, meta={**tr.meta, **meta}, **cut)

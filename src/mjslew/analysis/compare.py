@@ -7,9 +7,15 @@ import numpy as np
 from mjslew.trajectory import Trajectory
 from mjslew.units import m_to_ft
 
-__all__ = ["metrics", "tip_nrmse", "summary", "settling_time", "SETTLE_TOL_M"]
+__all__ = ["metrics", "tip_nrmse", "summary", "summary_skeleton", "settling_time", "with_ft_twins",
+           "SETTLE_TOL_M", "LINEAR_VALID_TIP_OVER_L"]
 
 SETTLE_TOL_M = 0.01 * 0.3048     # [m] settling band of the tip: 0.01 ft (issue-12 comparisons)
+# The quasimodal model keeps the deflection small (w << L).  Beyond this peak |tip| / L its
+# geometric (cubic) error is no longer small: the validity map of docs/paper.md measures the
+# tip NRMSE against MuJoCo at 0.53 % at 0.12 L, 1.2 % at 0.27 L and 6.6 % at 0.52 L (growing like
+# (peak / L)^2), so 0.2 L keeps it near 1 %.  summary["linear_valid"] says which side a run is on.
+LINEAR_VALID_TIP_OVER_L = 0.2
 
 
 def settling_time(t, tip, tol: float = SETTLE_TOL_M) -> float:
@@ -70,6 +76,22 @@ def metrics(tr: Trajectory, *, tf: float, t1: float | None = None) -> dict:
     if "steps_per_s" in tr.meta:
         out["steps_per_s"] = float(tr.meta["steps_per_s"])
         out["real_time_factor"] = tr.duration / out["wall_s"] if out["wall_s"] > 0 else float("nan")
+    return with_ft_twins(out)
+
+
+def with_ft_twins(d: dict) -> dict:
+    """``d`` with every length metric in both units: a ``<name>_ft`` beside each ``<name>_m``
+    and a ``<name>_m`` beside each ``<name>_ft`` (lists element-wise), one namespace for
+    summary.json, sweep rows and ``--require``.  Nested dicts are not touched."""
+    from mjslew.units import FT
+    out = dict(d)
+    for k, v in d.items():
+        for a, b, f in (("_m", "_ft", 1.0 / FT), ("_ft", "_m", FT)):
+            if k.endswith(a) and not isinstance(v, dict):
+                twin = k[:-len(a)] + b
+                if twin not in out:
+                    out[twin] = [None if x is None else float(x) * f for x in v] if isinstance(v, list) \
+                        else (None if v is None else float(v) * f)
     return out
 
 
@@ -84,7 +106,7 @@ def tip_nrmse(mujoco: Trajectory, linear: Trajectory) -> float:
     return _rms(mujoco.tip - linear.tip) / ref
 
 
-def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
+def summary(trajs: dict, *, tf: float, t1: float | None = None, L: float | None = None) -> dict:
     """The numbers of summary.json: :func:`metrics` per plant, plus the tip NRMSEs of the pairs.
 
     Parameters
@@ -95,6 +117,10 @@ def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
         End of the maneuver t_f [s].
     t1 : float, optional
         Switching time t_1 [s]; adds the values at t_1 (and at both t_h) when given.
+    L : float, optional
+        Beam length [m]; with a linear trajectory adds ``linear_tip_max_over_L`` (its peak
+        |tip| / L), ``linear_valid`` (that ratio <= ``linear_valid_limit_over_L`` =
+        :data:`LINEAR_VALID_TIP_OVER_L`: inside the small-deflection validity of the model).
 
     Returns
     -------
@@ -105,6 +131,11 @@ def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
         ``"fe_mujoco_tip_nrmse"`` (FE vs MuJoCo, normalised by the MuJoCo tip) for the pairs present.
     """
     out = {name: metrics(tr, tf=tf, t1=t1) for name, tr in trajs.items()}
+    if L is not None and "linear" in trajs:
+        r = out["linear"]["max_abs_tip_m"] / L
+        out["linear_tip_max_over_L"] = r
+        out["linear_valid_limit_over_L"] = LINEAR_VALID_TIP_OVER_L
+        out["linear_valid"] = bool(r <= LINEAR_VALID_TIP_OVER_L)
     if "linear" in trajs and "mujoco" in trajs:
         out["tip_nrmse"] = tip_nrmse(trajs["mujoco"], trajs["linear"])
     if "fe" in trajs and "linear" in trajs:
@@ -112,3 +143,36 @@ def summary(trajs: dict, *, tf: float, t1: float | None = None) -> dict:
     if "fe" in trajs and "mujoco" in trajs:
         out["fe_mujoco_tip_nrmse"] = tip_nrmse(trajs["mujoco"], trajs["fe"])
     return out
+
+
+def summary_skeleton(plants, *, n_actuators: int, t1: bool, estimates: bool, L: float | None = None) -> dict:
+    """The keys :func:`summary` will have for a run, before it runs (values meaningless).
+
+    Made by calling :func:`summary` on three-sample stand-in trajectories of the given
+    shapes, so it can never disagree with the real one.  Keys that depend on what a
+    controller returns (``observer_tip_error_*`` when ``estimates``; its ``summary()``) are
+    included when they may appear, so a ``--require`` on them is checked after the run too.
+
+    Parameters
+    ----------
+    plants : iterable of str
+        The plants the run flies (``"linear"``, ``"mujoco"``, ``"fe"``).
+    n_actuators : int
+        Beam actuators p (the ``peak_torque`` names ``Te_1 .. Te_p``).
+    t1 : bool
+        Whether the maneuver has a single switch time t_1 (the ``*_t1`` / ``tip_at_th`` keys).
+    estimates : bool
+        Whether a closed loop may record observer estimates.
+    L : float, optional
+        Beam length [m] (the ``linear_valid`` keys).
+    """
+    t = np.array([0.0, 0.5, 1.0])
+    trajs = {}
+    for p in plants:
+        z = np.zeros((3, 3))
+        tr = Trajectory(plant=p, scenario="", t=t, hub=z, hub_rate=z, v_hub=z, tip=np.ones(3),
+                        tip_angle=np.zeros(3), sensors=np.zeros((3, 1, 2)), controls=np.zeros((3, 3 + n_actuators)),
+                        theta0=np.zeros(3), tip_est=np.zeros(3) if estimates else None,
+                        meta={"wall_s": 1.0, **({"steps_per_s": 1.0} if p in ("mujoco", "fe") else {})})
+        trajs[p] = tr
+    return summary(trajs, tf=0.5, t1=0.25 if t1 else None, L=L)

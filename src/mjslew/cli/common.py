@@ -40,8 +40,9 @@ def command_line(args) -> str:
 
 
 def run_or_fail(fn, *a, **k):
-    """Call ``fn``; a :class:`~mjslew.errors.SimulationError` becomes a one-line user error."""
+    """Call ``fn``; a :class:`~mjslew.errors.SimulationError` is reported as ``simulation failed:
+    ...`` in one line with exit code 3 (``EXIT["simulation"]``: not a bad input, which is 2)."""
     try:
         return fn(*a, **k)
     except SimulationError as e:
-        raise UserError(f"simulation failed: {e}") from None
+        raise SimulationError(f"simulation failed: {e.what}", e.t) from None

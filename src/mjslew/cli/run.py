@@ -8,6 +8,10 @@ import time
 from mjslew.analysis.outputs import write_run_outputs
 from mjslew.cli.common import add_force, add_scenario_args, command_line, load, run_or_fail
 
+# maneuver kinds of mjslew's own without a single switch time t_1 (no tip_at_t1 / tip_at_th keys)
+_NO_T1_KINDS = ("zv", "zvd", "ei", "time-optimal", "time-optimal-robust", "smooth")
+
+
 def cmd_run(args):
     """Fly a scenario on one or more plants and write one run folder (``mjslew run``).
 
@@ -22,22 +26,47 @@ def cmd_run(args):
     Returns
     -------
     int
-        1 if a ``--require`` check fails, else 0.  A malformed check or an unknown summary
-        key is an error raised before anything is written.
+        1 if a ``--require`` check fails, else 0.  A malformed check or a key the summary
+        will not have is refused before the simulation (exit 2, nothing written).
+
+    Raises
+    ------
+    SimulationError
+        A plant failed numerically (exit 3): the folder holds the plants that finished, the
+        trajectory of the failed one up to the failure and ``summary["failures"]``.
+    UserCodeError
+        The user's controller failed (exit 5): the folder holds the plants that finished
+        before it (nothing when it failed before any flight).
     """
     from mjslew import require
     from mjslew import run as runmod
+    from mjslew.errors import SimulationError, UserCodeError
     from mjslew.io import output_dir
     reqs = [require.parse(r) for r in (args.require or [])]      # malformed: exit 2 before any work
     s = load(args)
     plants = {"both": runmod.DEFAULT_PLANTS, "all": runmod.PLANTS}.get(args.plant, (args.plant,))
+    if reqs:
+        _check_requirements(reqs, s, plants)                     # an unknown key: exit 2 before any work
     t0 = time.perf_counter()
+    err = None
     with output_dir(args.out, command=command_line(args), quiet=args.quiet) as tmp:
-        res = run_or_fail(runmod.run, s, plants, quiet=args.quiet, force=args.force)
-        for r in reqs:
-            r.lookup(res.summary)                 # an unknown key: exit 2, nothing written
+        try:
+            res = runmod.run(s, plants, quiet=args.quiet, force=args.force, failures="record")
+        except (SimulationError, UserCodeError) as e:
+            r = getattr(e, "result", None)
+            if r is None or not (r.trajectories or r.partial):  # nothing flown yet: nothing to keep
+                raise
+            res, err = r, e
+        if err is None and res.failures:
+            err = next(iter(res.failures.values()))
+        if err is None:
+            for r in reqs:
+                r.lookup(res.summary)             # a key the controller's summary lacks: exit 2, nothing written
         write_run_outputs(res, tmp)
+    if err is not None:
+        raise _failure_line(err, res, args.out)
     if not args.quiet:
+        _warn_validity(res.summary)
         _print_summary(res.summary, total_wall=time.perf_counter() - t0)
         print(f"wrote {args.out}/summary.json, trajectories and plots")
     failed = require.evaluate(reqs, res.summary)
@@ -46,6 +75,41 @@ def cmd_run(args):
     if reqs and not args.quiet and not failed:
         print(f"all {len(reqs)} requirement(s) hold")
     return 1 if failed else 0
+
+
+def _check_requirements(reqs, s, plants) -> None:
+    """Refuse a ``--require`` whose key this run's summary will not have, before it runs."""
+    from mjslew import require
+    from mjslew.analysis.compare import summary_skeleton
+    closed = s.controller is not None
+    sk = summary_skeleton(plants, n_actuators=len(s.actuators.positions),
+                          t1=s.maneuver.kind not in _NO_T1_KINDS, estimates=closed, L=s.beam.length)
+    require.check_keys(reqs, sk, deferred=("design", "controller") if closed else ())
+
+
+def _failure_line(err, res, out):
+    """The one-line error of a run that failed part-way, saying what was written to ``out``."""
+    from mjslew.errors import SimulationError, UserCodeError
+    kept = ", ".join(sorted(res.trajectories)) or "no plant"
+    part = ", ".join(f"{p} up to t = {tr.t[-1]:.4g} s" for p, tr in sorted((res.partial or {}).items()))
+    wrote = f"wrote {out}: finished {kept}" + (f"; partial {part}" if part else "")
+    if isinstance(err, UserCodeError):
+        e = UserCodeError(err.owner, err.method, f"{err.what} ({wrote})", plant=err.plant, t=err.t)
+        return e
+    plant = next((p for p, f in (res.failures or {}).items() if f is err), "")
+    others = [f"{p} at t = {f.t:.4f} s" for p, f in (res.failures or {}).items() if f is not err]
+    also = f" (also failed: {', '.join(others)})" if others else ""
+    e = SimulationError(f"simulation failed on {plant}: {err.what}", err.t)
+    e.args = (f"{e}{also}; {wrote}",)
+    return e
+
+
+def _warn_validity(sm) -> None:
+    """One stderr line when the linear model's tip leaves its small-deflection validity."""
+    if sm.get("linear_valid") is False:
+        print(f"mjslew: warning: the linear model's peak |tip| is {sm['linear_tip_max_over_L']:.3g} L, beyond its "
+              f"small-deflection validity ({sm['linear_valid_limit_over_L']:g} L; summary linear_valid = false): "
+              "geometric nonlinearity is not in it (docs/paper.md, validity map)", file=sys.stderr)
 
 
 def _print_summary(sm, total_wall=None):

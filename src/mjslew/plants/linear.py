@@ -40,6 +40,7 @@ import numpy as np
 from mjslew.plants.layout import MeasurementLayout
 from mjslew.model.quasimodal import Quasimodal, Residual
 from mjslew.trajectory import Trajectory
+from mjslew.errors import UserCodeError
 from mjslew.plants.common import SimulationError, TimeGrid
 
 __all__ = ["LinearPlant", "simulate", "accel_table"]
@@ -84,17 +85,22 @@ def accel_table(man):
     Wb = np.asarray(man.rate(tb), dtype=float)
     a_scale = max(float(np.max(np.abs(acc))), 1e-300)
     w_scale = float(np.max(np.abs(Wb))) + a_scale * span
-    for j in range(len(acc)):
-        lo, hi = edges[j], edges[j + 1]
-        ts = lo + (hi - lo) * np.array(_FRACTIONS)
-        ta, Wa = (tb[0], Wb[0]) if j == 0 else (tb[j - 1], Wb[j - 1])
-        da = np.abs(np.asarray(man.accel(ts), dtype=float) - acc[j])
-        dw = np.abs(np.asarray(man.rate(ts), dtype=float) - (Wa + acc[j] * (ts - ta)))
-        bad = np.flatnonzero((da > ACCEL_RTOL * a_scale) | (dw > RATE_RTOL * w_scale))
-        if bad.size:
-            return None, (f"maneuver {kind!r}: Omega0' is not constant between its switch times "
-                          f"(at t = {ts[bad[0]]:.6g} s); the compiled plant needs a piecewise-constant "
-                          "acceleration")
+    # every segment's sample points in one call: a maneuver's accel/rate cost a Python loop over
+    # its terms per call (a shaped slew on 7 modes has 3^7 impulses), not per segment
+    fr = np.array(_FRACTIONS)
+    lo, hi = edges[:-1], edges[1:]
+    ts = (lo[:, None] + (hi - lo)[:, None] * fr[None, :])                      # (K + 1, 5)
+    ta = np.concatenate([[tb[0]], tb])                                          # segment j's anchor
+    Wa = np.concatenate([[Wb[0]], Wb])
+    da = np.abs(np.asarray(man.accel(ts.ravel()), dtype=float).reshape(ts.shape) - acc[:, None])
+    dw = np.abs(np.asarray(man.rate(ts.ravel()), dtype=float).reshape(ts.shape)
+                - (Wa[:, None] + acc[:, None] * (ts - ta[:, None])))
+    bad = np.argwhere((da > ACCEL_RTOL * a_scale) | (dw > RATE_RTOL * w_scale))
+    if bad.size:
+        t_bad = ts[bad[0][0], bad[0][1]]
+        return None, (f"maneuver {kind!r}: Omega0' is not constant between its switch times "
+                      f"(at t = {t_bad:.6g} s); the compiled plant needs a piecewise-constant "
+                      "acceleration")
     return (tb, Wb, acc), None
 
 
@@ -346,16 +352,35 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     if controller is not None:
         controller.reset()
     kind, reason = _compiled_form(plant, controller) if compiled else (None, None)
-    if kind is None:
-        X, U, UP, est, wall = _run_numpy(plant, grid, controller, progress, n_sub)
-    else:
-        X, U, UP, est, wall = _run_compiled(plant, grid, controller, kind, progress, n_sub)
     meta_extra = {"compiled": kind is not None}
     if reason is not None:
         meta_extra["compiled_fallback"] = reason
+    try:
+        if kind is None:
+            X, U, UP, est, wall = _run_numpy(plant, grid, controller, progress, n_sub)
+        else:
+            X, U, UP, est, wall = _run_compiled(plant, grid, controller, kind, progress, n_sub)
+    except (SimulationError, UserCodeError) as e:
+        stopped = getattr(e, "_stopped", None)    # (X, U, UP, estimates, samples before the failure)
+        if stopped is not None and stopped[-1] > 1:
+            e.partial = _assemble(plant, grid, *stopped[:4], float("nan"), stopped[-1], scenario=scenario,
+                                  I_C=I_C, d=d, controller=controller, n_sub=n_sub, keep_state=keep_state,
+                                  meta_extra={**meta_extra, "failed": str(e), "failed_at_s": getattr(e, "t", None)})
+        raise
+    return _assemble(plant, grid, X, U, UP, est, wall, grid.n_samples, scenario=scenario, I_C=I_C, d=d,
+                     controller=controller, n_sub=n_sub, keep_state=keep_state, meta_extra=meta_extra)
+
+
+def _assemble(plant, grid, X, U, UP, est, wall, n, *, scenario, I_C, d, controller, n_sub, keep_state,
+              meta_extra) -> Trajectory:
+    """The Trajectory of the first ``n`` samples of a run's arrays (all of them, or those
+    before a failure: then it is ``SimulationError.partial``)."""
+    X, U, UP = X[:n], U[:n], UP[:n]
     TE, FE = est.get("tip_est"), est.get("f_est")
+    TE = None if TE is None or len(TE) < n else TE[:n]
+    FE = None if FE is None or len(FE) < n else FE[:n]
     man, dt = plant.man, grid.dt
-    tt = grid.t
+    tt = grid.t[:n]
     theta0, Om0 = man.angle(tt), man.rate(tt)
     Y = X @ plant.Cy.T
     tip, tip_ang = X @ plant.tip_row, X @ plant.tip_ang_row
@@ -369,7 +394,7 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     hx_r, hy_r = dx - d * np.cos(dth), dy - d * np.sin(dth)
     c, s = np.cos(theta0), np.sin(theta0)
     hub = np.column_stack([c * hx_r - s * hy_r, s * hx_r + c * hy_r, theta0 + dth])
-    hub_rate = np.gradient(hub, tt, axis=0)
+    hub_rate = np.gradient(hub, tt, axis=0) if n > 1 else np.zeros_like(hub)
     hub_rate[:, 2] = Om0 + Y[:, 5]
     m2 = plant.m2
     sensors = np.stack([theta0[:, None] + Y[:, 6:6 + m2], Om0[:, None] + Y[:, 6 + m2:]], axis=2)
@@ -420,29 +445,34 @@ def _run_numpy(plant: LinearPlant, grid: TimeGrid, controller, progress, n_sub: 
     rows = []
     wall = time.perf_counter()
     k = 0
-    for i in range(grid.n_steps + 1):
-        t = i * dt
-        u_prev = u
-        if controller is not None:
-            y = plant.measure(x, u_prev, plant.accel_before(t)) if res else plant.measure(x)
-            u = np.array(controller.step(t, y), dtype=float)      # a copy: u_prev must not alias it
-        if est and i % grid.decim == 0:           # estimate at t (after the update with y(t))
-            rows.append(controller.estimates())
-        if i % grid.decim == 0:
-            X[k], U[k], UP[k] = x, u, u_prev
-            k += 1
-            if not np.all(np.isfinite(x)):
-                raise SimulationError("linear model: non-finite state", t)
-            if progress is not None:
-                progress.update(t)
-        if i == grid.n_steps:
-            break
-        if n_sub == 1:
-            x = plant.step(t, x, u, dt)
-        else:
-            h = dt / n_sub
-            for q in range(n_sub):
-                x = plant.step(t + q * h, x, u, h)
+    try:
+        for i in range(grid.n_steps + 1):
+            t = i * dt
+            u_prev = u
+            if controller is not None:
+                y = plant.measure(x, u_prev, plant.accel_before(t)) if res else plant.measure(x)
+                u = np.array(controller.step(t, y), dtype=float)      # a copy: u_prev must not alias it
+            if est and i % grid.decim == 0:           # estimate at t (after the update with y(t))
+                rows.append(controller.estimates())
+            if i % grid.decim == 0:
+                X[k], U[k], UP[k] = x, u, u_prev
+                k += 1
+                if not np.all(np.isfinite(x)):
+                    k -= 1                            # the samples before this one are what finished
+                    raise SimulationError("linear model: non-finite state", t)
+                if progress is not None:
+                    progress.update(t)
+            if i == grid.n_steps:
+                break
+            if n_sub == 1:
+                x = plant.step(t, x, u, dt)
+            else:
+                h = dt / n_sub
+                for q in range(n_sub):
+                    x = plant.step(t + q * h, x, u, h)
+    except (SimulationError, UserCodeError) as e:
+        e._stopped = (X, U, UP, stack_estimates(rows[:k]) if len(rows) >= k else {}, k)
+        raise
     wall = time.perf_counter() - wall
     return X, U, UP, stack_estimates(rows), wall
 
@@ -484,7 +514,9 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
         i1 = min(i0 + chunk, n_steps + 1)
         bad = run(i0, i1)
         if bad >= 0:
-            raise SimulationError("linear model: non-finite state", bad * decim * dt)
+            e = SimulationError("linear model: non-finite state", bad * decim * dt)
+            e._stopped = (X, U, UP[1:], {}, int(bad))         # the samples before it finished
+            raise e
         if progress is not None:
             progress.update((i1 - 1) // decim * decim * dt)
         i0 = i1

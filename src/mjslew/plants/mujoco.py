@@ -31,6 +31,7 @@ import numpy as np
 from mjslew.plants.layout import MeasurementLayout
 from mjslew.model.mjcf import Chain
 from mjslew.trajectory import Trajectory
+from mjslew.errors import UserCodeError
 from mjslew.plants.common import SimulationError, TimeGrid
 
 __all__ = ["SensorMap", "simulate", "simulate_closed", "feedforward", "measurement", "physics",
@@ -227,13 +228,20 @@ def _chunk_steps(grid: TimeGrid) -> int:
                                    CHUNK_MAX_STEPS // grid.decim))
 
 
-def _run_chunks(m, d, grid, H, sm, L, progress, reset_time, where):
+def _run_chunks(m, d, grid, H, sm, L, progress, reset_time, where, state=None):
     """mj_step in chunks with a check after each, then mj_step1 for the last sample.
 
     After steps 0 .. done - 1 the callback has recorded the samples up to (done - 1) // decim;
     each check looks at the rows recorded since the previous one (and one before, to spare
-    an off-by-one)."""
+    an off-by-one).  ``state`` (a dict, optional) receives ``checked`` (rows verified so far)
+    and ``backup`` (a copy of the first rows once verified: a MuJoCo reset inside a chunk
+    replays from t = 0 and overwrites at most one chunk of rows from the start), for
+    :func:`_partial_rows`."""
     chunk = _chunk_steps(grid)
+    state = {} if state is None else state
+    nb = min(H.shape[0], chunk // grid.decim + 2)
+    backup = state["backup"] = np.full((nb, H.shape[1]), np.nan)
+    state["checked"] = 0
     # the first chunk is one sample; later ones are sized from the measured step cost to
     # ~CHUNK_WALL_S of wall time (a 200-link chain at ~9 ms a step: a 20 000-step chunk would
     # keep progress silent for 3 min).  Chunks only split mj_step calls: same trajectory.
@@ -249,11 +257,49 @@ def _run_chunks(m, d, grid, H, sm, L, progress, reset_time, where):
         size = max(grid.decim, min(chunk, fit))
         hi = (done - 1) // grid.decim + 1
         _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where, slice(max(checked - 1, 0), hi))
-        checked = hi
+        if checked < nb:
+            backup[checked:min(hi, nb)] = H[checked:min(hi, nb)]
+        checked = state["checked"] = hi
         if progress is not None:
             progress.update(d.time)
     mujoco.mj_step1(m, d)                     # the last sample: the callback records it
     _check_chunk(m, d, H, sm, m.nsensordata, L, reset_time(), where, slice(max(checked - 1, 0), None))
+
+
+def _partial_rows(H, sm, L, state, reset_t) -> int:
+    """Rows of the history ``H`` that hold the flight before its failure (restored in place
+    from ``state["backup"]`` when MuJoCo reset the state and replayed from t = 0).
+
+    After a reset: the rows verified before the failing chunk (the failure is at most one
+    chunk, <= CHUNK_S of physics, later).  Otherwise: the rows up to the first one not
+    recorded, not finite or past the divergence bound (|tip| > 2 L)."""
+    checked = int(state.get("checked", 0))
+    if reset_t is not None:
+        b = state.get("backup")
+        if b is not None:
+            k = min(len(b), checked)
+            H[:k] = b[:k]
+        return checked
+    ok = np.all(np.isfinite(H), axis=1) & (np.abs(H[:, sm.tip]) <= DIVERGED_TIP_OVER_L * L)
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else H.shape[0]
+
+
+def _attach_partial(e, chain, man, grid, H, sm, state, reset_t, *, scenario, wall, nsd, nu, nq, nv,
+                    extra_meta=None, n_rec=0):
+    """Give the failure ``e`` the trajectory up to it (``e.partial``), when any sample finished."""
+    try:
+        n = _partial_rows(H, sm, chain.hb.L, state, reset_t)
+        if n < 2:                       # a single sample (t = 0) tells nothing
+            return
+        Hp = H[:n]
+        S, U = Hp[:, :nsd], Hp[:, nsd:nsd + nu]
+        Q, V = Hp[:, nsd + nu + n_rec:nsd + nu + n_rec + nq], Hp[:, nsd + nu + n_rec + nq:]
+        meta = {**(extra_meta or {}), "failed": str(e), "failed_at_s": getattr(e, "t", None)}
+        e.partial = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall,
+                                extra_meta=meta, n=n)
+    except Exception:  # noqa: BLE001 - the partial record is a courtesy; the failure is what matters
+        pass
 
 
 def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
@@ -284,9 +330,14 @@ def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
     def reset_time():
         return None if G[K.G_RESET] < 0 else float(G[K.G_RESET])
     wall = time.perf_counter()
+    state = {}
     try:
         with physics(chain, d), control_callback(K.openloop_callback.ctypes), mujoco_warnings():
-            _run_chunks(m, d, grid, H, sm, L, progress, reset_time, "")
+            _run_chunks(m, d, grid, H, sm, L, progress, reset_time, "", state)
+    except SimulationError as e:
+        _attach_partial(e, chain, man, grid, H, sm, state, reset_time(), scenario=scenario,
+                        wall=time.perf_counter() - wall, nsd=nsd, nu=nu, nq=nq, nv=nv)
+        raise
     finally:
         K.OPENLOOP_TABLE[slot, :] = 0
     wall = time.perf_counter() - wall
@@ -296,8 +347,8 @@ def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
     return (replace(traj, qvel=V.copy()), Q) if keep_qpos else traj
 
 
-def _trajectory(chain, man, grid, S, U, Q, V, sm, *, scenario, wall, extra_meta=None):
-    t = grid.t
+def _trajectory(chain, man, grid, S, U, Q, V, sm, *, scenario, wall, extra_meta=None, n=None):
+    t = grid.t if n is None else grid.t[:n]
     theta0 = man.angle(t)
     c, s = np.cos(theta0), np.sin(theta0)
     cm = S[:, sm.cm]
@@ -389,10 +440,16 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
         nE = fc.n_record
         H = np.full((ns, nsd + nu + nE + nq + nv), np.nan)
         wall = time.perf_counter()
+        state = {}
         try:
             cb = fc.install_pointer(H, grid.decim)
             with physics(chain, d), control_callback(cb), mujoco_warnings():
-                _run_chunks(m, d, grid, H, sm, L, progress, lambda: fc.failure_time, where)
+                _run_chunks(m, d, grid, H, sm, L, progress, lambda: fc.failure_time, where, state)
+        except SimulationError as e:
+            _attach_partial(e, chain, man, grid, H, sm, state, fc.failure_time, scenario=scenario,
+                            wall=time.perf_counter() - wall, nsd=nsd, nu=nu, nq=nq, nv=nv, n_rec=nE,
+                            extra_meta={"closed_loop": True, "compiled_callback": True})
+            raise
         finally:
             fc.release()
         est = fc.estimates_from_history(H[:, nsd + nu:nsd + nu + nE])
@@ -422,10 +479,16 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
                 failure.append(e)
                 raise
         wall = time.perf_counter()
+        state = {}
         try:
             with physics(chain, d), control_callback(py_callback), mujoco_warnings():
-                _run_chunks(m, d, grid, H, sm, L, progress, lambda: last[1], where)
-        except Exception:
+                _run_chunks(m, d, grid, H, sm, L, progress, lambda: last[1], where, state)
+        except Exception as e:
+            err = failure[0] if failure else e
+            if isinstance(err, (SimulationError, UserCodeError)):
+                _attach_partial(err, chain, man, grid, H, sm, state, last[1], scenario=scenario,
+                                wall=time.perf_counter() - wall, nsd=nsd, nu=nu, nq=nq, nv=nv,
+                                extra_meta={"closed_loop": True, "compiled_callback": False})
             if failure:
                 raise failure[0] from None
             raise
