@@ -40,7 +40,7 @@ _GROUPS = (
     ("sweep scenario keys", ("sweeps", "sweep"), "mjslew sweep alpha-layout --out out/alpha-layout"),
     ("converge the truth plant", ("converge",), "mjslew converge paper-fig6 --levels 16,32,64"),
     ("render a video", ("render",), "mjslew render paper-fig6 --out out/fig6.mp4"),
-    ("inspect the model and the design", ("modes", "model", "design", "validity"),
+    ("inspect the model and the design", ("modes", "model", "design", "margins", "validity"),
      "mjslew modes paper; mjslew design paper-fig6"),
     ("reproduce the paper", ("figures",), "mjslew figures --out out/figs"),
 )
