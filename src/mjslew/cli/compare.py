@@ -15,10 +15,11 @@ def cmd_compare(args):
     Returns
     -------
     int
-        0 (methods that diverge or fail are rows with their status in the table).
+        0 when every row is ok or a finding (a method that diverges, a design that fails);
+        6 (``mjslew.errors.EXIT["rows"]``) when some row is an error (its message is in the table).
     """
     from mjslew.cli.common import UserError
-    from mjslew.cli.sweep import _executor
+    from mjslew.cli.sweep import _executor, rows_exit
     from mjslew.sweep import compare
     if args.list:
         for m in compare.METHODS:
@@ -33,13 +34,20 @@ def cmd_compare(args):
     if not args.quiet:
         print(f"compare: {o.total} runs ({o.ran} now, {o.skipped} done before, {o.not_ok} not ok); "
               f"wrote {args.out}/compare.md, compare.png, results.jsonl")
-    return 0
+    return rows_exit("compare", o)
 
 
 def add_parser(sub):
     """Add ``compare`` to an argparse subparsers object."""
     from mjslew.cli.common import add_scenario_args
-    q = sub.add_parser("compare", help="baselines vs the paper's compensator on both plants (table + figure)")
+    import argparse
+    from mjslew.cli.sweep import EXIT_EPILOG
+    q = sub.add_parser("compare", help="baselines vs the paper's compensator on both plants (table + figure)",
+                       description="Fly every method (open-loop shapers, LQG, the paper's compensator and the "
+                                   "scenario's own controller, if it has one) on both plants; rows are durable "
+                                   "and a rerun resumes.",
+                       epilog=EXIT_EPILOG.replace("sweep file", "scenario").replace("mid-sweep", "midway"),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     add_scenario_args(q)
     q.add_argument("--out", help="folder for compare.md, compare.png and the rows (resumable)")
     q.add_argument("--methods", help="comma-separated subset (see --list)")

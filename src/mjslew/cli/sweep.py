@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
-
 from pathlib import Path
 
 from mjslew.cli.common import UserError, add_force
@@ -54,7 +54,8 @@ def cmd_sweep(args):
     Returns
     -------
     int
-        0; a sweep whose points fail is still a finished sweep (their status is in the rows).
+        0 when every row is ok or a finding (``diverged``, ``design_failed``); 6
+        (``mjslew.errors.EXIT["rows"]``) when some row is an error (:func:`rows_exit`).
     """
     if args.sweep == "report":
         if not args.dir:
@@ -77,11 +78,12 @@ def cmd_sweep(args):
             engine.check_out(Path(args.out), {"sweep.toml": sp.to_toml()})
         _executor(args)                                   # option errors even without running
         pts, todo, latest = engine.plan(sp, args.out or "/nonexistent-mjslew", retry_failed=args.retry_failed,
-                                        quiet=args.quiet)
+                                        quiet=args.quiet, keep_trajectories=args.keep_trajectories,
+                                        diagnostics=not args.no_diagnostics)
         run = {p.hash for p in todo}
         for p in pts:
-            state = "to run" if p.hash in run else f"done ({latest[p.hash]['status']})" if p.hash in latest \
-                else "duplicate"
+            state = ("to rerun" if p.hash in latest else "to run") if p.hash in run \
+                else f"done ({latest[p.hash]['status']})" if p.hash in latest else "duplicate"
             vals = ", ".join(f"{k} = {v}" for k, v in p.values.items())
             print(f"{p.index:5d}  {p.hash}  {state:18s} {vals}")
         print(f"{len(pts)} points, {len(todo)} to run", file=sys.stderr)
@@ -98,7 +100,30 @@ def cmd_sweep(args):
               f"{o.not_ok} not ok{rate}; wrote {args.out}/results.jsonl"
               + (f", {o.table_path.name}" if o.table_path else "")
               + (f", {o.report_path.name}" if o.report_path else ""))
-    return 0
+    return rows_exit(f"sweep {sp.name}", o)
+
+
+def rows_exit(label: str, o) -> int:
+    """Exit code of a finished sweep or comparison: 6 (``EXIT["rows"]``) when a row is an error.
+
+    An error row (``status = "error"``: a refusal, a user controller that raised, a worker
+    that died) is a failure of the tool or the input; ``diverged`` and ``design_failed`` are
+    findings about the spacecraft and leave the exit code 0.  The error case prints one line
+    on stderr with the count and the first error.
+    """
+    from mjslew.errors import EXIT
+    if not o.errors:
+        return EXIT["ok"]
+    print(f"{label}: {o.errors} of {len(o.rows)} rows are errors (not findings), e.g. {o.first_error}"[:400],
+          file=sys.stderr)
+    return EXIT["rows"]
+
+
+EXIT_EPILOG = """exit codes: 0 every row ok, diverged or design_failed (divergence is a finding); 2 bad input
+(a sweep file, an option, a folder, a scheduler that is not Dask, every point over the resource
+limits) - nothing computed; 4 an output cannot be written (checked before the first point; a
+write that fails mid-sweep stops it, the rows before stay); 6 finished, but some rows are errors
+(status "error": a refused point, a failing user controller); 130 interrupted, 143 terminated."""
 
 
 def add_parser(sub):
@@ -106,7 +131,10 @@ def add_parser(sub):
     q = sub.add_parser("sweep", help="run a sweep over scenario keys (or: sweep report DIR)",
                        description="Run every point of a sweep (built-in name or TOML file) on a process "
                                    "pool or Dask; rows go to DIR/results.jsonl as they finish, and a "
-                                   "rerun skips finished points.  `mjslew sweep report DIR` redraws the maps.")
+                                   "rerun skips finished points computed for the same work (scenario, plants, "
+                                   "diagnostics, --keep-trajectories, mjslew version, user code files).  "
+                                   "`mjslew sweep report DIR` redraws the maps.",
+                       epilog=EXIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("sweep", help="built-in sweep (see `mjslew sweeps`), a sweep TOML file, or `report`")
     q.add_argument("dir", nargs="?", help="with `report`: the sweep folder")
     q.add_argument("--out", help="sweep folder (new, empty, or an earlier run of a sweep: resumed)")

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from mjslew.errors import ScenarioError
 
-__all__ = ["METHODS", "available_methods", "points", "run_compare", "write_compare"]
+__all__ = ["METHODS", "OWN", "available_methods", "own_method", "points", "run_compare", "write_compare"]
 
 # name -> (maneuver overrides, controller kind or None for open loop)
 METHODS = {
@@ -53,8 +53,39 @@ def available_methods() -> list:
     return [n for n, (m, c) in METHODS.items() if m["kind"] in mk and (c is None or c in ck)]
 
 
+OWN = "scenario controller"         # --methods name of the scenario's own controller
+_BASELINE_KINDS = {c for _, c in METHODS.values() if c is not None} | {"none"}
+
+
+def own_method(s):
+    """The method name of scenario ``s``'s own controller (``"Name (scenario)"``), or None.
+
+    A scenario whose ``[controller]`` is not one of the baselines' kinds (``paper``, ``lqg``,
+    ``none``) - a user's ``FILE.py:Name``, a ``module:Name`` or a plug-in - brings its own
+    method to the comparison: flown as the scenario gives it (its maneuver, its ``[loop]``).
+    """
+    if s.controller is None or s.controller.kind in _BASELINE_KINDS:
+        return None
+    kind = s.controller.kind
+    return f"{kind.rpartition(':')[2] or kind} (scenario)"
+
+
+def _baseline_controller(base_ctl, kind: str):
+    """The ``[controller]`` table of a closed-loop baseline ``kind`` from the scenario's.
+
+    The paper compensator's switches (accommodation, rigid, ...) carry over; ``params`` (a
+    controller's own free-form settings) only to the same kind: a user controller's params
+    mean nothing to the LQG or the paper's compensator.
+    """
+    import dataclasses
+    return dataclasses.replace(base_ctl, kind=kind, params=dict(base_ctl.params) if base_ctl.kind == kind else {})
+
+
 def points(source: str, overrides=(), methods=None, band: float = 0.1) -> list:
     """Resolved points: every method at nominal truth and, with ``band`` > 0, at EI x (1 -+ band).
+
+    A scenario with its own controller (:func:`own_method`) adds that method (by default, or
+    when ``methods`` names it, or :data:`OWN`); the baselines get none of its ``params``.
 
     Raises
     ------
@@ -63,31 +94,45 @@ def points(source: str, overrides=(), methods=None, band: float = 0.1) -> list:
     """
     from mjslew import scenario as scn
     from mjslew.sweep.spec import Point, scenario_hash
-    avail = available_methods()
-    methods = list(methods) if methods else avail
-    for m in methods:
-        if m not in METHODS:
-            raise ScenarioError(f"--methods {m!r}: unknown; known: {', '.join(METHODS)}")
-        if m not in avail:
-            raise ScenarioError(f"--methods {m!r}: its maneuver or controller kind is not registered here")
+    methods_given = methods is not None
     if not (0.0 <= band <= 0.5):
         raise ScenarioError(f"--band = {band!r}: must lie in [0, 0.5] (a relative error of beam.EI)")
     base = scn.load(source, list(overrides))
+    own = own_method(base)
+    if own is not None and methods_given:
+        wanted = [m for m in methods if m in (own, OWN)]
+        methods = [m for m in methods if m not in (own, OWN)]
+    for m in (methods if methods is not None else []):
+        if m not in METHODS:
+            raise ScenarioError(f"--methods {m!r}: unknown; known: {', '.join(METHODS)}"
+                                + (f", {OWN!r} (the scenario's controller)" if own is not None else ""))
+    avail = available_methods()
+    methods = list(methods) if methods else ([] if own is not None and methods_given else avail)
+    for m in methods:
+        if m not in avail:
+            raise ScenarioError(f"--methods {m!r}: its maneuver or controller kind is not registered here")
+    if own is not None and (not methods_given or wanted):
+        methods.append(own)
+    if not methods:
+        raise ScenarioError("--methods: names no method")
     base_ctl = base.controller or scn.Controller()      # the closed-loop methods' table
     scales = [1.0] + ([1.0 - band, 1.0 + band] if band > 0 else [])
     import dataclasses
     out = []
     for m in methods:
-        man_over, ctl = METHODS[m]
+        if m == own:                                    # the scenario as given: its controller, maneuver, loop
+            man_over, ctl_table, loop = {}, base.controller, base.loop
+        else:
+            man_over, ctl = METHODS[m]
+            ctl_table = None if ctl is None else _baseline_controller(base_ctl, ctl)
+            loop = None if ctl is None else base.loop                     # [loop] acts on closed loops only
         for e in scales:
             man = dataclasses.replace(base.maneuver, **{k: tuple(v) if isinstance(v, list) else v
                                                         for k, v in man_over.items()})
             truth = base.truth or scn.Truth()
             truth = dataclasses.replace(truth, EI_scale=truth.EI_scale * e)      # the band on top of any [truth]
-            s = base.replace(maneuver=man, name=f"compare-{m}",
-                             controller=None if ctl is None else dataclasses.replace(base_ctl, kind=ctl),
-                             truth=None if truth == scn.Truth() else truth,
-                             loop=None if ctl is None else base.loop)           # [loop] acts on closed loops only
+            s = base.replace(maneuver=man, name=f"compare-{m}", controller=ctl_table,
+                             truth=None if truth == scn.Truth() else truth, loop=loop)
             try:
                 s = scn.validate(s)
             except ScenarioError as err:

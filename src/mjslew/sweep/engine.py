@@ -15,6 +15,7 @@ shared disk and a killed sweep keeps every row that finished.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -26,9 +27,10 @@ from pathlib import Path
 from mjslew.errors import OutputError, ScenarioError
 from mjslew.sweep import spec as specmod
 from mjslew.sweep.results import ResultsFile, write_table
-from mjslew.sweep.worker import run_point, worker_env
+from mjslew.sweep.worker import die_with_parent, run_point, worker_env
 
-__all__ = ["ProcessPool", "DaskCluster", "Outcome", "plan", "run_sweep", "execute", "SWEEP_FILES"]
+__all__ = ["ProcessPool", "DaskCluster", "Outcome", "plan", "run_sweep", "execute", "work", "work_key", "preflight",
+           "probe_scheduler", "check_worker_count", "SWEEP_FILES"]
 
 SWEEP_FILES = ("sweep.toml", "compare.toml", "results.jsonl")
 
@@ -40,6 +42,7 @@ class ProcessPool:
         self.workers = int(workers or os.cpu_count() or 1)
         if self.workers < 1:
             raise ScenarioError(f"--workers = {workers!r}: must be >= 1")
+        check_worker_count(self.workers, "--workers")
         self.name = f"process pool, {self.workers} worker(s)"
 
     def connect(self) -> None:
@@ -53,7 +56,8 @@ class ProcessPool:
         saved = {k: os.environ.get(k) for k in env}
         os.environ.update(env)                  # spawned children inherit it before numpy loads
         ex = ProcessPoolExecutor(max_workers=min(self.workers, max(len(tasks), 1)),
-                                 mp_context=mp.get_context("spawn"))
+                                 mp_context=mp.get_context("spawn"), initializer=die_with_parent,
+                                 initargs=(os.getpid(),))
         try:
             from concurrent.futures.process import BrokenProcessPool
             with workers_ignore_sigint():        # the pool spawns its processes on submit
@@ -79,6 +83,100 @@ class ProcessPool:
                     os.environ[k] = v
 
 
+WORKER_RSS_MIB = 350.0        # [MiB] peak resident memory of one sweep worker (a paper-fig6 point: ~340 MB)
+MEMORY_FRACTION = 0.8         # workers may claim at most this fraction of physical memory
+
+
+def _physical_memory_mib() -> float:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**20
+    except (ValueError, OSError, AttributeError):    # pragma: no cover - non-POSIX
+        return float("inf")
+
+
+def check_worker_count(n: int, opt: str, *, quiet: bool = False) -> None:
+    """Refuse ``n`` workers whose memory exceeds this machine's; warn above the core count.
+
+    Each worker is a process of about :data:`WORKER_RSS_MIB` MiB (Python, numpy, scipy,
+    MuJoCo, numba and one point's arrays); ``n`` of them over :data:`MEMORY_FRACTION` of the
+    physical memory is refused (:class:`ScenarioError`, exit 2).  More workers than cores is
+    allowed (a one-line warning on stderr): they only share the cores, each point slower.
+    """
+    cores = os.cpu_count() or 1
+    mem = _physical_memory_mib()
+    need = n * WORKER_RSS_MIB
+    if need > MEMORY_FRACTION * mem:
+        raise ScenarioError(f"{opt} = {n}: {n} workers need about {need / 1024:.3g} GiB "
+                            f"(~{WORKER_RSS_MIB:.0f} MiB each), over {MEMORY_FRACTION:.0%} of this machine's "
+                            f"{mem / 1024:.3g} GiB; use at most {max(1, int(MEMORY_FRACTION * mem // WORKER_RSS_MIB))}")
+    if n > cores and not quiet:
+        print(f"{opt} = {n}: more workers than the {cores} cores here (they share them; ~{WORKER_RSS_MIB:.0f} MiB "
+              f"each, {need / 1024:.3g} GiB in all)", file=sys.stderr)
+
+
+PROBE_TIMEOUT_S = 5.0         # [s] connect + handshake wait of the scheduler probe
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> None:
+    """Check that ``address`` (``tcp://HOST:PORT``) answers like a Dask scheduler, within ``timeout`` s
+    (default :data:`PROBE_TIMEOUT_S`) for the connection and again for its handshake.
+
+    A Dask server writes its handshake as soon as it accepts a connection: an 8-byte length
+    and a frame header of a few small frames.  Anything else fails here in one line
+    (:class:`ScenarioError`): no answer to connect (timeout, refused, unknown host), an
+    accepted connection that sends nothing (an HTTP server waits for a request), or a greeting
+    that is not a Dask frame (an SSH banner's first 8 bytes read as a length would ask Dask to
+    allocate exbibytes).  Only ``tcp://`` (or no scheme) is probed; ``tls://`` and others go to
+    Dask as they are.  Plain blocking sockets in this thread: Ctrl-C interrupts them.
+    """
+    import socket
+    import struct
+    timeout = PROBE_TIMEOUT_S if timeout is None else float(timeout)
+    scheme, _, rest = address.rpartition("://")
+    if scheme not in ("", "tcp"):
+        return
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    where = f"--scheduler {address!r}"
+    try:
+        sock = socket.create_connection((host, int(port)), timeout=timeout)
+    except socket.timeout:
+        raise ScenarioError(f"{where}: no answer within {timeout:g} s (is the scheduler running, "
+                            "the port open?)") from None
+    except OSError as e:
+        raise ScenarioError(f"{where}: cannot connect ({e.strerror or e})") from None
+    try:
+        sock.settimeout(timeout)
+        got = b""
+        try:
+            while len(got) < 16:
+                chunk = sock.recv(16 - len(got))
+                if not chunk:
+                    break
+                got += chunk
+        except socket.timeout:
+            pass
+        except OSError as e:
+            raise ScenarioError(f"{where}: connection failed ({e.strerror or e})") from None
+        if len(got) == 16:
+            total, nframes = struct.unpack("<QQ", got)
+            if 16 <= total <= 2**20 and 1 <= nframes <= 64:
+                return                                   # a Dask frame header: the rest is Dask's
+        if got:
+            sock.settimeout(0.2)                         # the rest of a banner's line, to show it
+            try:
+                got += sock.recv(64)
+            except OSError:
+                pass
+    finally:
+        sock.close()
+    if not got:
+        raise ScenarioError(f"{where}: accepted the connection but sent no Dask handshake within "
+                            f"{timeout:g} s; not a Dask scheduler (a web server?)")
+    shown = got.decode("ascii", "replace").splitlines()[0][:40] if got else ""
+    raise ScenarioError(f"{where}: not a Dask scheduler (it greeted with {shown!r})")
+
+
 class DaskCluster:
     """Dask distributed: a scheduler ``address`` or a ``LocalCluster`` of ``local`` workers."""
 
@@ -92,6 +190,8 @@ class DaskCluster:
             if not re.fullmatch(r"((tcp|tls|ucx|inproc)://)?[A-Za-z0-9_.\-\[\]:]+:\d+", address or ""):
                 raise ScenarioError(f"--scheduler {address!r}: not a Dask scheduler address; expected "
                                     "tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786)")
+        if local is not None:
+            check_worker_count(int(local), "--dask-local")
         self.address, self.local = address, local
         self.name = f"Dask scheduler {address}" if address else f"Dask LocalCluster, {local} worker(s)"
         self._open = None
@@ -109,6 +209,7 @@ class DaskCluster:
                                 "(pip install 'mjslew[dist]')") from None
         import logging
         if self.address is not None:
+            probe_scheduler(self.address)            # one line within seconds if it is not Dask
             try:
                 return Client(self.address, timeout="10s"), None
             except (OSError, TimeoutError, ValueError) as e:
@@ -236,25 +337,87 @@ class Outcome:
     runs_per_min: float
     table_path: Path | None = None
     report_path: Path | None = None
+    errors: int = 0            # rows whose status is "error" (a failure, not a finding)
+    rerun: int = 0             # finished points rerun because their row was computed for other work
+    first_error: str = ""      # "point N: message" of the first error row
 
 
-def plan(sp, out, *, retry_failed: bool = False, quiet: bool = True):
+def plan(sp, out, *, retry_failed: bool = False, quiet: bool = True, keep_trajectories: bool = False,
+         diagnostics: bool = True):
     """Points of ``sp`` and which of them still need running given ``out/results.jsonl``.
 
     Returns
     -------
     (points, todo, latest)
         Every :class:`~mjslew.sweep.spec.Point`; the points to run (one per distinct scenario
-        hash, finished ones skipped, non-ok ones rerun with ``retry_failed``); hash -> last row.
+        hash; finished ones skipped unless their row was computed for other work, see
+        :func:`work`; non-ok ones rerun with ``retry_failed``); hash -> last row.
     """
     pts = specmod.points(sp, progress=None if quiet else _validation_progress)
-    return (pts, *_todo(pts, out, retry_failed))
+    works = _works(pts, sp.plants, diagnostics, keep_trajectories)
+    todo, latest, _ = _todo(pts, out, retry_failed, works=works)
+    return pts, todo, latest
 
 
-def _todo(pts, out, retry_failed, repair=False):
+def work(point, plants, *, diagnostics: bool = True, keep_trajectories: bool = False, cache=None) -> dict:
+    """What a row of ``point`` is computed for; a stored row is reused only if it matches.
+
+    ``scenario`` (the hash of the full resolved scenario), ``plants``, ``diagnostics`` (on
+    only where it does something: with MuJoCo), ``keep`` (``--keep-trajectories``), ``mjslew``
+    (the version) and ``files`` (absolute path -> sha256 of every user controller or maneuver
+    file, ``FILE.py:Name``, the point runs; ``cache`` reads each once).
+    """
+    from mjslew import __version__
+    plants = list(plants)
+    return {"scenario": point.hash, "plants": plants, "diagnostics": bool(diagnostics and "mujoco" in plants),
+            "keep": bool(keep_trajectories), "mjslew": __version__,
+            "files": specmod.user_files(point.scenario, cache)}
+
+
+def work_key(w: dict) -> str:
+    """SHA-256 (first 16 hex digits) of a :func:`work` record's canonical JSON."""
+    import hashlib
+    return hashlib.sha256(json.dumps(w, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
+
+
+def _works(pts, plants, diagnostics, keep) -> dict:
+    cache = {}
+    return {p.hash: work(p, plants, diagnostics=diagnostics, keep_trajectories=keep, cache=cache) for p in pts}
+
+
+def _why(old, new) -> str:
+    """What differs between the work a stored row was computed for and this sweep's (a few words)."""
+    if isinstance(old, str):
+        try:
+            old = json.loads(old)
+        except ValueError:
+            old = None
+    if not isinstance(old, dict):
+        return "no record of its work (an older mjslew)"
+    onoff = {True: "on", False: "off"}
+    out = []
+    if old.get("plants") != new["plants"]:
+        out.append(f"plants {'+'.join(map(str, old.get('plants') or []))} -> {'+'.join(new['plants'])}")
+    if old.get("diagnostics") != new["diagnostics"]:
+        out.append(f"diagnostics {onoff.get(old.get('diagnostics'), '?')} -> {onoff[new['diagnostics']]}")
+    if old.get("keep") != new["keep"]:
+        out.append(f"--keep-trajectories {onoff.get(old.get('keep'), '?')} -> {onoff[new['keep']]}")
+    if old.get("mjslew") != new["mjslew"]:
+        out.append(f"mjslew {old.get('mjslew')} -> {new['mjslew']}")
+    of, nf = old.get("files") or {}, new["files"]
+    changed = sorted(Path(k).name for k in set(of) | set(nf) if of.get(k) != nf.get(k))
+    if changed:
+        out.append(f"{', '.join(changed)} changed")
+    if old.get("scenario") != new["scenario"] and not out:
+        out.append("scenario changed")
+    return "; ".join(out) or "work record differs"
+
+
+def _todo(pts, out, retry_failed, repair=False, works=None):
+    """(points to run, hash -> latest row, hash -> why a finished row is stale)."""
     path = Path(out) / "results.jsonl"
     latest = ResultsFile(path, repair=repair).latest() if path.exists() else {}
-    todo, seen = [], set()
+    todo, seen, stale = [], set(), {}
     for p in pts:
         if p.hash in seen:
             continue
@@ -262,7 +425,74 @@ def _todo(pts, out, retry_failed, repair=False):
         r = latest.get(p.hash)
         if r is None or (retry_failed and r.get("status") != "ok"):
             todo.append(p)
-    return todo, latest
+        elif works is not None and r.get("work_key") != work_key(works[p.hash]):
+            stale[p.hash] = _why(r.get("work"), works[p.hash])
+            todo.append(p)
+    return todo, latest, stale
+
+
+def _stale_line(label: str, stale: dict) -> str:
+    """One line: how many finished points are rerun, and why (most common reasons first)."""
+    from collections import Counter
+    why = Counter(stale.values()).most_common()
+    return (f"{label}: {len(stale)} finished point(s) rerun, computed for other work: "
+            + "; ".join(f"{w} ({n})" for w, n in why))
+
+
+def preflight(pts, plants, *, force: bool = False, diagnostics: bool = True, label: str = "sweep") -> None:
+    """Refuse a sweep whose every point the resource limits refuse, before any work or output.
+
+    The points are checked in order with :func:`mjslew.sweep.worker.refusal` (the run's own
+    limits on a lower-bound estimate) until one passes, so a runnable sweep pays for one
+    check (~0.2-0.4 s: the chain of its first point).  A sweep with some runnable points runs;
+    its refused points become error rows.
+
+    Raises
+    ------
+    ResourceError
+        Every point is refused: one line with the count and the first point's reason.
+    """
+    from mjslew.errors import ResourceError
+    from mjslew.sweep.worker import refusal
+    first = None
+    for p in pts:
+        why = refusal(p.scenario, plants, force=force, keep_qpos=diagnostics and "mujoco" in plants)
+        if why is None:
+            return
+        first = first or (p, why)
+    if first is not None:
+        p, why = first
+        where = ", ".join(f"{k} = {v}" for k, v in p.values.items())
+        raise ResourceError(f"{label}: every point to run ({len(pts)}) is refused by the resource limits; "
+                            f"point {p.index} ({where}): {why}")
+
+
+ROW_ROOM_BYTES = 1 << 14       # [bytes] room a results file needs under a file-size limit (a row: 1-3 kB)
+
+
+def _check_recordable(out: Path, keep: bool) -> None:
+    """Fail (:class:`~mjslew.errors.WriteError`) before the first point if its row cannot be recorded.
+
+    ``out/results.jsonl`` must be a regular file (or creatable) that opens for appending,
+    the folder must have free space, the file be under this process's file-size limit
+    (``ulimit -f``) by :data:`ROW_ROOM_BYTES`, and with ``keep`` the ``trajectories`` folder must be a folder.
+    """
+    from mjslew.errors import WriteError
+    res = out / "results.jsonl"
+    if res.exists() and not res.is_file():
+        raise WriteError(res, "is a directory, not a file" if res.is_dir() else "is not a regular file")
+    ResultsFile(res, repair=False).check_writable()          # opens for appending; free space
+    try:
+        import resource
+        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        if soft != resource.RLIM_INFINITY and res.stat().st_size + ROW_ROOM_BYTES > soft:
+            raise WriteError(res, f"File too large (the file-size limit, ulimit -f, is {soft} bytes; the file "
+                                  f"has {res.stat().st_size})")
+    except ImportError:                                     # pragma: no cover - not POSIX
+        pass
+    traj = out / "trajectories"
+    if keep and traj.exists() and not traj.is_dir():
+        raise WriteError(traj, "is a file, not a directory")
 
 
 def check_out(out, files=None) -> None:
@@ -394,54 +624,93 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
     if limit is not None and limit < 1:
         raise ScenarioError(f"--limit = {limit}: must be >= 1")
     check_out(out, files)
+    from mjslew.errors import WriteError
     from mjslew.io import _check_parent_writable, _locked, write_text
     _check_parent_writable(out, "--out")
     executor = executor or ProcessPool()
     with _locked(out, "--out"):
-        store = ResultsFile(out / "results.jsonl") if (out / "results.jsonl").exists() else None
+        res_path = out / "results.jsonl"
+        if res_path.exists() and not res_path.is_file():
+            _check_recordable(out, keep_trajectories)             # one line, exit 4, before anything
+        store = ResultsFile(res_path) if res_path.exists() else None
         if store is not None and store.dropped and not quiet:
             print(f"{label}: dropped a torn last line ({store.dropped} bytes) of {store.path}", file=sys.stderr)
-        todo, latest = _todo(pts, out, retry_failed)    # a malformed results.jsonl fails here, before any work
+        works = _works(pts, plants, diagnostics, keep_trajectories)
+        todo, latest, stale = _todo(pts, out, retry_failed, works=works)   # a malformed results.jsonl fails here
         if limit is not None:
             todo = todo[:limit]
+        stale = {h: w for h, w in stale.items() if h in {p.hash for p in todo}}
         if todo:
+            preflight(todo, plants, force=force, diagnostics=diagnostics, label=label)
             executor.connect()                        # a bad scheduler fails before anything is written
-        out.mkdir(parents=True, exist_ok=True)
-        for name, text in files.items():
-            write_text(out / name, text)
-        store = ResultsFile(out / "results.jsonl")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            for name, text in files.items():
+                write_text(out / name, text)
+        except WriteError:
+            raise
+        except OSError as e:
+            raise WriteError(getattr(e, "filename", None) or out, e.strerror or str(e)) from None
+        if todo:
+            _check_recordable(out, keep_trajectories)         # before the first point, not after it
+        store = ResultsFile(res_path)
         distinct = len({p.hash for p in pts})
         running = {p.hash for p in todo}
         before = sum(1 for h in {p.hash for p in pts} if h in latest and h not in running)
         if not quiet:
             print(f"{label}: {len(pts)} points ({distinct} distinct scenarios), "
                   f"{len(todo)} to run on {executor.name}", file=sys.stderr)
+        if stale:
+            print(_stale_line(label.split()[0], stale), file=sys.stderr)
         prog = _Progress(len(todo), before, quiet, label=label.split()[0])
         tasks = [dict(index=p.index, values=p.values, hash=p.hash, scenario=p.scenario, plants=tuple(plants),
                       diagnostics=diagnostics, keep=keep_trajectories, force=force) for p in todo]
         t0 = time.perf_counter()
         if tasks:
-            for row in executor.map(tasks):
-                arrays = row.pop("_arrays", None)
-                if arrays is not None:
-                    _write_npz(out / "trajectories" / f"point-{row['point']:04d}.npz", arrays)
-                store.append(row)
-                latest[row["hash"]] = row
-                prog.update(row)
+            rows_in = executor.map(tasks)
+            try:
+                for row in rows_in:
+                    arrays = row.pop("_arrays", None)
+                    w = works[row["hash"]]
+                    row["work"], row["work_key"] = json.dumps(w, sort_keys=True), work_key(w)   # text: any table format
+                    if arrays is not None:
+                        _write_npz(out / "trajectories" / f"point-{row['point']:04d}.npz", arrays)
+                    try:
+                        store.append(row)
+                    except WriteError:
+                        raise
+                    except OSError as e:                # the sweep stops at once: no point it cannot record
+                        raise WriteError(store.path, e.strerror or str(e)) from None
+                    latest[row["hash"]] = row
+                    prog.update(row)
+            finally:
+                close = getattr(rows_in, "close", None)
+                if close is not None:
+                    close()                             # stop the workers now, not when collected
             prog.update(None, force=True)
         wall = time.perf_counter() - t0
         rows = [latest[p.hash] | {"point": p.index, **p.values} for p in pts if p.hash in latest]
         table_path = write_table(rows, out) if rows else None
         report_path = finish(rows, out) if finish is not None else None
     n_bad = sum(1 for r in rows if r.get("status") != "ok")
+    errs = [r for r in rows if r.get("status") == "error"]
+    first = f"point {errs[0].get('point')}: {str(errs[0].get('message', ''))}".splitlines()[0] if errs else ""
     return Outcome(total=len(pts), skipped=len(pts) - len(todo), ran=len(todo), not_ok=n_bad, rows=rows,
                    wall_s=wall, runs_per_min=60.0 * len(todo) / wall if wall > 0 and todo else float("nan"),
-                   table_path=table_path, report_path=report_path)
+                   table_path=table_path, report_path=report_path, errors=len(errs), rerun=len(stale),
+                   first_error=first)
 
 
 def _write_npz(path: Path, arrays: dict) -> None:
+    """One point's trajectory arrays, atomically; an OS error is a :class:`~mjslew.errors.WriteError`."""
     import numpy as np
+    from mjslew.errors import WriteError
     from mjslew.io import atomic_path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path, suffix=".npz") as tmp:
-        np.savez_compressed(tmp, **arrays)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path, suffix=".npz") as tmp:
+            np.savez_compressed(tmp, **arrays)
+    except WriteError:
+        raise
+    except OSError as e:
+        raise WriteError(path, e.strerror or str(e)) from None

@@ -33,6 +33,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import sys
 from dataclasses import dataclass
 from importlib import resources
@@ -46,7 +47,7 @@ else:  # pragma: no cover
 from mjslew import scenario as scn
 from mjslew.errors import ScenarioError
 
-__all__ = ["SweepSpec", "Point", "builtin_names", "load", "points", "scenario_hash", "MODES",
+__all__ = ["SweepSpec", "Point", "builtin_names", "load", "points", "scenario_hash", "user_files", "MODES",
            "MAX_POINTS"]
 
 MODES = ("grid", "zip", "random")
@@ -223,6 +224,10 @@ def load(source: str) -> SweepSpec:
         raise ScenarioError(f"set = {fixed!r}: must be a table of dotted key = value")
     for k in fixed:
         _check_key(k, "set")
+    here = None if source in builtin_names() else Path(source).resolve().parent
+    fixed = {k: _user_file(k, v, here) for k, v in fixed.items()}
+    axes = {k: [({kk: _user_file(kk, vv, here) for kk, vv in x.items()} if isinstance(x, dict)
+                 else _user_file(k, x, here)) for x in v] for k, v in axes.items()}
     n = seed = 0
     ranges = {}
     rnd = data.get("random")
@@ -278,6 +283,50 @@ def load(source: str) -> SweepSpec:
                      n=int(n or 0), seed=int(seed or 0),
                      ranges=tuple((k, (float(r[0]), float(r[1]))) for k, r in ranges.items()),
                      metric=metric, description=str(desc), source=text)
+
+
+_USER_FILE = re.compile(r"(?P<path>.+\.py):(?P<name>[A-Za-z_][A-Za-z0-9_]*)")
+
+
+def _user_file(key: str, value, here):
+    """``FILE.py:Name`` of a ``*.kind`` key, with a relative FILE made absolute from ``here``.
+
+    A sweep file's user controller or maneuver is found beside the sweep file (as its
+    ``base`` is), not beside wherever the command runs; the absolute path is what the
+    points, ``DIR/sweep.toml`` and the workers carry.  ``here`` None (a built-in sweep):
+    relative to the working directory, made absolute the same way.
+    """
+    if not (key == "kind" or key.endswith(".kind")) or not isinstance(value, str):
+        return value
+    m = _USER_FILE.fullmatch(value)
+    if m is None or Path(m["path"]).is_absolute():
+        return value
+    return f"{(here or Path.cwd()) / m['path']}:{m['name']}"
+
+
+def user_files(s, cache=None) -> dict:
+    """The user files a resolved scenario runs: ``{absolute FILE.py: sha256 hex}``.
+
+    From ``controller.kind`` and ``maneuver.kind`` of the form ``FILE.py:Name`` (relative
+    paths from the working directory); a file that cannot be read hashes as ``"missing"``
+    (the run then fails with its own message).  ``cache`` (a dict, path -> hex) reads each
+    file once over many points.
+    """
+    out = {}
+    cache = {} if cache is None else cache
+    kinds = [s.maneuver.kind] + ([s.controller.kind] if s.controller is not None else [])
+    for kind in kinds:
+        m = _USER_FILE.fullmatch(kind) if isinstance(kind, str) else None
+        if m is None:
+            continue
+        path = str(Path(m["path"]).resolve())
+        if path not in cache:
+            try:
+                cache[path] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+            except OSError:
+                cache[path] = "missing"
+        out[path] = cache[path]
+    return out
 
 
 def _is_num(x) -> bool:
@@ -400,6 +449,10 @@ def points(spec: SweepSpec, *, progress=None) -> list:
     if n > MAX_POINTS:
         raise ScenarioError(f"axes: {n} points; at most {MAX_POINTS} per sweep (split it)")
     base = scn._read_source(spec.base)
+    here = Path(spec.base).resolve().parent if spec.base not in scn.builtin_names() else None
+    for table in ("controller", "maneuver"):             # the base file's own FILE.py:Name: beside it
+        if isinstance(base.get(table), dict) and "kind" in base[table]:
+            base[table]["kind"] = _user_file("kind", base[table]["kind"], here)
     out = []
     resolved = set()
     for i, vals in enumerate(_value_sets(spec)):

@@ -15,9 +15,12 @@ import socket
 import sys
 import time
 
-__all__ = ["run_point", "row_metrics", "STATUSES", "worker_env"]
+__all__ = ["run_point", "row_metrics", "metric_keys", "refusal", "STATUSES", "worker_env", "die_with_parent"]
 
 STATUSES = ("ok", "diverged", "design_failed", "error")
+PARENT_POLL_S = 0.5          # [s] how often the watchdog thread looks for the parent's death
+
+
 def worker_env() -> dict:
     """Environment for worker processes: BLAS on one thread unless the user chose a count.
 
@@ -26,6 +29,46 @@ def worker_env() -> dict:
     """
     from mjslew.threads import BLAS_VARS
     return {v: os.environ.get(v) or "1" for v in BLAS_VARS}
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: this process exits when ``parent_pid`` (the sweep) dies.
+
+    A SIGKILL of the sweep runs no clean-up, so its workers would live on re-parented (~340 MB
+    each).  Two mechanisms, so either suffices:
+
+    * Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (through ctypes) - the kernel kills this
+      process when the thread that created it ends (the sweep's main thread);
+    * everywhere: a daemon thread that polls :func:`os.getppid` every :data:`PARENT_POLL_S`
+      seconds and ends the process (``os._exit``) when the parent is no longer ``parent_pid``.
+
+    A parent that died before either was in place is caught by the first check here.
+    Workers hold nothing of the user's (only the client writes), so dying at once loses nothing.
+
+    Parameters
+    ----------
+    parent_pid : int
+        Process id of the sweep client that started the pool.
+    """
+    import threading
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):           # pragma: no cover - no prctl: the thread remains
+            pass
+    if os.getppid() != parent_pid:                 # died before the death signal was armed
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+    threading.Thread(target=watch, name="mjslew-parent-watchdog", daemon=True).start()
 
 
 _PINNED = []
@@ -44,14 +87,16 @@ def _finite(x):
     return x
 
 
-_PLANT_METRICS = ("max_abs_tip_ft", "tip_at_tf_ft", "tip_at_t1_ft", "residual_tip_rms_m", "residual_tip_rms_ft",
-                  "observer_tip_error_at_t1_m", "observer_tip_error_at_tf_m", "settling_time_s",
-                  "control_energy_beam_N2m2s", "control_energy_hub_N2m2s", "wall_s", "peak_hub_torque_Nm",
-                  "peak_beam_torque_Nm")
+# length metrics of a plant's summary: every one is in the row in metres and in feet
+_LENGTH_METRICS = ("max_abs_tip", "tip_at_tf", "tip_at_t1", "residual_tip_rms", "observer_tip_error_at_t1",
+                   "observer_tip_error_at_tf")
+_OTHER_METRICS = ("settling_time_s", "control_energy_beam_N2m2s", "control_energy_hub_N2m2s", "wall_s")
+_PLANT_METRICS = (tuple(f"{b}_{u}" for b in _LENGTH_METRICS for u in ("m", "ft")) + _OTHER_METRICS
+                  + ("peak_hub_torque_Nm", "peak_beam_torque_Nm"))
 
 
 def metric_keys(plants) -> set:
-    """Every numeric row column a report can colour by, for these plants."""
+    """Every numeric row column a report can colour by, for these plants (lengths in ``_m`` and ``_ft``)."""
     from mjslew.analysis.spillover import ROW_KEYS
     out = {f"{p}.{k}" for p in plants for k in _PLANT_METRICS} | {"wall_s", "tf_s", "design.alpha", "design.beta"}
     if len(plants) == 2:
@@ -60,19 +105,30 @@ def metric_keys(plants) -> set:
 
 
 def row_metrics(summary: dict, plants) -> dict:
-    """Flatten a run summary into the row's metric columns (``"<plant>.<metric>"``, SI unless _ft)."""
+    """Flatten a run summary into the row's metric columns (``"<plant>.<metric>"``).
+
+    Every length is given twice, ``_m`` [m] and ``_ft`` [ft], whichever of the two the summary
+    holds (the metre value when it has both); the rest keep their units in their names
+    (``_s``, ``_N2m2s``, ``_Nm``).
+    """
+    from mjslew.units import FT
     out = {}
     for p in plants:
         m = summary.get(p)
         if m is None:
             continue
-        for k in ("max_abs_tip_ft", "tip_at_tf_ft", "tip_at_t1_ft", "residual_tip_rms_m",
-                  "observer_tip_error_at_t1_m", "observer_tip_error_at_tf_m", "settling_time_s",
-                  "control_energy_beam_N2m2s", "control_energy_hub_N2m2s", "wall_s"):
+        for b in _LENGTH_METRICS:
+            if f"{b}_m" in m:
+                v = float(m[f"{b}_m"])
+            elif f"{b}_ft" in m:
+                v = float(m[f"{b}_ft"]) * FT
+            else:
+                continue
+            out[f"{p}.{b}_m"] = _finite(v)
+            out[f"{p}.{b}_ft"] = _finite(v / FT)
+        for k in _OTHER_METRICS:
             if k in m:
                 out[f"{p}.{k}"] = _finite(float(m[k]))
-        if "residual_tip_rms_m" in m:
-            out[f"{p}.residual_tip_rms_ft"] = _finite(float(m["residual_tip_rms_m"]) / 0.3048)
         pk = m.get("peak_torque", {})
         if pk:
             out[f"{p}.peak_hub_torque_Nm"] = _finite(float(pk.get("T3", float("nan"))))
@@ -116,6 +172,54 @@ def _peak_rss_mib():
         return None
     kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return kb / (1024.0 * 1024.0) if sys.platform == "darwin" else kb / 1024.0
+
+
+MAX_PLAUSIBLE_STEP_S = 0.1   # [s] no chain steps slower: below steps x this the wall limit cannot bite
+
+
+def refusal(s, plants, *, force: bool = False, keep_qpos: bool = False):
+    """Why the resource limits refuse to fly scenario ``s`` on ``plants``, or None.
+
+    The checks of :func:`mjslew.run.run` before its design (:mod:`mjslew.budget`: the
+    slew's resolution, steps, memory, the gain schedule, the MuJoCo and FE wall times), on
+    a lower-bound estimate: the bang-bang duration of the slew (shaped and time-optimal slews
+    last longer; their design is not run here) and the MuJoCo step measured only when the
+    step count could make the wall limit bite (over ``MAX_WALL_S / MAX_PLAUSIBLE_STEP_S``
+    steps).  A refusal here is therefore also a refusal of the run.  Anything other than a
+    refusal (a chain that does not calibrate, an error, a user's maneuver) returns None: the
+    point's row reports it.
+
+    Returns
+    -------
+    str or None
+        The refusal's one-line message.
+    """
+    from mjslew import budget
+    from mjslew.errors import ScenarioError
+    try:
+        from mjslew import maneuvers
+        if s.maneuver.kind not in maneuvers.kinds():      # a user's maneuver: its duration is its own
+            return None
+        from mjslew.run import _grid_step, truth_chain
+        chain = truth_chain(s)
+        m = chain.model
+        dt = _grid_step(s, chain, plants)
+        est = budget.estimate_run(s, dt, plants, n_dofs=m.nq, n_sensor_data=m.nsensordata,
+                                  n_controls=m.nu, keep_qpos=keep_qpos)
+    except Exception:                                # noqa: BLE001 - not a refusal: the worker reports it
+        return None
+    try:
+        budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
+        if "mujoco" in plants and est.steps * budget.FLIGHT_STEP_FACTOR * MAX_PLAUSIBLE_STEP_S > budget.MAX_WALL_S:
+            budget.check_wall(s, est, budget.measure_step_s(m, chain=chain), force=force, quiet=True)
+        if "fe" in plants:
+            from mjslew.plants.fe import auto_elements
+            budget.check_wall_fe(s, est, s.fe.elements or auto_elements(s.model.n_modes), force=force, quiet=True)
+    except ScenarioError as e:
+        return str(e)
+    except Exception:                                # noqa: BLE001 - as above
+        return None
+    return None
 
 
 def run_point(task: dict) -> dict:
