@@ -179,3 +179,54 @@ def test_centrifugal_stiffening_of_a_light_hub_is_the_chains():
     # 16 rigid links carry the tension as point masses: the chain's shift is above the
     # continuum's by 0.55 %, 1.9 %, 3.3 % (modes 1-3, measured; a quarter of that with 32 links: O(1/n^2)); 6 %
     assert np.allclose(shift_q, shift_c, rtol=0.06), (shift_q / shift_c)
+
+
+# --------------------------------------------------------------------------------------------
+# the mass-centre site: T1, T2 push the vehicle through its mass centre
+# --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("hub_theta", [0.0, 0.7])
+def test_a_force_at_the_mass_centre_site_translates_without_rotating(hub_theta):
+    """T1 and T2 (site motors at ``cm``) on the straight chain at rest, one physics step:
+    MuJoCo's own momenta of the whole vehicle (``mj_subtreeVel`` of the world body) are the
+    impulse F h along the force and *no* angular momentum about the mass centre; the same
+    force at the hub centre gives F d h (d: hub centre to mass centre, 2.34 m with a light
+    hub).  The beam does bend (the force acts on the hub body, the links follow through the
+    hinge springs), so the rotation that must vanish is the vehicle's, not each joint's.
+    The hub turned by 0.7 rad checks that the site and its axes move with the hub."""
+    s = scenario.load("paper", LIGHT_HUB)
+    ch = mjcf.build(s, with_damping=False)
+    m = ch.model
+    d = mujoco.MjData(m)
+    F = 10.0                                                  # N
+    R = _R(hub_theta)
+    for name, axis in (("T1", 0), ("T2", 1)):
+        mujoco.mj_resetData(m, d)
+        d.qpos[m.joint("hub_theta").qposadr[0]] = hub_theta
+        mujoco.mj_forward(m, d)
+        q0 = d.qpos.copy()
+        M = float(m.body_mass.sum())
+        com0 = d.subtree_com[0, :2].copy()
+        dist = float(np.linalg.norm(com0 - d.site_xpos[m.site("hub").id, :2]))
+        assert dist > 2.0
+        d.ctrl[m.actuator(name).id] = F
+        prev = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(None)
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            mujoco.set_mjcb_control(prev)
+        h = m.opt.timestep
+        # momenta of the new velocities at the configuration they were computed at (the step
+        # also moved q by h v+, which would mix in O(h v+) changes of the mass matrix)
+        d.qpos[:] = q0
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        p = M * d.subtree_linvel[0, :2]                       # linear momentum [N s]
+        Lz = float(d.subtree_angmom[0, 2])                    # angular momentum about the mass centre [N m s]
+        # the impulse, exactly: the step updates velocities by h M^-1 f (undamped, at rest, so
+        # implicitfast has no derivative term), momenta are phi^T M v; round-off, 1e-9 relative
+        assert np.allclose(p, F * h * R[:, axis], rtol=0, atol=1e-9 * F * h), name
+        # no angular impulse about the mass centre: round-off of M v with rates ~0.07 rad/s
+        # (measured < 1e-12 of F d h); 1e-6 of it.  At the hub centre it would be F d h
+        assert abs(Lz) < 1e-6 * F * dist * h, (name, Lz, F * dist * h)
