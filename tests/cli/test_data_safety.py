@@ -139,10 +139,16 @@ def test_a_killed_run_leaves_a_temporary_the_next_run_removes(tmp_path):
 def test_stale_report_temporaries_are_removed_by_the_next_write(tmp_path):
     # a folder without a lock (a sweep folder: report.md, results.parquet, trajectories):
     # the next write removes temporaries of dead processes older than itself, nothing else
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True).stdout.strip()
-    stale = tmp_path / f".mjslew-tmp-{dead}-report.md.abcdefgh.md"
-    stale.write_text("half a report")
+    killed = ("import sys, time; from mjslew.io import atomic_path\n"
+              "with atomic_path(sys.argv[1]) as tmp:\n"
+              "    tmp.write_text('half a report'); print(tmp, flush=True); time.sleep(60)\n")
+    child = subprocess.Popen([sys.executable, "-c", killed, str(tmp_path / "report.md")], stdout=subprocess.PIPE,
+                             text=True)
+    stale = tmp_path / os.path.basename(child.stdout.readline().strip())
+    child.send_signal(signal.SIGKILL)                    # mid-write: its temporary stays behind
+    child.wait()
+    dead = str(child.pid)
+    assert stale.name.startswith(f".mjslew-tmp-{dead}-report.md.") and stale.exists()
     live = tmp_path / f".mjslew-tmp-{os.getpid()}-report.md.abcdefgh.md"
     live.write_text("being written")
     mine = tmp_path / ".mjslew-tmp-x-report.md"

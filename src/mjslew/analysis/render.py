@@ -483,7 +483,7 @@ class RenderEstimate:
     video_bytes_min: int
 
     def describe(self) -> str:
-        """``"700001 frames of 4096x4096 (1 panel): ~35 PB of raw RGB, ~9.8 days to render"``."""
+        """``"697204 frames of 4096x4096 (1 panel): ~35.1 TB of raw RGB, ~9.76 days to render"``."""
         return (f"{self.frames} frames of {self.width}x{self.height} ({self.panels} panel"
                 f"{'s' if self.panels > 1 else ''}): ~{_bytes(self.raw_bytes)} of raw RGB, "
                 f"~{_duration(self.seconds)} to render")

@@ -7,6 +7,12 @@ quoting inside for values with spaces); ``--set`` applies to both sides, and a s
 overrides win over it.  For example::
 
     mjslew render --compare paper-fig2 "paper-fig2 maneuver.kind=zvd" --out shaped.mp4
+
+Before anything is simulated the render is estimated (frames = floor(duration x fps) + 1, raw
+bytes, wall time) and refused with that estimate above 108000 frames, one hour of estimated
+rendering, or a video that cannot fit in the free disk space (``--force`` lifts these).  The
+video is written to a temporary, checked (ffmpeg's status, read back, frame count) and only
+then renamed over ``--out``: a failed write (exit code 4) keeps the previous video.
 """
 
 from __future__ import annotations
@@ -233,6 +239,7 @@ def add_parser(sub):
     q.add_argument("--force", action="store_true",
                    help="run even when the estimated steps or wall time exceed the run's limits, or the "
                         "render exceeds its own: 108000 frames (1 h of video at 30 fps), 1 h of estimated "
-                        "rendering, or an estimated video larger than the free disk space at --out")
+                        "rendering, or an estimated video larger than the free disk space at --out "
+                        "(memory stays capped at 80%% of this machine's)")
     q.set_defaults(func=cmd_render)
     return q
