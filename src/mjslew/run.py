@@ -158,7 +158,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
         budget.check_wall_fe(s, est, s.fe.elements or auto_elements(s.model.n_modes), force=force, quiet=quiet)
     grid = time_grid(man.tf + s.maneuver.post_s, dt, output_dt)
     if s.controller is not None:
-        _check_loop(s.loop, grid)
+        _check_loop(s, grid)
     elif "fe" in plants:
         budget.check_maneuver_steps(s, man, est, plants, python_linear=False, force=force, quiet=quiet)
     I_C = s.inertia_cm
@@ -203,7 +203,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
             try:
                 trajs[name], q = plant.fly(man, grid, controller=ctl, progress=pr, keep_qpos=keep_qpos,
                                            compiled=bool(s.controller is not None and s.controller.compiled))
-                if name == "linear" and ctl is None:
+                if name == "linear":                      # open loop too: |tip| > 2 L is no answer
                     _check_linear_bounded(trajs, L)
             except (SimulationError, UserCodeError) as e:
                 trajs.pop(name, None)
@@ -232,14 +232,23 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     return res
 
 
-def _check_loop(lp, grid) -> None:
-    """Refuse ``[loop]`` settings that leave nothing to control in this run (exit code 2).
+def _check_loop(s, grid) -> None:
+    """Refuse ``[loop]`` settings that make this run meaningless (exit code 2, before any work).
 
-    A delay of ``loop.delay_steps`` physics steps as long as the run: the controller would
-    act on nothing but the zeros before the first measurement arrives.
+    * a delay of ``loop.delay_steps`` physics steps as long as the run: the controller would
+      act on nothing but the zeros before the first measurement arrives;
+    * a ``loop.beam_torque_limit`` on a beam without actuators: nothing to saturate, the run
+      would be the unsaturated one under another name.
+
+    (``loop.beam_torque_limit = 0`` means no limit; a negative one is refused by the scenario.)
     """
+    lp = s.loop
     if lp is None:
         return
+    if lp.beam_torque_limit > 0 and not len(s.actuators.positions):
+        raise ScenarioError(f"loop.beam_torque_limit = {lp.beam_torque_limit!r}: the beam has no actuators "
+                            "(actuators.positions = []), so nothing would be saturated; add actuators or "
+                            "drop the limit")
     run_s = float(grid.t[-1])
     if lp.delay_steps and lp.delay_steps * grid.dt >= run_s:
         raise ScenarioError(f"loop.delay_steps = {lp.delay_steps}: a delay of {lp.delay_steps * grid.dt:.4g} s "

@@ -67,6 +67,9 @@ class Faulty:
             raise SystemExit(7)
         if f == "kbd":
             raise KeyboardInterrupt
+        if f == "slow":
+            import time
+            time.sleep(0.002)                  # a slow Python controller: ~10 s on the linear plant
         return u
 
     def estimates(self):
@@ -205,3 +208,28 @@ def test_meaningless_loop_delay_is_refused_before_work(tmp_path):
                     *FAST], tmp_path)
     assert rc == 2 and len(err) == 1 and "loop.delay_steps = 10000" in err[0], err
     assert not (tmp_path / "o").exists()
+
+
+def test_real_ctrl_c_during_user_code_is_an_interrupt(tmp_path):
+    # a real SIGINT arriving while the user's step runs is the user's Ctrl-C (130), not the
+    # controller's error: the runner tells the two apart
+    import os
+    import signal
+    import time
+    toml = _scenario(tmp_path, "slow")
+    p = subprocess.Popen(CLI + ["run", str(toml), "--out", str(tmp_path / "o"), "--quiet", *FAST], cwd=tmp_path,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)                                  # imports and design done, inside the flight
+    assert p.poll() is None
+    os.kill(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == EXIT["interrupted"] == 130, err
+    assert err.strip().splitlines() == ["mjslew: interrupted"], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_saturation_without_beam_actuators_is_refused(tmp_path):
+    toml = _scenario(tmp_path, "ok")
+    rc, err = _run(["run", str(toml), "--set", "loop.beam_torque_limit=1.0", "--out", str(tmp_path / "o"),
+                    "--quiet", *FAST], tmp_path)
+    assert rc == 2 and len(err) == 1 and "loop.beam_torque_limit = 1.0" in err[0] and "no actuators" in err[0], err

@@ -294,9 +294,9 @@ def _real_vector(a, what: str, n=None):
         return None, f"{what} has shape {arr.shape}, expected ({n},)"
     if n is None and arr.ndim > 1:
         return None, f"{what} has shape {arr.shape}, expected a scalar or a vector"
-    arr = arr.astype(float)
-    bad = np.flatnonzero(~np.isfinite(arr.ravel()))
-    if bad.size:
+    arr = arr.astype(float)                       # a copy: the caller may keep it
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr.ravel()))
         return None, f"{what} is not finite (element {int(bad[0])} = {arr.ravel()[bad[0]]!r})"
     return arr, None
 
