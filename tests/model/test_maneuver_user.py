@@ -321,3 +321,79 @@ def test_cli_user_maneuver_failure_is_exit_5_one_line(tmp_path):
     assert r.returncode == EXIT["user_code"], r.stderr
     assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr and "Versine.rate" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# the built-ins through the same protocol checks; the many-impulse shaper; cost estimates
+# ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kind", ["bang-bang", "zv", "zvd", "ei", "time-optimal", "time-optimal-robust", "smooth"])
+def test_every_builtin_passes_the_user_maneuver_checks(kind):
+    # an independent check of each built-in: rest to rest, rate = int accel, angle = int rate,
+    # scalars == (rate, accel) at every switch time (right-continuous) and inside, and the
+    # piecewise-constant claim verified by the linear plant's accel_table
+    from mjslew.maneuvers.user import check
+    s = scenario.load("paper", [f"maneuver.kind={kind}", "maneuver.shaper_modes=[1,2]"])
+    man = maneuvers.from_scenario(s)
+    checked = check(man, owner=kind)
+    assert checked.switch_times == tuple(float(x) for x in man.switch_times)
+
+
+@pytest.mark.parametrize("kind", ["time-optimal", "time-optimal-robust"])
+def test_time_optimal_scalars_at_a_switch_time_are_right_continuous(kind):
+    s = scenario.load("paper", [f"maneuver.kind={kind}", "maneuver.shaper_modes=[1,2]"])
+    man = maneuvers.from_scenario(s)
+    c = man.c
+    eps = 1e-9                                             # [s]: far above an ulp of t ~ 5 s (1e-15)
+    interior = man.switch_times[1:-1]
+    assert len(interior) >= 3
+    for k, tk in enumerate(man.switch_times):
+        w, a = man.scalars(tk)
+        assert (w, a) == pytest.approx((float(man.rate(tk)), float(man.accel(tk))), rel=1e-13, abs=1e-15)
+        assert a == float(man.accel(tk + eps))             # the value after the switch ...
+        if tk in interior:
+            assert a != float(man.accel(tk - eps))         # ... not the one before
+            assert abs(a) == pytest.approx(c, rel=1e-12)
+            # the rate is continuous through the switch (within c eps)
+            assert abs(w - man.scalars(tk - eps)[0]) <= 1.01 * c * eps
+    assert man.scalars(man.tf) == (0.0, 0.0)
+
+
+def test_many_impulse_shaper_is_tabulated_equal_to_its_sums():
+    from mjslew.maneuvers import shaped
+    s = scenario.load("paper", ["maneuver.kind=zvd", "maneuver.shaper_modes=[1,2,3,4]"])
+    man = maneuvers.from_scenario(s)
+    assert len(man.amplitudes) == 81 > shaped.SUM_MAX_IMPULSES and man._tab is not None
+    assert maneuvers.from_scenario(scenario.load("paper", ["maneuver.kind=zvd",
+                                                           "maneuver.shaper_modes=[1,2]"]))._tab is None
+    # away from the switch times (exactly at one, which impulses have switched is an ulp of t)
+    sw = np.asarray(man.switch_times)
+    t = np.random.default_rng(1).uniform(-0.5, man.tf + 0.5, 5000)
+    t = t[np.min(np.abs(t[:, None] - sw[None, :]), axis=1) > 1e-9]
+    for f, scale in (("angle", math.pi), ("rate", man.c * man.tf), ("accel", man.c)):
+        tab = getattr(man, f)(t)
+        ref = man._sum(getattr(man.base, f), t)
+        assert np.max(np.abs(tab - ref)) < 1e-13 * scale, f     # a few ulps of the 81-term sums
+    for tt in t[:50]:
+        w, a = man.scalars(float(tt))
+        assert w == pytest.approx(float(man._sum(man.base.rate, tt)), abs=1e-13 * man.c * man.tf)
+        assert a == pytest.approx(float(man._sum(man.base.accel, tt)), abs=1e-13 * man.c)
+    # the tabulated command still passes the protocol checks (rest to rest, integrals, scalars)
+    from mjslew.maneuvers.user import check
+    check(man, owner="zvd")
+
+
+def test_cost_estimates_say_which_designs_are_long():
+    from mjslew.maneuvers import estimate_cost
+    def est(kind, m):
+        return estimate_cost(scenario.load("paper", [f"maneuver.kind={kind}",
+                                                     f"maneuver.shaper_modes={list(range(1, m + 1))}"]))
+    assert est("bang-bang", 1) == 0.0 and est("smooth", 1) == 0.0          # closed forms
+    # the model grows with the designed modes and the robust conditions
+    for kind in ("time-optimal", "time-optimal-robust"):
+        costs = [est(kind, m) for m in range(1, 8)]
+        assert all(b > a for a, b in zip(costs, costs[1:])), costs
+    assert est("time-optimal-robust", 7) > est("time-optimal", 7) > 5.0    # measured 100 s and 13 s
+    assert est("time-optimal", 2) < 0.5                                     # measured 0.1 s
+    # the many-mode shaper is tabulated, no longer long (measured: 0.3 s for ZVD on modes 1-7)
+    assert est("zvd", 7) < 1.0

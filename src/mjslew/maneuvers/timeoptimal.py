@@ -47,6 +47,11 @@ __all__ = ["TimeOptimal", "TimeOptimalRobust", "conditions", "max_angle", "minim
 _CELLS_PER_PERIOD = 50
 _MIN_CELLS, _MAX_CELLS = 1000, 40000
 _NEWTON_TOL = 1e-10          # max |residual| of the scaled conditions at convergence (round-off ~1e-13)
+# Design cost model (TimeOptimal.estimate_cost): ~COST_COEFF x cells^2 x conditions^1.35 s, fitted
+# on ten designs (the paper's beam, modes 1..3 to 1..7, both variants: 0.17 s to 100 s) on the
+# 2-core development machine; within a factor 2 of each.  The LP bisection dominates.
+COST_COEFF = 5.3e-9
+COST_CELL_EXP, COST_ROW_EXP = 2.0, 1.35
 
 
 def _poles(omegas, zeta) -> np.ndarray:
@@ -284,6 +289,26 @@ class TimeOptimal:
         omegas = tuple(float(ms.omega[k - 1]) for k in modes)
         sw, T = design(abs(m.theta_f), float(m.accel), omegas, float(s.beam.zeta), cls.robust, m.kind)
         return cls(theta_f=m.theta_f, c=float(m.accel), switches=sw, T=T)
+
+    @classmethod
+    def estimate_cost(cls, s) -> float:
+        """Estimated wall time [s] of :meth:`from_scenario` (the design), before doing it.
+
+        The LP grid of :func:`minimum_time` at T ~ T_r + P_1 / 4 (T_r the rigid bang-bang time,
+        P_1 the slowest designed mode's period), with ``2 + 2m`` (robust ``2 + 4m``) conditions
+        for m modes: :data:`COST_COEFF` x cells^2 x conditions^1.35 (fitted; within ~2x).
+        Needs the modes' frequencies (the continuum eigen-solution, cached, ~10 ms).
+        """
+        from mjslew.model import beam
+        m = s.maneuver
+        modes = tuple(m.shaper_modes)
+        ms = beam.modes(beam.HubBeam.from_scenario(s), max(modes), s.model.n_elements)
+        omegas = [float(ms.omega[k - 1]) for k in modes]
+        Tr = 2.0 * math.sqrt(abs(m.theta_f) / float(m.accel))
+        T = Tr + 0.25 * 2.0 * math.pi / min(omegas)
+        cells = min(_MAX_CELLS, max(_MIN_CELLS, _CELLS_PER_PERIOD * T * max(omegas) / (2 * math.pi)))
+        rows = 1 + (4 if cls.robust else 2) * len(omegas)
+        return COST_COEFF * cells ** COST_CELL_EXP * rows ** COST_ROW_EXP
 
     @property
     def sign(self) -> float:
