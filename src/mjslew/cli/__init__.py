@@ -18,13 +18,13 @@ import signal  # noqa: E402
 import sys  # noqa: E402
 
 from mjslew import scenario as scn  # noqa: E402
-from mjslew.cli import compare, converge, design, figures, margins, model, modes, render, run, scenarios, sweep, validity  # noqa: E402
+from mjslew.cli import boundary, compare, converge, design, figures, margins, model, modes, render, run, scenarios, sweep, validity  # noqa: E402
 from mjslew.cli.common import UserError  # noqa: E402
 from mjslew.errors import MjslewError  # noqa: E402
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = (scenarios, modes, model, run, converge, render, validity, figures, design, sweep, compare, margins)
+_COMMANDS = (scenarios, modes, model, run, converge, render, validity, figures, design, sweep, compare, margins, boundary)
 _NO_GL = ("run",)          # commands that never render: MuJoCo's GL (glfw, ~0.1 s) is not loaded
 
 
