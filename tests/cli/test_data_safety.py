@@ -360,3 +360,22 @@ def test_an_absurd_render_is_refused_before_anything_is_simulated(tmp_path, caps
     # the defaults of a paper render are far inside the limits
     ok = rd.estimate_render(tf + 3.0, 30, 640, 480, panels=2)
     assert ok.frames < rd.MAX_RENDER_FRAMES / 100 and ok.seconds < rd.MAX_RENDER_S / 50
+
+
+def test_a_protected_file_is_a_write_error_even_for_root(tmp_path):
+    # chattr +i: the kernel refuses to replace the file whoever asks (EPERM), the permission
+    # error a root test can cause (chmod does not stop root)
+    from mjslew.io import write_json
+    f = tmp_path / "summary.json"
+    f.write_text('{"mine": 1}\n')
+    r = subprocess.run(["chattr", "+i", str(f)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"chattr +i not possible here ({r.stderr.strip()})")
+    try:
+        with pytest.raises(WriteError, match="summary.json: Operation not permitted") as e:
+            write_json(f, {"new": 2})
+        assert e.value.path == str(f)
+        assert f.read_text() == '{"mine": 1}\n'
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
+    finally:
+        subprocess.run(["chattr", "-i", str(f)], capture_output=True)
