@@ -114,10 +114,20 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     over a limit is refused with :class:`mjslew.budget.ResourceError`; ``force`` lifts the
     soft limits (steps, gain-schedule points, memory up to most of the machine).
 
+    The maneuver's own work (a time-optimal design, a shaped slew on many modes) is estimated
+    before it is built (:func:`mjslew.budget.check_maneuver`) and announced when long.
+
     ``failures="record"`` keeps going when a plant fails numerically: its
     :class:`~mjslew.errors.SimulationError` (with the time of the failing step) is stored in
-    ``RunResult.failures`` and the summary holds the plants that finished (a sweep row then
-    says which plant diverged and when, with the other plant's metrics intact).
+    ``RunResult.failures``, the trajectory up to it in ``RunResult.partial``, and the summary
+    holds the plants that finished plus ``"failures"`` (a sweep row then says which plant
+    diverged and when, with the other plant's metrics intact).  With ``"raise"`` the error is
+    raised with ``e.result`` (a RunResult of what finished) and ``e.partial``.  The linear
+    model diverges like the chain when its |tip| passes ``DIVERGED_TIP_OVER_L`` L.
+
+    A user's controller that fails raises :class:`~mjslew.errors.UserCodeError` (through
+    :class:`mjslew.controllers.base.Guarded`) in either mode, with ``e.result`` holding the
+    plants that finished before it (None when it failed in its constructor).
     """
     if failures not in ("raise", "record"):
         raise ValueError(f"failures = {failures!r}: must be 'raise' or 'record'")

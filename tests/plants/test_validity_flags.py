@@ -150,3 +150,28 @@ def test_work_that_would_take_hours_is_refused_naming_the_estimate(tmp_path):
     # and more modes cost more (cells grow with the top frequency, rows with the count)
     s3 = scenario.load("paper-fig2", ['maneuver.kind="time-optimal-robust"', "maneuver.shaper_modes=[1,2,3]"])
     assert budget.maneuver_design_s(s3) < est / 10
+
+
+def test_mujoco_failure_keeps_the_exact_trajectory_before_it():
+    # A step just above the chain's explicit stability limit (1.04 ms automatic here; 1.72 ms
+    # still flies) blows up during the slew; MuJoCo resets the state and replays inside the
+    # failing chunk.  What is kept must be the flight itself: equal, sample for sample, to
+    # the same chain flown over a grid that ends before the failure.
+    from mjslew.plants import mujoco as mjsim
+    from mjslew.plants.common import TimeGrid
+    from mjslew.run import truth_chain
+    s = _s("mujoco.timestep=0.00175")
+    with pytest.raises(SimulationError) as ei:
+        run(s, ("mujoco",))
+    e = ei.value
+    part = e.partial
+    n = len(part.t)
+    assert 2 <= n and part.t[-1] < e.t <= part.t[-1] + 0.3       # at most one chunk (0.25 s) before it
+    chain = truth_chain(s)
+    man = maneuvers.from_scenario(s)
+    g = time_grid(man.tf + s.maneuver.post_s, chain.timestep, 0.005)
+    short = TimeGrid(dt=g.dt, n_steps=(n - 1) * g.decim, decim=g.decim)
+    ref = mjsim.simulate(chain, man, short, scenario=s.name, I_C=s.inertia_cm)
+    assert np.array_equal(ref.t, part.t)
+    assert np.array_equal(ref.tip, part.tip) and np.array_equal(ref.hub, part.hub)
+    assert "diverged" in part.meta["failed"] or "mjWARN" in part.meta["failed"]
