@@ -455,3 +455,116 @@ def test_residual_modes_complete_the_static_compliance():
     x -= R @ (R.T @ fe.M @ x)                             # the elastic part (M-orthogonal to rigid)
     tip = fe.shape_rows(0, [v.appendages[0].length])[0] @ x
     assert total == pytest.approx(tip, rel=1e-9)
+
+
+# ---------------------------------------------------------------- item 4: MuJoCo chain
+@pytest.fixture(scope="module")
+def chain2():
+    """The two-appendage vehicle with tip bodies, 16 links per appendage, devices on both."""
+    return V.build_chain(_two_arrays(), links=16, act=((0, 1.0), (1, 0.8)), sen=((0, 2.5), (1, 1.0)))
+
+
+def test_one_beam_chain_equals_the_mjcf_chain(paper):
+    # Same geometry as mjslew.model.mjcf's chain: MuJoCo's own mass matrices agree to round-off.
+    import mujoco
+    from mjslew.model import mjcf
+    hb, v = _hubbeam(paper), _paper_vehicle(paper)
+    k = np.full(16, hb.EI / (hb.L / 16))
+    spec, *_ = mjcf._make_spec(hb, 16, k, angle_sensors=False)
+    ours = V.build_chain(v, links=16, rule="plain", with_damping=False)
+    Ma = mjcf.chain_modes(spec.compile()).M
+    Mb = V.chain_frequencies(ours.model)[2]
+    assert np.max(np.abs(Ma - Mb)) < 1e-12 * np.max(np.abs(Ma))
+    assert np.allclose(ours.stiffness, k, rtol=1e-15)
+
+
+def test_chain_rigid_properties_equal_mass_properties(chain2):
+    from mjslew.model.mjcf import rigid_properties
+    M, Izz, c = rigid_properties(chain2.model)
+    mp = V.mass_properties(chain2.vehicle)
+    # exact link integrals (piecewise rho, tip body folded into the last link): round-off
+    assert M == pytest.approx(mp.M, rel=1e-13) and Izz == pytest.approx(mp.I_C, rel=1e-12)
+    assert np.allclose(c[:2], 0.0, atol=1e-13)          # mass centre at the world origin
+
+
+def test_plain_chain_converges_at_second_order_to_the_exact_frequencies():
+    # Truth: the exact solver; the uncalibrated chain (k = 1 / int ds/EI) converges at h^2.
+    # This checks the chain's masses, inertias and geometry, which calibration would hide.
+    # Link counts that put px's step (s = 1.0 of 2.5 m) on a link boundary: measured order
+    # 2.000-2.002 (counts that split a link at the step converge too, but unevenly).
+    v = _asymmetric()
+    ex = V.exact_frequencies(v, 3)
+    e = [np.abs(V.build_chain(v, links=n, rule="plain", with_damping=False).frequencies_hz[:3]
+                * 2 * np.pi / ex - 1) for n in (10, 20, 40)]
+    order = np.log2(np.array(e[:2]) / np.array(e[1:]))
+    assert np.all((order > 1.95) & (order < 2.05)), order
+
+
+def test_calibrated_chain_matches_the_coupled_continuum(chain2):
+    # Issue bar: the modelled (calibrated) modes within 0.3 % of the continuum at 16 links.
+    ex = V.exact_frequencies(chain2.vehicle, 7)
+    w = chain2.frequencies_hz[:7] * 2 * np.pi
+    assert np.max(np.abs(w / (chain2.target_hz * 2 * np.pi) - 1)) < 1e-10     # calibration residual
+    assert np.max(np.abs(w / ex - 1)) < 3e-3
+    assert np.max(np.abs(w / ex - 1)) < 1e-5            # in fact: the 40-element FE target's error
+
+
+def test_standalone_xml_loads_steps_and_carries_the_modal_damping(chain2):
+    import mujoco
+    m = mujoco.MjModel.from_xml_string(V.chain_xml(chain2))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    for _ in range(int(1.0 / m.opt.timestep)):
+        d.ctrl[:] = rng.uniform(-0.5, 0.5, m.nu)
+        mujoco.mj_step(m, d)
+    assert np.all(d.warning.number == 0) and np.all(np.isfinite(d.qpos))
+    # the XML prints 6 significant digits: the reloaded chain's frequencies move by <= 1.1e-6
+    assert np.allclose(V.chain_frequencies(m)[0], chain2.frequencies_hz * 2 * np.pi, rtol=5e-6)
+    # the tendon dampers: qfrc_passive = -C qdot at rest; Phi_e^T C Phi_e = diag(2 zeta omega)
+    for model, tol in ((chain2.model, 1e-9), (m, 1e-4)):     # compiled spec; 6-digit XML
+        omega, Phi, *_ = V.chain_frequencies(model)
+        d = mujoco.MjData(model)
+        C = np.zeros((model.nv, model.nv))
+        for j in range(model.nv):
+            d.qvel[:] = 0.0
+            d.qvel[j] = 1.0
+            mujoco.mj_forward(model, d)
+            C[:, j] = -d.qfrc_passive
+        D = Phi.T @ C @ Phi
+        assert np.allclose(np.diag(D), 2 * chain2.zeta_modes * omega, rtol=tol)
+        assert np.max(np.abs(D - np.diag(np.diag(D)))) < tol * np.max(np.diag(D))
+        assert np.max(np.abs(C[:3])) < tol * np.max(np.abs(C))      # no damping on the rigid dofs
+    # mode 1..7 get the continuum's strain-energy-weighted zeta (both appendages have 0.01)
+    assert np.allclose(chain2.zeta_modes, 0.01)
+
+
+def test_sites_sit_at_their_stations(chain2):
+    import mujoco
+    m = chain2.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    v = chain2.vehicle
+    c = V.mass_properties(v).c
+    for sname, (a, s) in zip(["act_1", "act_2", "sen_1", "sen_2"], chain2.act + chain2.sen):
+        app = v.appendages[a]
+        assert np.allclose(d.site(sname).xpos[:2], -c + (app.radius + s) * app.direction, atol=1e-14)
+    for app in v.appendages:
+        assert np.allclose(d.sensor(f"{app.name}_tip_pos_hub").data[:2], (app.radius + app.length) * app.direction,
+                           atol=1e-14)
+    assert np.allclose(d.site("cm").xpos, 0.0, atol=1e-14)
+    # sensors on the second appendage read hub angle + its own inboard hinges only
+    d.qpos[:] = 0.0
+    d.qpos[chain2.hinge_dofs(1)] = 0.01
+    d.qpos[chain2.hinge_dofs(0)] = 0.5
+    mujoco.mj_forward(m, d)
+    kb = int(np.sum(chain2.hinge_s[chain2.hinge_app == 1] < 1.0))
+    assert d.sensor("sen_2_ang").data[0] == pytest.approx(0.01 * kb, rel=1e-12)
+
+
+def test_chain_modal_damping_follows_the_appendages_zetas():
+    v = _asymmetric()                                    # zeta 0.02 on px, 0.005 on q2
+    ch = V.build_chain(v, links=16)
+    cont = V.modes(v, 7, 40)
+    assert np.allclose(ch.zeta_modes[:7], V.modal_zeta(cont), rtol=1e-14)
+    assert np.all((ch.zeta_modes >= 0.005 - 1e-15) & (ch.zeta_modes <= 0.02 + 1e-15))
+    assert np.ptp(ch.zeta_modes) > 0.005                 # the appendages' modes really differ

@@ -32,7 +32,8 @@ from mjslew.errors import ScenarioError
 __all__ = ["Segment", "Appendage", "HubBody", "Vehicle", "MassProperties", "mass_properties",
            "NAME_CHARS", "validate", "VehicleFE", "VehicleModes", "assemble", "modes", "rigid_modes",
            "segment_dynamic_stiffness", "dynamic_stiffness", "count_below", "exact_frequencies",
-           "tension", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device"]
+           "tension", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device",
+           "VehicleChain", "build_chain", "calibrate_chain", "chain_frequencies", "chain_xml"]
 
 # appendage names address devices ("px:0.25") and --set keys (appendages.px.tip_mass)
 NAME_CHARS = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-"
@@ -1145,3 +1146,363 @@ def device(v: Vehicle, key: str, spec) -> tuple:
     if not (0.0 < yv <= 1.0):
         raise ScenarioError(f"{key} = {spec!r}: y/L must lie in (0, 1]")
     return a, yv * v.appendages[a].length
+
+
+# --------------------------------------------------------------------------------------
+# MuJoCo chain of a vehicle: a calibrated chain per appendage (the truth plant)
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class VehicleChain:
+    """A compiled vehicle chain plus what was derived while building it.
+
+    Names: bodies ``hub``, ``{A}_root``, ``{A}_link_i``; joints ``hub_x``, ``hub_y``,
+    ``hub_theta``, ``{A}_joint_i``; sites ``hub``, ``cm``, ``{A}_tip`` (and ``tip``, the
+    first appendage's), ``act_i``, ``sen_i``; actuators ``T1``, ``T2`` (forces along the hub
+    axes at ``cm``), ``T3`` (hub torque), ``Te_i``; sensors as :mod:`mjslew.model.mjcf`'s,
+    with ``{A}_tip_pos_hub`` / ``{A}_tip_ang`` / ``{A}_tip_rate`` per appendage (``tip_pos_hub``:
+    the first's).  Hinges are in appendage order: appendage a's are dofs
+    ``3 + offset[a] .. 3 + offset[a] + links - 1``.
+    """
+    spec: object                # mujoco.MjSpec (complete standalone model)
+    model: object               # mujoco.MjModel compiled from spec
+    vehicle: Vehicle
+    links: int                  # links per appendage
+    rule: str                   # "calibrated" | "plain"
+    hinge_app: np.ndarray       # (n,) appendage index of each hinge
+    hinge_s: np.ndarray         # (n,) arc length of each hinge on its appendage [m]
+    stiffness: np.ndarray       # (n,) hinge stiffnesses [N m/rad]
+    plain_stiffness: np.ndarray  # (n,) 1 / int_link ds / EI
+    damping_matrix: np.ndarray  # (n, n) C_bb on hinge rates [N m s/rad]
+    zeta_modes: np.ndarray      # (n,) damping factor given to each chain mode
+    frequencies_hz: np.ndarray  # (n,) chain elastic frequencies [Hz]
+    target_hz: np.ndarray       # (N,) continuum frequencies the calibration matched [Hz]
+    timestep: float
+    act: tuple = ()             # ((appendage, s), ...) of Te_1..
+    sen: tuple = ()             # ((appendage, s), ...) of sen_1..
+    act_names: tuple = ()
+    sen_names: tuple = ()
+    info: dict = field(default_factory=dict)
+    sim_model: object = None    # the model the drivers step (no angle tendons; see mjcf.Chain)
+    damping_form: str = "tendons"
+
+    def hinge_dofs(self, a: int) -> np.ndarray:
+        """MuJoCo dof indices of appendage a's hinges, root to tip."""
+        return 3 + np.flatnonzero(self.hinge_app == a)
+
+
+def _link_inertia(app: Appendage, s0: float, s1: float, with_tip: bool):
+    """Mass [kg], mass-centre offset from s0 [m] and inertia about it [kg m^2] of the piece
+    [s0, s1] of a stepped line mass, plus the tip body at s1 when ``with_tip``."""
+    b = app.breaks
+    m = S1 = S2 = 0.0
+    for j, g in enumerate(app.segments):
+        lo, hi = max(s0, b[j]), min(s1, b[j + 1])
+        if hi > lo:
+            x0, x1 = lo - s0, hi - s0
+            m += g.rho * (x1 - x0)
+            S1 += g.rho * (x1**2 - x0**2) / 2.0
+            S2 += g.rho * (x1**3 - x0**3) / 3.0
+    J = 0.0
+    if with_tip:
+        m += app.tip_mass
+        S1 += app.tip_mass * (s1 - s0)
+        S2 += app.tip_mass * (s1 - s0) ** 2
+        J = app.tip_inertia
+    xc = S1 / m
+    return m, xc, S2 - m * xc * xc + J
+
+
+def _plain_k(app: Appendage, s0: float, s1: float) -> float:
+    """Series stiffness of the window [s0, s1]: 1 / int ds / EI [N m/rad] (EI / l if uniform)."""
+    b = app.breaks
+    c = 0.0
+    for j, g in enumerate(app.segments):
+        lo, hi = max(s0, b[j]), min(s1, b[j + 1])
+        if hi > lo:
+            c += (hi - lo) / g.EI
+    return 1.0 / c
+
+
+def _chain_spec(v: Vehicle, n: int, k: np.ndarray, *, act=(), sen=(), dt=1e-3, integrator="euler",
+                damping=None, name="vehicle", angle_sensors=True):
+    import mujoco
+    from mjslew.model.mjcf import _body_of, _rank_one_dampers
+    mp = mass_properties(v)
+    Lmax = max(a.length for a in v.appendages)
+    vis_r = 0.01 * Lmax
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.timestep = float(dt)
+    spec.option.integrator = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+                              "euler": mujoco.mjtIntegrator.mjINT_EULER,
+                              "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+                              "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT}[integrator]
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    h = v.hub
+    hub = spec.worldbody.add_body(name="hub", pos=[-mp.c[0], -mp.c[1], 0.0], mass=h.mass,
+                                  inertia=[h.inertia / 2, h.inertia / 2, h.inertia], ipos=[0, 0, 0])
+    hub.add_joint(name="hub_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    hub.add_joint(name="hub_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    hub.add_joint(name="hub_theta", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1])
+    hub.add_geom(name="hub_disk", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                 size=[max(h.radius, 2 * vis_r), 0.5 * vis_r, 0], rgba=[0.55, 0.6, 0.7, 1])
+    hub.add_site(name="hub", pos=[0, 0, 0])
+    hub.add_site(name="cm", pos=[mp.c[0], mp.c[1], 0])
+    per_app = []                                   # (bodies, starts, ends, hinge names) per appendage
+    for ia, app in enumerate(v.appendages):
+        A = app.name
+        ell = app.length / n
+        hinge = (np.arange(1, n + 1) - 0.5) * ell
+        starts = np.concatenate([[0.0], hinge])
+        ends = np.concatenate([hinge, [app.length]])
+        half = 0.5 * math.radians(app.angle_deg)
+        e = app.direction
+        root = hub.add_body(name=f"{A}_root", pos=[app.radius * e[0], app.radius * e[1], 0],
+                            quat=[math.cos(half), 0, 0, math.sin(half)])
+        bodies, joints = [root], []
+        for i in range(n + 1):
+            b = root if i == 0 else bodies[-1].add_body(name=f"{A}_link_{i}", pos=[starts[i] - starts[i - 1], 0, 0])
+            if i > 0:
+                jn = f"{A}_joint_{i}"
+                b.add_joint(name=jn, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                            stiffness=[float(k[ia * n + i - 1]), 0, 0])
+                joints.append(jn)
+                bodies.append(b)
+            m, xc, I = _link_inertia(app, starts[i], ends[i], with_tip=(i == n))
+            b.mass = m
+            b.ipos = [xc, 0, 0]
+            b.inertia = [1e-3 * I, I, I]
+            b.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[vis_r, 0, 0],
+                       fromto=[0, 0, 0, ends[i] - starts[i], 0, 0], rgba=[0.85, 0.55, 0.2, 1])
+        if app.tip_mass > 0:
+            bodies[-1].add_geom(name=f"{A}_tipmass", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[3 * vis_r, 0, 0],
+                                pos=[app.length - starts[-1], 0, 0], rgba=[0.3, 0.7, 0.9, 1])
+        per_app.append((bodies, starts, ends, joints))
+
+    def add_site(sname, a, s):
+        bodies, starts, ends, _ = per_app[a]
+        kb = _body_of(s, starts, ends)
+        bodies[kb].add_site(name=sname, pos=[s - starts[kb], 0, 0])
+        return kb
+
+    def angle_tendon(tname, a, kb):
+        if not angle_sensors:
+            return
+        t = spec.add_tendon(name=tname)
+        t.wrap_joint("hub_theta", 1.0)
+        for jn in per_app[a][3][:kb]:
+            t.wrap_joint(jn, 1.0)
+
+    act_names, sen_names = [], []
+    for i, (a, s) in enumerate(act, start=1):
+        add_site(f"act_{i}", a, s)
+        act_names.append(f"Te_{i}")
+    for i, (a, s) in enumerate(sen, start=1):
+        angle_tendon(f"sen_{i}_angle", a, add_site(f"sen_{i}", a, s))
+        sen_names.append(f"sen_{i}")
+    for ia, app in enumerate(v.appendages):
+        kb = add_site(f"{app.name}_tip", ia, app.length)
+        angle_tendon(f"{app.name}_tip_angle", ia, kb)
+        if ia == 0:
+            add_site("tip", ia, app.length)
+            angle_tendon("tip_angle", ia, kb)
+    hinge_names = [jn for p in per_app for jn in p[3]]
+    if damping is not None:
+        lam, Vd = _rank_one_dampers(damping, "ldl")
+        for j in range(len(hinge_names)):
+            if lam[j] <= 1e-12 * max(lam.max(), 1e-300):
+                continue
+            t = spec.add_tendon(name=f"damp_{j + 1}")
+            t.damping = [float(lam[j]), 0, 0]
+            for i, jn in enumerate(hinge_names):
+                if Vd[i, j] != 0.0:
+                    t.wrap_joint(jn, float(Vd[i, j]))
+
+    def site_motor(aname, site, gear):
+        spec.add_actuator(name=aname, trntype=mujoco.mjtTrn.mjTRN_SITE, target=site, gear=gear)
+    site_motor("T1", "cm", [1, 0, 0, 0, 0, 0])
+    site_motor("T2", "cm", [0, 1, 0, 0, 0, 0])
+    site_motor("T3", "hub", [0, 0, 0, 0, 0, 1])
+    for i in range(1, len(act) + 1):
+        site_motor(f"Te_{i}", f"act_{i}", [0, 0, 0, 0, 0, 1])
+    S = mujoco.mjtSensor
+    J, T_, SITE = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SITE
+    for jn in ("hub_x", "hub_y", "hub_theta"):
+        spec.add_sensor(name=f"{jn}_pos", type=S.mjSENS_JOINTPOS, objtype=J, objname=jn)
+        spec.add_sensor(name=f"{jn}_vel", type=S.mjSENS_JOINTVEL, objtype=J, objname=jn)
+    spec.add_sensor(name="cm_pos", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="cm")
+    spec.add_sensor(name="cm_vel", type=S.mjSENS_FRAMELINVEL, objtype=SITE, objname="cm")
+    spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
+                    reftype=SITE, refname="hub")
+    for app in v.appendages:
+        spec.add_sensor(name=f"{app.name}_tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE,
+                        objname=f"{app.name}_tip", reftype=SITE, refname="hub")
+    spec.add_sensor(name="clock", type=S.mjSENS_CLOCK)
+    if angle_sensors:
+        for sn in sen_names + ["tip"] + [f"{a.name}_tip" for a in v.appendages]:
+            spec.add_sensor(name=f"{sn}_ang", type=S.mjSENS_TENDONPOS, objtype=T_, objname=f"{sn}_angle")
+            spec.add_sensor(name=f"{sn}_rate", type=S.mjSENS_TENDONVEL, objtype=T_, objname=f"{sn}_angle")
+    return spec, tuple(act_names), tuple(sen_names)
+
+
+def chain_frequencies(model, n_modes: int | None = None):
+    """Elastic modes of a compiled chain about rest from MuJoCo's own mass matrix.
+
+    Returns
+    -------
+    omega : (n_modes,) [rad/s]; Phi : (nv, n_modes) mass-normalised; M : (nv, nv); k : (nv - 3,)
+    """
+    import mujoco
+    from mjslew.model.mjcf import elastic_eig
+    d = mujoco.MjData(model)
+    mujoco.mj_forward(model, d)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, d, M)
+    k = np.array([model.jnt_stiffness[j] for j in range(model.njnt)])[3:]
+    lam, Phi = elastic_eig(M, k, n_modes)
+    return np.sqrt(np.maximum(lam, 0.0)), Phi, M, k
+
+
+def calibrate_chain(v: Vehicle, n: int, target_omega, *, tol=1e-12, accept=1e-9, max_iter=40):
+    """Hinge stiffnesses k = k_plain exp(x) so the vehicle chain's first N frequencies are the target.
+
+    As :func:`mjslew.model.mjcf.calibrate` (minimum-norm Newton step with the exact
+    sensitivity d omega_k^2 / d k_i = phi_{k,i}^2), over the hinges of every appendage.
+
+    Returns
+    -------
+    k : (n_app n,) [N m/rad]; info : dict (iterations, max log residual).
+
+    Raises
+    ------
+    CalibrationError
+        One line naming ``mujoco.links`` when the residual stays above ``accept``.
+    """
+    from mjslew.errors import CalibrationError
+    from mjslew.model.mjcf import elastic_eig
+    k0 = _plain_stiffness(v, n)
+    spec, *_ = _chain_spec(v, n, k0, angle_sensors=False)
+    M = chain_frequencies(_compile_chain(spec))[2]
+    target = np.asarray(target_omega, dtype=float) ** 2
+    N = len(target)
+    x = np.zeros(len(k0))
+    best = (np.inf, k0, 0)
+    for it in range(max_iter):
+        k = k0 * np.exp(x)
+        lam, Vm = elastic_eig(M, k, N)
+        res = np.log(target / lam)
+        r = float(np.max(np.abs(res)))
+        if not np.isfinite(r):
+            break
+        if r < best[0]:
+            best = (r, k, it)
+        if r < tol:
+            break
+        Jac = (Vm[3:] ** 2).T * k / lam[:, None]
+        x = x + np.linalg.pinv(Jac) @ res
+    r, k, it = best
+    if not r < accept:
+        raise CalibrationError(f"mujoco.links = {n}: the calibrated rule did not match the first {N} "
+                               f"coupled frequencies of the vehicle (max log residual {r:.2e} > {accept:g}); "
+                               "use mujoco.rule = 'plain' or another link count")
+    return k, {"iterations": it, "max_log_residual": r}
+
+
+def _plain_stiffness(v: Vehicle, n: int) -> np.ndarray:
+    out = []
+    for app in v.appendages:
+        ell = app.length / n
+        out += [_plain_k(app, (i - 1) * ell, i * ell) for i in range(1, n + 1)]
+    return np.array(out)
+
+
+def _compile_chain(spec):
+    try:
+        return spec.compile()
+    except ValueError as e:
+        text = str(e).strip().splitlines()[0] if str(e).strip() else "compile error"
+        raise ScenarioError(f"hub/appendages parameters: MuJoCo cannot compile the chain ({text})") from None
+
+
+def build_chain(v: Vehicle, *, links: int = 16, rule: str = "calibrated", n_modes: int = 7, n_el: int = 40,
+                act=(), sen=(), timestep: float = 0.0, integrator: str = "euler", with_damping: bool = True,
+                damping_form: str | None = None, name: str = "mjslew_vehicle") -> VehicleChain:
+    """Build and compile the MuJoCo truth plant of a vehicle: a chain of ``links`` rigid links
+    per appendage on a free planar hub, the undeformed mass centre at the world origin.
+
+    Each link carries the exact mass, mass centre and inertia of its piece of the stepped
+    appendage (the last also the tip body); hinges sit at the link-segment centres
+    (i - 1/2) L_a / links.  ``plain``: k_i = 1 / int ds/EI over the link-length window
+    around hinge i (EI / l when uniform); ``calibrated``: those times exp(x_i), matching the
+    first ``n_modes`` coupled frequencies of the continuum FE model (``n_el`` elements per
+    appendage) to ~1e-12.  Modal damping: each chain mode k gets 2 zeta_k omega_k, zeta_k the
+    continuum's :func:`modal_zeta` for the calibrated modes and the chain's own
+    strain-energy-weighted value above them; applied as in :mod:`mjslew.model.mjcf`.
+
+    Parameters
+    ----------
+    v : Vehicle
+    links : links per appendage (2..400).
+    rule : "calibrated" or "plain".
+    n_modes, n_el : the continuum model the calibration matches.
+    act, sen : ((appendage index, s [m]), ...) of the actuators ``Te_i`` and sensor pairs ``sen_i``.
+    timestep : physics step [s]; 0 for :func:`mjslew.model.mjcf.auto_timestep`.
+    integrator : "euler" (default), "implicitfast", "implicit" or "rk4".
+    with_damping : False builds the undamped chain.
+    damping_form : "passive" (default under Euler: the driver applies C_bb) or "tendons".
+    name : the MJCF model name.
+
+    Returns
+    -------
+    VehicleChain
+    """
+    from mjslew.model.mjcf import auto_timestep
+    if rule not in ("calibrated", "plain"):
+        raise ScenarioError(f"mujoco.rule = {rule!r}: must be 'calibrated' or 'plain'")
+    form = damping_form or ("passive" if integrator == "euler" else "tendons")
+    act = tuple((int(a), float(s)) for a, s in act)
+    sen = tuple((int(a), float(s)) for a, s in sen)
+    n = int(links)
+    cont = _modes_cached(v, int(n_modes), int(n_el))
+    target = cont.omega
+    info = {}
+    kp = _plain_stiffness(v, n)
+    k = kp if rule == "plain" else None
+    if k is None:
+        k, info = calibrate_chain(v, n, target)
+    spec, an, sn = _chain_spec(v, n, k, act=act, sen=sen, angle_sensors=False)
+    omega, Phi, M, _ = chain_frequencies(_compile_chain(spec))
+    # per-mode damping factors: the continuum's for the calibrated modes, the chain's own above
+    hinge_app = np.repeat(np.arange(v.n_app), n)
+    E = np.array([np.sum(k[hinge_app == a, None] * Phi[3:][hinge_app == a] ** 2, axis=0)
+                  for a in range(v.n_app)])
+    zeta = np.array([a.zeta for a in v.appendages]) @ (E / E.sum(axis=0))
+    Nc = min(len(target), len(omega))
+    if rule == "calibrated":
+        zeta[:Nc] = modal_zeta(cont)[:Nc]
+    C = None
+    if with_damping and np.any(zeta > 0):
+        Pinv = np.linalg.inv(Phi[3:])
+        C = Pinv.T @ np.diag(2.0 * zeta * omega) @ Pinv
+        C = 0.5 * (C + C.T)
+    dt = timestep or auto_timestep(omega.max(), float(zeta.max()) if with_damping else 0.0)
+    common = dict(act=act, sen=sen, dt=dt, integrator=integrator, name=name)
+    spec, an, sn = _chain_spec(v, n, k, damping=C, **common)
+    model = _compile_chain(spec)
+    sim_spec, *_ = _chain_spec(v, n, k, damping=C if form == "tendons" else None, angle_sensors=False, **common)
+    hinge_s = np.concatenate([(np.arange(1, n + 1) - 0.5) * a.length / n for a in v.appendages])
+    return VehicleChain(spec=spec, model=model, vehicle=v, links=n, rule=rule, hinge_app=hinge_app,
+                        hinge_s=hinge_s, stiffness=k, plain_stiffness=kp,
+                        damping_matrix=C if C is not None else np.zeros((len(k), len(k))),
+                        zeta_modes=zeta, frequencies_hz=omega / (2 * np.pi), target_hz=target / (2 * np.pi),
+                        timestep=dt, act=act, sen=sen, act_names=an, sen_names=sn, info=info,
+                        sim_model=_compile_chain(sim_spec), damping_form=form)
+
+
+def chain_xml(chain: VehicleChain) -> str:
+    """The standalone MJCF text of a vehicle chain (tendon dampers, angle tendons, sensors)."""
+    return chain.spec.to_xml()
