@@ -31,7 +31,7 @@ import tomli_w
 __all__ = [
     "ScenarioError", "Hub", "Beam", "Maneuver", "MujocoSettings", "ModelSettings", "FESettings",
     "Placement", "Reference", "Compensator", "Controller", "RiccatiDemo", "Truth", "Loop", "Scenario",
-    "builtin_names", "load", "parse_override", "validate",
+    "builtin_names", "load", "parse_override", "validate", "code_path", "data_path", "user_files",
 ]
 
 
@@ -747,6 +747,24 @@ def data_path(value: Any, base_dir: Path) -> Any:
 # (table, key, rewrite) of the keys that name a user file, resolved relative to where they are given
 _PATH_KEYS = (("controller", "kind", code_path), ("maneuver", "kind", code_path),
               ("maneuver", "file", data_path))
+
+
+def user_files(s: "Scenario") -> tuple:
+    """The user's files a run of ``s`` reads, as absolute paths (existing or not).
+
+    A ``FILE.py:Name`` ``controller.kind`` or ``maneuver.kind`` and a ``maneuver.file`` (kind
+    ``"table"``), in that order.  Their content is part of what a run computes: a sweep that
+    reuses rows keys them by it.
+    """
+    out = []
+    kinds = [s.maneuver.kind] + ([s.controller.kind] if s.controller is not None else [])
+    for kind in kinds[::-1]:
+        src, sep, _ = kind.rpartition(":")
+        if sep and src.endswith(".py"):
+            out.append(str(Path(src).resolve()))
+    if s.maneuver.kind == "table" and s.maneuver.file:
+        out.append(str(Path(s.maneuver.file).resolve()))
+    return tuple(out)
 
 
 def _resolve_paths(data: dict, base_dir: Path) -> None:

@@ -218,3 +218,19 @@ def test_truth_scale_ranges_are_the_stated_ones():
     for bad in ("-0.1", "100"):
         with pytest.raises(ScenarioError, match="truth.zeta_scale"):
             scenario.load("paper", [f"truth.zeta_scale={bad}"])
+
+
+def test_user_files_lists_what_a_run_reads(tmp_path):
+    (tmp_path / "ctl.py").write_text(CONTROLLER)
+    (tmp_path / "accel.csv").write_text("t,accel\n0,0.5\n2.5066282746310002,-0.5\n5.0132565492620005,0\n")
+    p = _write(tmp_path / "s.toml", '''
+        extends = "paper-fig6"
+        [controller]
+        kind = "ctl.py:make"
+        [maneuver]
+        kind = "table"
+        file = "accel.csv"
+        ''')
+    s = scenario.load(str(p))
+    assert scenario.user_files(s) == (str((tmp_path / "ctl.py").resolve()), str((tmp_path / "accel.csv").resolve()))
+    assert scenario.user_files(scenario.load("paper-fig6")) == ()
