@@ -233,3 +233,21 @@ def test_saturation_without_beam_actuators_is_refused(tmp_path):
     rc, err = _run(["run", str(toml), "--set", "loop.beam_torque_limit=1.0", "--out", str(tmp_path / "o"),
                     "--quiet", *FAST], tmp_path)
     assert rc == 2 and len(err) == 1 and "loop.beam_torque_limit = 1.0" in err[0] and "no actuators" in err[0], err
+
+
+def test_compiled_step_numba_cannot_compile_is_one_line(tmp_path):
+    # compiled_step must be a numba-compilable function; a plain Python one that numba cannot
+    # type is the user's error, named, in one line (not numba's 30-line report)
+    f = tmp_path / "bad.py"
+    f.write_text("import numpy as np\n"
+                 "def _step(t, y, u, P):\n    u[2] = -P[0] * y[2]\n    return {'x': 1}\n"
+                 "class BadCompiled:\n    compiled_step = staticmethod(lambda t, y, u, P: {'x': object()})\n"
+                 "    def __init__(self, s, ctx):\n        self.n = ctx.inputs.size\n"
+                 "    def reset(self):\n        pass\n"
+                 "    def step(self, t, y):\n        return np.zeros(self.n)\n"
+                 "    def compiled_params(self):\n        return np.array([1.0])\n")
+    toml = tmp_path / "s.toml"
+    toml.write_text(f'extends = "paper-fig2"\n[controller]\nkind = "{f}:BadCompiled"\ncompiled = true\n')
+    rc, err = _run(["run", str(toml), "--out", str(tmp_path / "o"), "--quiet", *FAST], tmp_path)
+    assert rc == 5 and len(err) == 1, err
+    assert "BadCompiled.compiled_step on linear" in err[0] and "failed to compile or run" in err[0], err

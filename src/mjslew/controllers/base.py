@@ -22,7 +22,7 @@ from mjslew.registry import Registry
 from mjslew.scenario import ScenarioError
 
 __all__ = ["Controller", "PlantContext", "register", "kinds", "resolve", "make", "ENTRY_POINT_GROUP",
-           "Guarded", "noting_interrupts"]
+           "Guarded", "noting_interrupts", "compiled_user_code"]
 
 ENTRY_POINT_GROUP = "mjslew.controllers"
 _REGISTRY = Registry("controller", "mjslew.controllers")
@@ -252,6 +252,27 @@ def _guarded_call(owner: str, method: str, fn, plant: str, t):
     except Exception as e:  # noqa: BLE001 - the user's code: one line, not a traceback
         raise UserCodeError(owner, method, f"raised {type(e).__name__}{_detail(e)}{_where(e)}",
                             plant=plant, t=t) from None
+
+
+@contextmanager
+def compiled_user_code(controller, method: str, *, plant: str = "", t=None):
+    """Inside: a failure compiling or calling a user's compiled form (``compiled_step`` given
+    to numba, ``compiled_mujoco``) becomes one :class:`UserCodeError` line (numba's multi-line
+    typing report cut to its first line).  For a controller that is not :class:`Guarded`
+    (mjslew's own) errors pass unchanged: they are mjslew's bugs, not the user's."""
+    if not isinstance(controller, Guarded):
+        yield
+        return
+    try:
+        yield
+    except MjslewError:
+        raise
+    except Exception as e:  # noqa: BLE001 - the user's compiled code: one line
+        import re
+        text = re.sub(r"\x1b\[[0-9;]*m", "", str(e))
+        first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
+        raise UserCodeError(controller.owner, method, f"failed to compile or run ({type(e).__name__}: "
+                            f"{first[:200]}){_where(e)}", plant=plant, t=t) from None
 
 
 def _detail(e) -> str:

@@ -499,11 +499,14 @@ def _run_compiled(plant: LinearPlant, grid: TimeGrid, controller, kind: str, pro
             return lk.paper_closed_loop(i0, i1, n_steps, dt, decim, Z, X, U, E, Cy, Bu, rt.F, rt.I, *tabs,
                                         *rargs, UP, n_sub)
     elif kind == "generic":
-        fn = lk.generic_closed_loop(controller.compiled_step)
+        from mjslew.controllers.base import compiled_user_code
+        with compiled_user_code(controller, "compiled_step", plant="linear"):
+            fn = lk.generic_closed_loop(controller.compiled_step)
         P = np.ascontiguousarray(controller.compiled_params(), dtype=np.float64)
 
         def run(i0, i1):
-            return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs, *rargs, UP, n_sub)
+            with compiled_user_code(controller, "compiled_step", plant="linear", t=i0 * dt):
+                return fn(i0, i1, n_steps, dt, decim, Z, X, U, P, Cy, Bu, *tabs, *rargs, UP, n_sub)
     else:
         def run(i0, i1):
             return lk.open_loop(i0, i1, n_steps, dt, decim, Z, X, *tabs, n_sub)

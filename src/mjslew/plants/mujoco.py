@@ -430,13 +430,16 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     where = " (closed loop, compiled callback)" if compiled else " (closed loop)"
     est = {}
     if compiled:
+        from mjslew.controllers.base import compiled_user_code
         if native:
-            fc = controller.compiled_mujoco(model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
-                                            theta0=theta0, omega0=omega0)
+            with compiled_user_code(controller, "compiled_mujoco", plant="mujoco"):
+                fc = controller.compiled_mujoco(model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
+                                                theta0=theta0, omega0=omega0)
         else:
             from mjslew.plants.kernels import CompiledController
-            fc = CompiledController(controller, model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
-                                    theta0=theta0, omega0=omega0)
+            with compiled_user_code(controller, "compiled_step", plant="mujoco"):
+                fc = CompiledController(controller, model=m, data=d, sensor_map=sm, act_ids=acts, ff=ff,
+                                        theta0=theta0, omega0=omega0)
         nE = fc.n_record
         H = np.full((ns, nsd + nu + nE + nq + nv), np.nan)
         wall = time.perf_counter()
