@@ -314,7 +314,27 @@ def test_a_video_is_accepted_only_whole(tmp_path, good_video):
         check_video(cut, 11, name=v)
 
 
-def test_a_killed_render_leaves_the_previous_video_and_a_temporary_the_next_render_removes(tmp_path, good_video):
+def _living_in_group(pgid, wait_s=5.0):
+    """Processes of group ``pgid`` that are not zombies (a zombie waits for init to reap it)."""
+    deadline = time.time() + wait_s
+    while True:
+        pids = subprocess.run(["pgrep", "-g", str(pgid)], capture_output=True, text=True).stdout.split()
+        alive = []
+        for pid in pids:
+            try:
+                with open(f"/proc/{pid}/stat") as f:
+                    if f.read().rsplit(")", 1)[1].split()[0] != "Z":
+                        alive.append(pid)
+            except OSError:
+                pass
+        if not alive or time.time() > deadline:
+            return alive
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("whom", ["group", "alone"])
+def test_a_killed_render_leaves_the_previous_video_and_a_temporary_the_next_render_removes(tmp_path, good_video,
+                                                                                          whom):
     v = tmp_path / "v.mp4"
     v.write_bytes(good_video)
     p = subprocess.Popen(CLI + RENDER + BIG_V + ["--fps", "30", "--out", str(v)],
@@ -323,9 +343,16 @@ def test_a_killed_render_leaves_the_previous_video_and_a_temporary_the_next_rend
     while time.time() < deadline and not any(n.name.startswith(".mjslew-tmp-") and n.suffix == ".mp4"
                                              for n in tmp_path.iterdir()):
         time.sleep(0.02)
-    time.sleep(0.5)                                      # into the flight or the frames
-    os.killpg(p.pid, signal.SIGKILL)                     # the CLI and its ffmpeg
+    while time.time() < deadline and not subprocess.run(["pgrep", "-g", str(p.pid), "ffmpeg"],
+                                                        capture_output=True).stdout:
+        time.sleep(0.02)                                 # until ffmpeg encodes
+    assert p.poll() is None, "the render ended before ffmpeg was seen"
+    if whom == "group":
+        os.killpg(p.pid, signal.SIGKILL)                 # the CLI and its ffmpeg (same group)
+    else:
+        os.kill(p.pid, signal.SIGKILL)                   # the CLI alone: ffmpeg reads the end of its input
     p.wait()
+    assert _living_in_group(p.pid) == []                # nothing of the render lives on
     assert v.read_bytes() == good_video
     assert any(n.name.startswith(".mjslew-tmp-") for n in tmp_path.iterdir())
     r = _cli(RENDER + SMALL_V + ["--out", str(v)])

@@ -636,8 +636,9 @@ def write_frames(frames, path, *, fps=30, name=None, verify=True) -> int:
            "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}", "-pix_fmt", "rgb24", "-r", rate,
            "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", "15", "-f", "mp4",
            str(path)]
-    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                         start_new_session=True)          # a terminal's Ctrl-C is ours to handle
+    # in this process's group: a kill of the group (Ctrl-C, SIGTERM, SIGKILL) reaches ffmpeg too;
+    # killed alone, this process closes ffmpeg's stdin and ffmpeg ends at that end of input
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     err = bytearray()
 
     def drain():
