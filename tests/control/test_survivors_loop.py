@@ -147,7 +147,7 @@ def test_noise_the_controller_sees_has_the_keys_standard_deviations(recorder):
     for name, (e, sigma) in groups.items():
         n = e.size
         # (n - 1) s^2 / sigma^2 ~ chi2(n - 1) for white Gaussian noise of std sigma: the
-        # central 1 - 1e-6 of that law (+-5.3 % of sigma on the 4918 hub-rate samples); a
+        # central 1 - 1e-6 of that law (+-4.9 % of sigma on the 4918 hub-rate samples); a
         # wrong key (the groups' sigmas differ by >= 1.4x) or a missing one is far outside.
         # Measured (seed 11): std / sigma 0.999 .. 1.008
         lo, hi = chi2.ppf([0.5e-6, 1 - 0.5e-6], n - 1)
