@@ -134,8 +134,11 @@ def test_user_controller_file_is_resolved_beside_the_sweep_file_and_keyed_by_con
     monkeypatch.chdir(elsewhere)                        # ctl.py is not in the working directory
     sp = spec.load(f)
     pts = spec.points(sp)
-    assert pts[0].scenario.controller.kind == f"{ctl}:Zero"             # absolute, what workers get
-    assert f"{ctl}:Zero" in sp.to_toml()                                 # and DIR/sweep.toml
+    assert pts[0].scenario.controller.kind == f"{ctl.resolve()}:Zero"   # absolute, what workers get
+    assert f"{ctl.resolve()}:Zero" in sp.to_toml()                       # and DIR/sweep.toml
+    table = spec.load(_write(cfg / "t.toml", 'base = "paper-fig6"\n[set]\n"maneuver.file" = "accel.csv"\n'
+                                             '[axes]\n"compensator.alpha" = [2.0]\n'))
+    assert dict(table.fixed)["maneuver.file"] == str((cfg / "accel.csv").resolve())   # a data file, too
     out = tmp_path / "o"
     o = engine.run_sweep(sp, out, executor=engine.ProcessPool(1), quiet=True, report=False)
     assert o.rows[0]["status"] == "ok", o.rows[0]["message"]            # the worker found and flew it

@@ -33,7 +33,6 @@ import hashlib
 import itertools
 import json
 import math
-import re
 import sys
 from dataclasses import dataclass
 from importlib import resources
@@ -285,41 +284,32 @@ def load(source: str) -> SweepSpec:
                      metric=metric, description=str(desc), source=text)
 
 
-_USER_FILE = re.compile(r"(?P<path>.+\.py):(?P<name>[A-Za-z_][A-Za-z0-9_]*)")
-
-
 def _user_file(key: str, value, here):
-    """``FILE.py:Name`` of a ``*.kind`` key, with a relative FILE made absolute from ``here``.
+    """A user-file value (``controller.kind`` / ``maneuver.kind`` ``FILE.py:Name``, ``maneuver.file``)
+    with a relative path made absolute from ``here``.
 
-    A sweep file's user controller or maneuver is found beside the sweep file (as its
+    A sweep file's user controller, maneuver or table is found beside the sweep file (as its
     ``base`` is), not beside wherever the command runs; the absolute path is what the
-    points, ``DIR/sweep.toml`` and the workers carry.  ``here`` None (a built-in sweep):
-    relative to the working directory, made absolute the same way.
+    points, ``DIR/sweep.toml`` and the workers carry.  ``here`` None (a built-in sweep): the
+    working directory.  Same rules as a scenario file's (:func:`mjslew.scenario.code_path`,
+    :func:`mjslew.scenario.data_path`); any other key or value is returned unchanged.
     """
-    if not (key == "kind" or key.endswith(".kind")) or not isinstance(value, str):
-        return value
-    m = _USER_FILE.fullmatch(value)
-    if m is None or Path(m["path"]).is_absolute():
-        return value
-    return f"{(here or Path.cwd()) / m['path']}:{m['name']}"
+    for table, k, fix in scn._PATH_KEYS:
+        if key == f"{table}.{k}":
+            return fix(value, here or Path.cwd())
+    return value
 
 
 def user_files(s, cache=None) -> dict:
-    """The user files a resolved scenario runs: ``{absolute FILE.py: sha256 hex}``.
+    """The user files a resolved scenario runs: ``{absolute path: sha256 hex}``.
 
-    From ``controller.kind`` and ``maneuver.kind`` of the form ``FILE.py:Name`` (relative
-    paths from the working directory); a file that cannot be read hashes as ``"missing"``
-    (the run then fails with its own message).  ``cache`` (a dict, path -> hex) reads each
-    file once over many points.
+    The files of :func:`mjslew.scenario.user_files` (a ``FILE.py:Name`` controller or maneuver,
+    a maneuver table); a file that cannot be read hashes as ``"missing"`` (the run then fails
+    with its own message).  ``cache`` (a dict, path -> hex) reads each file once over many points.
     """
     out = {}
     cache = {} if cache is None else cache
-    kinds = [s.maneuver.kind] + ([s.controller.kind] if s.controller is not None else [])
-    for kind in kinds:
-        m = _USER_FILE.fullmatch(kind) if isinstance(kind, str) else None
-        if m is None:
-            continue
-        path = str(Path(m["path"]).resolve())
+    for path in scn.user_files(s):
         if path not in cache:
             try:
                 cache[path] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
@@ -448,11 +438,7 @@ def points(spec: SweepSpec, *, progress=None) -> list:
     n = count(spec)
     if n > MAX_POINTS:
         raise ScenarioError(f"axes: {n} points; at most {MAX_POINTS} per sweep (split it)")
-    base = scn._read_source(spec.base)
-    here = Path(spec.base).resolve().parent if spec.base not in scn.builtin_names() else None
-    for table in ("controller", "maneuver"):             # the base file's own FILE.py:Name: beside it
-        if isinstance(base.get(table), dict) and "kind" in base[table]:
-            base[table]["kind"] = _user_file("kind", base[table]["kind"], here)
+    base = scn._read_source(spec.base)          # its own file paths are absolute, beside the base file
     out = []
     resolved = set()
     for i, vals in enumerate(_value_sets(spec)):
