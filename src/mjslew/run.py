@@ -177,11 +177,16 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     ctl = guard = None
     failed = {}
 
-    def result():
-        """What finished so far, as a RunResult (also what a failure carries as ``e.result``)."""
+    def result(user_error=None):
+        """What finished so far, as a RunResult (also what a failure carries as ``e.result``);
+        ``user_error``: ``(plant, UserCodeError)`` recorded in the summary's ``"failures"``."""
         sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None), L=L)
-        if failed:
-            sm["failures"] = {p: {"what": e.what, "t_s": e.t} for p, e in failed.items()}
+        fails = {p: {"what": e.what, "t_s": e.t} for p, e in failed.items()}
+        if user_error is not None:
+            p, e = user_error
+            fails[p or "controller"] = {"what": str(e), "t_s": e.t}
+        if fails:
+            sm["failures"] = fails
         mj = trajs.get("mujoco")
         return RunResult(scenario=s, trajectories=trajs, summary=sm, chain=chain, qpos=qpos,
                          qvel=getattr(mj, "qvel", None), design=getattr(ctl, "design", None),
@@ -220,7 +225,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
                 if getattr(e, "partial", None) is not None:
                     partial[name] = e.partial
                 if isinstance(e, UserCodeError):
-                    e.result = result()
+                    e.result = result((name, e))
                     raise
                 failed[name] = e
                 if failures == "raise":
@@ -237,7 +242,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
             try:
                 res.summary["design" if s.controller.kind == "paper" else "controller"] = ctl.summary()
             except UserCodeError as e:
-                e.result = res
+                e.result = result(("controller", e))
                 raise
     return res
 

@@ -153,6 +153,7 @@ def test_failure_on_mujoco_keeps_the_linear_results(tmp_path):
     assert "on mujoco at t = 0.5" in err[0] and "finished linear" in err[0], err
     sm = json.loads((out / "summary.json").read_text())
     assert "linear" in sm and "mujoco" not in sm
+    assert "Faulty.step on mujoco" in sm["failures"]["mujoco"]["what"] and sm["failures"]["mujoco"]["t_s"] >= 0.5
     lin = Trajectory.load(out / "trajectory_linear.npz")
     assert lin.t[-1] > 5.0                                  # the whole linear flight
     mj = Trajectory.load(out / "trajectory_mujoco.npz")     # MuJoCo up to the failure
