@@ -69,6 +69,11 @@ class Registry:
         return sorted(self._table)
 
 
+def _one_line(e: BaseException) -> str:
+    """An exception's message on one line (the user's messages may span several)."""
+    return " ".join(str(e).split()) or "(no message)"
+
+
 def entry_points(group: str) -> dict:
     """{name: EntryPoint} published under ``group`` by installed distributions."""
     return dict(_entry_points(group))
@@ -129,14 +134,14 @@ def load_attr(kind: str, key: str):
         try:
             module = _exec_file(str(path.resolve()), st.st_mtime_ns, st.st_size)
         except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
-            raise UserCodeError(path.name, "import", f"{type(e).__name__}: {e}") from None
+            raise UserCodeError(path.name, "import", f"{type(e).__name__}: {_one_line(e)}") from None
     else:
         try:
             module = importlib.import_module(src)
         except ImportError as e:
             raise ScenarioError(f"{key} = {kind!r}: cannot import {src!r} ({e})") from None
         except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's module raised
-            raise UserCodeError(src, "import", f"{type(e).__name__}: {e}") from None
+            raise UserCodeError(src, "import", f"{type(e).__name__}: {_one_line(e)}") from None
     try:
         return getattr(module, name)
     except AttributeError:

@@ -506,9 +506,16 @@ def validate(s: Scenario) -> Scenario:
                             f"{', '.join(TABLE_INTERPOLATIONS)} (maneuver.kind = 'table')")
     if m.kind == "table":
         _validate_table(m)
-    elif m.file and builtin_kind:
-        raise ScenarioError(f"maneuver.file = {m.file!r}: read only by maneuver.kind = 'table' "
-                            f"(maneuver.kind = {m.kind!r}); leave it out")
+    elif builtin_kind:
+        if m.file:
+            raise ScenarioError(f"maneuver.file = {m.file!r}: read only by maneuver.kind = 'table' "
+                                f"(maneuver.kind = {m.kind!r}); leave it out")
+        if m.interpolation != "constant":
+            raise ScenarioError(f"maneuver.interpolation = {m.interpolation!r}: read only by maneuver.kind = "
+                                f"'table' (maneuver.kind = {m.kind!r}); leave it out")
+    if m.params and builtin_kind:
+        raise ScenarioError(f"maneuver.params = {m.params!r}: read only by a user maneuver (FILE.py:Name, "
+                            f"module:Name), not by maneuver.kind = {m.kind!r}; leave it out")
     if not (0 < abs(m.angle_deg) <= 3600):
         raise ScenarioError(f"maneuver.angle_deg = {m.angle_deg!r}: must be nonzero, |angle| <= 3600")
     if m.c < 0 or not math.isfinite(m.c):

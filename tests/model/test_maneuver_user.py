@@ -271,7 +271,8 @@ _BROKEN = {
                "Versine.from_scenario: RuntimeError: boom"),
     "SystemExit": (("return cls(s.maneuver.theta_f", "raise SystemExit(3); return cls(s.maneuver.theta_f"),
                    "Versine.from_scenario: SystemExit"),
-    "import fails": (("import math", "import math\nraise ImportError('no numpy here')"), ".py.import: ImportError: no numpy here"),
+    "import fails": (("import math", "import math\nraise ImportError('no numpy\\nhere')"),
+                     ".py.import: ImportError: no numpy here"),        # the user's newline joined
     "NaN": (("return np.where(t >= self.tf, self.theta_f,", "return np.where(t >= self.tf, np.nan,"),
             "Versine.angle at t = 6.0000 s: returned nan"),
     "claims piecewise constant": (("piecewise_constant_accel = False", "piecewise_constant_accel = True"),

@@ -20,7 +20,11 @@ constant between them: :func:`mjslew.plants.linear.accel_table`).
 Kinds: ``bang-bang`` (eq. 10), ``zv`` / ``zvd`` / ``ei`` (input-shaped, :mod:`.shaped`),
 ``time-optimal`` / ``time-optimal-robust`` (bang-bang with switch times solved for the modes,
 :mod:`.timeoptimal`) and ``smooth`` (versine acceleration, :mod:`.smooth`), all with peak
-|Omega0'| = c; ``table`` (Omega0'(t) from a CSV file, :mod:`.table`).
+|Omega0'| = c; ``table`` (Omega0'(t) from a CSV file, :mod:`.table`).  Each class also says
+``piecewise_constant_accel``: True when Omega0' is constant between ``switch_times`` (every kind
+but ``smooth`` and a ``linear`` table), which a plant that integrates each piece with Omega0'
+held may rely on; read it with ``getattr(man, "piecewise_constant_accel", False)`` so that a
+maneuver that does not say is treated as the general case.
 
 Your own slew without editing the package (:mod:`.user`): ``maneuver.kind =
 "path/to/file.py:Name"``, ``"package.module:Name"`` or a name published in the entry-point group
@@ -33,10 +37,8 @@ times ascending from t0 to tf, ``rate`` the integral of ``accel`` and ``angle`` 
 
 Cost: :func:`estimate_cost` (s) is the estimated wall time [s] of building a scenario's maneuver,
 from the class's own ``estimate_cost`` classmethod (the time-optimal designs have one), for a
-caller that says or refuses long work first.  Each class also says ``piecewise_constant_accel``: True when Omega0' is constant
-between ``switch_times`` (every kind but ``smooth``), which a plant that integrates each piece
-with Omega0' held may rely on; read it with ``getattr(man, "piecewise_constant_accel", False)``
-so that a maneuver that does not say is treated as the general case.
+caller that says or refuses long work first (a shaper on many modes is tabulated and cheap; the
+time-optimal designs grow as cells^2: robust on modes 1-7 of the paper's beam ~100 s).
 """
 
 from mjslew.maneuvers.base import (Maneuver, register, kinds, builtin_kinds, from_scenario, estimate_cost,

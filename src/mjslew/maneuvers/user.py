@@ -79,9 +79,15 @@ def resolve(kind: str):
         try:
             return eps[kind].load()
         except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's package
-            raise UserCodeError(kind, "import", f"entry point {eps[kind].value!r}: {type(e).__name__}: {e}") from None
+            raise UserCodeError(kind, "import", f"entry point {eps[kind].value!r}: "
+                                                f"{type(e).__name__}: {_one_line(e)}") from None
     raise ScenarioError(f"maneuver.kind = {kind!r}: not a built-in maneuver, a FILE.py:Name, a module:Name "
                         f"or an entry point of {ENTRY_POINT_GROUP}")
+
+
+def _one_line(e: BaseException) -> str:
+    """An exception's message on one line (the user's messages may span several)."""
+    return " ".join(str(e).split()) or "(no message)"
 
 
 def _owner(obj) -> str:
@@ -107,7 +113,7 @@ def build(s) -> "Checked":
     try:
         man = maker(s)
     except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
-        raise UserCodeError(owner, "from_scenario", f"{type(e).__name__}: {e}") from None
+        raise UserCodeError(owner, "from_scenario", f"{type(e).__name__}: {_one_line(e)}") from None
     if man is None:
         raise UserCodeError(owner, "from_scenario", "returned None, expected the maneuver")
     return check(man, owner=_owner(type(man)), kind=s.maneuver.kind)
@@ -117,7 +123,7 @@ def _call(owner, method, fn, *args, t=None):
     try:
         return fn(*args)
     except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
-        raise UserCodeError(owner, method, f"{type(e).__name__}: {e}", t=t) from None
+        raise UserCodeError(owner, method, f"{type(e).__name__}: {_one_line(e)}", t=t) from None
 
 
 def _number(owner, name, v) -> float:
@@ -135,7 +141,7 @@ def _attr(owner, man, name):
     except AttributeError:
         raise UserCodeError(owner, name, "missing (see mjslew.maneuvers.Maneuver)") from None
     except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - a property of the user's
-        raise UserCodeError(owner, name, f"{type(e).__name__}: {e}") from None
+        raise UserCodeError(owner, name, f"{type(e).__name__}: {_one_line(e)}") from None
 
 
 def _array(owner, method, fn, t: np.ndarray) -> np.ndarray:
