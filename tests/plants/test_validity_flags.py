@@ -175,3 +175,16 @@ def test_mujoco_failure_keeps_the_exact_trajectory_before_it():
     assert np.array_equal(ref.t, part.t)
     assert np.array_equal(ref.tip, part.tip) and np.array_equal(ref.hub, part.hub)
     assert "diverged" in part.meta["failed"] or "mjWARN" in part.meta["failed"]
+
+
+def test_plot_titles_name_the_maneuver_and_the_controller(tmp_path):
+    from mjslew.analysis.outputs import run_title
+    s = _s('maneuver.kind="zvd"', "maneuver.shaper_modes=[1]")
+    man = maneuvers.from_scenario(s)
+    t = run_title(s, man)
+    assert "zvd slew" in t and "open loop" in t and f"t_f = {man.tf:.4g} s" in t
+    s2 = scenario.load("paper-fig6", FAST)
+    t2 = run_title(s2, maneuvers.from_scenario(s2))
+    assert "bang-bang slew" in t2 and "controller paper" in t2 and "c = 0.5 rad/s" in t2
+    s3 = _s(f'controller.kind="{tmp_path}/my.py:MyCtl"')
+    assert run_title(s3, maneuvers.from_scenario(s3)).endswith("controller MyCtl")

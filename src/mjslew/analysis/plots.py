@@ -12,7 +12,7 @@ import numpy as np
 from mjslew.io import atomic_path
 from mjslew.units import m_to_ft
 
-__all__ = ["tip_plot", "hub_plot", "tip_angle_plot", "validity_plot", "save"]
+__all__ = ["tip_plot", "hub_plot", "effort_plot", "tip_angle_plot", "validity_plot", "save"]
 
 COLORS = {"linear": "tab:blue", "mujoco": "tab:red", "fe": "tab:green", "linear_rf": "tab:purple"}
 STYLE = {"linear": "--", "mujoco": "-", "fe": ":", "linear_rf": "-."}
@@ -59,6 +59,31 @@ def tip_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    return fig
+
+
+def effort_plot(trajs: dict, *, t1: float, tf: float, title: str = ""):
+    """Control effort against t [s]: the hub torque T3 [N m] (feedforward plus perturbation, as
+    applied) and, when the beam has actuators, each beam torque T_e,i [N m] (one colour per
+    actuator, the plant's line style).  The matplotlib twin of the run folder's effort.png
+    (:func:`mjslew.analysis.outputs.effort_png`)."""
+    n_beam = max((tr.controls.shape[1] - 3 for tr in trajs.values()), default=0)
+    fig, axes = _subplots(2 if n_beam else 1, figsize=(7, 5 if n_beam else 3.6), sharex=True)
+    axes = list(np.atleast_1d(axes))
+    for name, tr in trajs.items():
+        axes[0].plot(tr.t, tr.controls[:, 2], STYLE.get(name, "-"), color=COLORS.get(name), lw=1, label=name)
+        for j in range(tr.controls.shape[1] - 3):
+            axes[-1].plot(tr.t, tr.controls[:, 3 + j], STYLE.get(name, "-"), color=f"C{(j + 2) % 10}", lw=1,
+                          label=f"{name} $T_{{e{j + 1}}}$")
+    axes[0].set_ylabel("hub torque $T_3$ [N m]")
+    if n_beam:
+        axes[-1].set_ylabel("beam torques $T_e$ [N m]")
+    for a in axes:
+        _marks(a, t1, tf)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(title, fontsize=10)
     return fig
 
 
