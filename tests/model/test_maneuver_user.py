@@ -398,3 +398,21 @@ def test_cost_estimates_say_which_designs_are_long():
     assert est("time-optimal", 2) < 0.5                                     # measured 0.1 s
     # the many-mode shaper is tabulated, no longer long (measured: 0.3 s for ZVD on modes 1-7)
     assert est("zvd", 7) < 1.0
+
+
+def test_linear_table_flies_both_plants_through_the_general_path(tmp_path):
+    # a trapezoid-free "triangle" slew: Omega0' ramps 0 -> a -> 0 -> -a -> 0 over 4 T1; the
+    # linear plant takes the sampled (not piecewise-constant) path and says so; both plants
+    # command the table's angle, which is 2 a T1^2 (test_linear_interpolation_integrates_exactly)
+    from mjslew.run import run
+    a, T1 = 0.25, 1.5
+    p = tmp_path / "tri.csv"
+    p.write_text(f"t,accel\n0,0\n{T1},{a}\n{2 * T1},0\n{3 * T1},{-a}\n{4 * T1},0\n")
+    s = scenario.load("paper", SHORT + ["maneuver.kind=table", f"maneuver.file={p}",
+                                        "maneuver.interpolation=linear"])
+    assert s.maneuver.angle_deg == pytest.approx(math.degrees(2 * a * T1**2), rel=1e-14)
+    r = run(s, ("linear", "mujoco"))
+    for plant in ("linear", "mujoco"):
+        assert r.trajectories[plant].theta0[-1] == pytest.approx(2 * a * T1**2, rel=1e-12), plant
+    assert "not constant between its switch times" in r.trajectories["linear"].meta["compiled_fallback"]
+    assert r.summary["tip_nrmse"] < 0.05          # the plants agree on this gentle slew
