@@ -12,7 +12,6 @@ import errno
 import json
 import mmap
 import os
-import resource
 import signal
 import struct
 import subprocess
