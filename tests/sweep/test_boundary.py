@@ -75,6 +75,8 @@ def test_flights_confirm_post_boundary_and_flag_disagreement(found):
     assert post["unstable_flight"] == "diverged"
     assert slew["stable_flight"] == "ok" and slew["stable_growth_per_s"] < 0
     assert slew["crossing"] < post["crossing"]
+    # ln amplification of the frozen loops over the slew: 0 where both are stable, > 0 beyond
+    assert slew["ln_amp_lo"] == 0.0 and slew["ln_amp_hi"] > 0.0
     for r in (post, slew):
         assert (r["confirmed"] is False) == ("DISAGREE" in r["note"])
 

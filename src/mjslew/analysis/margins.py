@@ -258,11 +258,10 @@ def scenario_loops(s, *, times=("post",), plants=PLANTS, chain=None, controller=
     dt = chain.timestep
     notes = []
     lp_s = s.loop
+    if loop_effects.sample_steps(lp_s, dt) != 1:
+        raise ScenarioError(f"loop.sample_hz = {s.loop.sample_hz}: a held, slower compensator is not a "
+                            "per-step map; margins need the compensator at every physics step")
     if controller is None:
-        k = loop_effects.sample_steps(lp_s, dt) if lp_s is not None else 1
-        if k != 1:
-            raise ScenarioError(f"loop.sample_hz = {s.loop.sample_hz}: a held, slower compensator is not a "
-                                "per-step map; margins need the compensator at every physics step")
         ctx = PlantContext(scenario=s, maneuver=man, dt=dt, layout=MeasurementLayout(len(s.sensors.positions)),
                            inputs=InputLayout(len(s.actuators.positions)), I_C=s.inertia_cm)
         controller = make_controller(s, ctx)

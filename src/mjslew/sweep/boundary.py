@@ -10,7 +10,9 @@ For each combination of the sweep's *other* axes (a grid sweep), along the axis 
    and t_1 (a frozen-time estimate of the slew: on paper-fig6 at 16 links, alpha = 10.0-10.34
    is stable after t_f but diverges at 0.6 s during the slew, where the frozen t_0+ loop has
    radius 1.014-1.016; a frozen loop only slightly unstable for a few seconds need not grow
-   visibly, so ``slew`` is the conservative one).  Adjacent values where the verdict flips (radius < 1 on one side, >= 1 on the other)
+   visibly, so ``slew`` is the conservative one: its rows also give ln of the frozen loops'
+   amplification over the slew at both ends, measured on that layout: alpha = 8.5 flies
+   (ln amplification 6.2), 9.0 diverges (26)).  Adjacent values where the verdict flips (radius < 1 on one side, >= 1 on the other)
    bracket a crossing; the first such bracket (ascending KEY) is the one reported, and the
    number of flips is kept.  A design that fails (a condition of the paper) is neither side.
 2. **Bisect** each bracket on the same prediction until it is at most ``tol`` wide: the
@@ -56,7 +58,9 @@ def predict(task: dict) -> dict:
 
     ``task``: ``scenario`` (resolved), ``plants``.  Returns a row: ``status`` ``"ok"`` with
     ``rho.<plant>.post``, ``.t0``, ``.t1`` (the post-maneuver loop and the loops frozen at
-    t_0+ and t_1) and ``rho.<plant>.slew``, the larger frozen one (dimensionless), or
+    t_0+ and t_1), ``rho.<plant>.slew``, the larger frozen one (dimensionless), and
+    ``ln_amp.<plant>.slew``, ln of the frozen loops' amplification over the slew, the sum of
+    max(0, ln rho_tk / dt) x (t_1 - t_0 for t0, t_f - t_1 for t1); or
     ``"design_failed"`` (``condition``), or ``"error"`` (``message``); ``wall_s``.
     """
     from mjslew.errors import DesignConditionError, MjslewError
@@ -72,8 +76,14 @@ def predict(task: dict) -> dict:
         ls = mg.scenario_loops(s, times=times, plants=tuple(task["plants"]))
         for (name, tk), lp in ls.loops.items():
             row[f"rho.{name}.{tk}"] = lp.radius()
+        man = maneuvers.from_scenario(s)
+        t1 = getattr(man, "t1", None)
+        spans = {"t0": (t1 if t1 is not None else man.tf) - man.t0, "t1": man.tf - t1 if t1 is not None else 0.0}
         for name in task["plants"]:
             row[f"rho.{name}.slew"] = max(row[f"rho.{name}.{tk}"] for tk in times if tk != "post")
+            # ln of the frozen loops' amplification over the slew: sum of max(0, ln rho / dt) x span
+            row[f"ln_amp.{name}.slew"] = sum(max(0.0, math.log(row[f"rho.{name}.{tk}"]) / ls.dt) * spans[tk]
+                                             for tk in times if tk != "post")
     except DesignConditionError as e:
         row.update(status="design_failed", condition=e.condition, message=str(e))
     except MjslewError as e:
@@ -425,6 +435,9 @@ def _table(sp, key, tol, targets, searches, flights, overrides, fly):
                      direction="stable->unstable" if st_lo else "unstable->stable",
                      stable_end=lo if st_lo else hi, unstable_end=hi if st_lo else lo,
                      rho_lo=s_.evals[lo].get(f"rho.{p}"), rho_hi=s_.evals[hi].get(f"rho.{p}"))
+            if p.endswith(".slew"):
+                q = p.replace(".slew", "")
+                r.update(ln_amp_lo=s_.evals[lo].get(f"ln_amp.{q}.slew"), ln_amp_hi=s_.evals[hi].get(f"ln_amp.{q}.slew"))
             if s_.flips.get(p, 0) > 1:
                 r["note"] = f"{s_.flips[p]} flips on the sweep's grid; the first is reported. "
             if fly and r["verdict"] == "crossing":
@@ -474,7 +487,9 @@ def markdown(res: dict) -> str:
             cells += [r["verdict"], "-", str(r["flips"]), "-", "-", "-", "-", r["note"]]
         else:
             cells += [f"{r['crossing']:.4g} ({r['lo']:.4g}, {r['hi']:.4g})", r["direction"], str(r["flips"]),
-                      f"{_fmt(r.get('rho_lo'), '.6f')} / {_fmt(r.get('rho_hi'), '.6f')}",
+                      f"{_fmt(r.get('rho_lo'), '.6f')} / {_fmt(r.get('rho_hi'), '.6f')}"
+                      + (f" (ln amplification over the slew {_fmt(r.get('ln_amp_lo'), '.3g')} / "
+                         f"{_fmt(r.get('ln_amp_hi'), '.3g')})" if r["criterion"] == "slew" else ""),
                       f"{r['stable_flight'] or '-'} / {r['unstable_flight'] or '-'}",
                       f"{_fmt(r['stable_growth_per_s'], '.3g')} / {_fmt(r['unstable_growth_per_s'], '.3g')}",
                       {True: "yes", False: "**no**", None: "-"}[r["confirmed"]], r["note"]]
@@ -484,7 +499,7 @@ def markdown(res: dict) -> str:
 
 _ROW_FIELDS = {"plant", "criterion", "flips", "lo", "hi", "crossing", "direction", "verdict", "stable_end", "unstable_end",
                "stable_flight", "unstable_flight", "stable_growth_per_s", "unstable_growth_per_s", "confirmed",
-               "note", "rho_lo", "rho_hi"}
+               "note", "rho_lo", "rho_hi", "ln_amp_lo", "ln_amp_hi"}
 
 
 def plot(res: dict, path) -> None:
