@@ -416,3 +416,24 @@ def test_linear_table_flies_both_plants_through_the_general_path(tmp_path):
         assert r.trajectories[plant].theta0[-1] == pytest.approx(2 * a * T1**2, rel=1e-12), plant
     assert "not constant between its switch times" in r.trajectories["linear"].meta["compiled_fallback"]
     assert r.summary["tip_nrmse"] < 0.05          # the plants agree on this gentle slew
+
+
+def test_entry_point_maneuver_is_found_by_name(tmp_path, monkeypatch):
+    # a real distribution on sys.path (dist-info with entry_points.txt), found by importlib.metadata
+    from mjslew import registry
+    _user_file(tmp_path, name="ep_slews.py")
+    di = tmp_path / "ep_slews-0.1.dist-info"
+    di.mkdir()
+    (di / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-slews\nVersion: 0.1\n")
+    (di / "entry_points.txt").write_text("[mjslew.maneuvers]\nmy-versine = ep_slews:Versine\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    registry._entry_points.cache_clear()
+    try:
+        assert "my-versine" in maneuvers.kinds()
+        s = scenario.load("paper", ["maneuver.kind=my-versine", "maneuver.params={ T = 7.0 }"])
+        man = maneuvers.from_scenario(s)
+        assert man.owner == "Versine" and man.tf == 7.0
+        with pytest.raises(ScenarioError, match="must be one of"):
+            scenario.load("paper", ["maneuver.kind=my-versine-2"])
+    finally:
+        registry._entry_points.cache_clear()
