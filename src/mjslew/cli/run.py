@@ -134,7 +134,11 @@ def _print_summary(sm, total_wall=None):
 
 def add_parser(sub):
     """Add ``run`` to an argparse subparsers object."""
-    q = sub.add_parser("run", help="simulate a scenario on the linear model and/or MuJoCo")
+    q = sub.add_parser("run", help="simulate a scenario on the linear model and/or MuJoCo",
+                       epilog="exit codes: 0 ok, 1 a --require failed, 2 bad input (nothing written), "
+                              "3 a flight failed numerically (the plants that finished and the trajectory "
+                              "up to the failure are written), 4 an output could not be written, 5 your "
+                              "controller failed (what finished before it is written)")
     add_scenario_args(q)
     q.add_argument("--plant", choices=("linear", "mujoco", "fe", "both", "all"), default="both",
                    help="which plant(s) to fly: both = linear and MuJoCo, all = linear, MuJoCo and the "
@@ -143,8 +147,9 @@ def add_parser(sub):
                    help="output directory: new, empty, or an earlier run's (replaced whole)")
     q.add_argument("--quiet", action="store_true", help="no progress or summary output")
     q.add_argument("--require", action="append", metavar="EXPR",
-                   help='a check on the summary, e.g. "mujoco.tip_at_tf_ft < 0.03" (repeatable; '
-                        "exit 1 if one fails)")
+                   help='a check on the summary, e.g. "mujoco.residual_tip_rms_ft < 0.03" (repeatable; '
+                        "every length metric in _m and _ft; the key is checked before the run; exit 1 if "
+                        "one fails)")
     add_force(q)
     q.set_defaults(func=cmd_run)
     return q
