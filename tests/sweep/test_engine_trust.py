@@ -468,3 +468,18 @@ def test_dask_local_over_memory_refused_over_cores_warned(tmp_path, capsys):
     engine.check_worker_count(n, "--dask-local")
     line = _one_line(capsys.readouterr().err)
     assert f"--dask-local = {n}" in line and "more workers than" in line and "MiB each" in line
+
+
+def test_an_unrecordable_sweep_closes_the_dask_client_it_opened(tmp_path):
+    from dask.distributed import LocalCluster
+    from mjslew.errors import WriteError
+    f = _write(tmp_path / "s.toml", ONE.format(plants='["linear"]', alphas="[3.0]"))
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "sweep.toml").write_text(spec.load(f).to_toml())
+    (out / "trajectories").write_text("mine")            # found after the client is connected
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=None) as c:
+        ex = engine.DaskCluster(address=c.scheduler_address)
+        with pytest.raises(WriteError, match="trajectories"):
+            engine.run_sweep(spec.load(f), out, executor=ex, quiet=True, keep_trajectories=True)
+        assert ex._open is None                          # nothing left connected

@@ -36,17 +36,29 @@ SWEEP_FILES = ("sweep.toml", "compare.toml", "results.jsonl")
 
 
 class ProcessPool:
-    """Local process pool of ``workers`` spawned processes, BLAS pinned to one thread each."""
+    """Local process pool of ``workers`` spawned processes, BLAS pinned to one thread each.
+
+    Default: one per core, at most as many as :data:`MEMORY_FRACTION` of the memory holds at
+    :data:`WORKER_RSS_MIB` each; a count given is checked by :func:`check_worker_count`.
+    Every worker ends with the sweep, even a SIGKILL-ed one (:func:`~mjslew.sweep.worker.die_with_parent`).
+    """
 
     def __init__(self, workers: int | None = None):
-        self.workers = int(workers or os.cpu_count() or 1)
-        if self.workers < 1:
-            raise ScenarioError(f"--workers = {workers!r}: must be >= 1")
-        check_worker_count(self.workers, "--workers")
+        if workers is None:                      # one per core, as many as the memory holds
+            fit = int(MEMORY_FRACTION * _physical_memory_mib() // WORKER_RSS_MIB)
+            self.workers = max(1, min(os.cpu_count() or 1, fit))
+        else:
+            self.workers = int(workers)
+            if self.workers < 1:
+                raise ScenarioError(f"--workers = {workers!r}: must be >= 1")
+            check_worker_count(self.workers, "--workers")
         self.name = f"process pool, {self.workers} worker(s)"
 
     def connect(self) -> None:
         """Nothing to connect to (the pool starts with the first point)."""
+
+    def close(self) -> None:
+        """Nothing to close before :meth:`map` (it shuts its pool down itself)."""
 
     def map(self, tasks):
         """Yield rows as points finish (any order)."""
@@ -83,7 +95,10 @@ class ProcessPool:
                     os.environ[k] = v
 
 
-WORKER_RSS_MIB = 350.0        # [MiB] peak resident memory of one sweep worker (a paper-fig6 point: ~340 MB)
+# [MiB] resident memory of one sweep worker: peak 240-250 MiB (ru_maxrss) measured for an
+# alpha-layout point (48 links) and a paper-fig6 one (16 links), diagnostics on; issue 18's hunt
+# saw ~340 MB per left-over worker; 350 covers both
+WORKER_RSS_MIB = 350.0
 MEMORY_FRACTION = 0.8         # workers may claim at most this fraction of physical memory
 
 
@@ -224,6 +239,17 @@ class DaskCluster:
         except BaseException:
             _abandon_local_clusters()       # Ctrl-C / SIGTERM while the workers or the client started
             raise
+
+    def close(self) -> None:
+        """Close a client (and cluster) that :meth:`connect` opened and :meth:`map` did not use."""
+        if self._open is not None:
+            (client, cluster), self._open = self._open, None
+            with _interrupt_after():
+                try:
+                    client.close()
+                finally:
+                    if cluster is not None:
+                        cluster.close()
 
     def map(self, tasks):
         """Yield rows as points finish (any order); a task that raised becomes an error row."""
@@ -644,15 +670,19 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
             preflight(todo, plants, force=force, diagnostics=diagnostics, label=label)
             executor.connect()                        # a bad scheduler fails before anything is written
         try:
-            out.mkdir(parents=True, exist_ok=True)
-            for name, text in files.items():
-                write_text(out / name, text)
-        except WriteError:
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+                for name, text in files.items():
+                    write_text(out / name, text)
+            except WriteError:
+                raise
+            except OSError as e:
+                raise WriteError(getattr(e, "filename", None) or out, e.strerror or str(e)) from None
+            if todo:
+                _check_recordable(out, keep_trajectories)         # before the first point, not after it
+        except BaseException:
+            getattr(executor, "close", lambda: None)()            # a Dask client opened above
             raise
-        except OSError as e:
-            raise WriteError(getattr(e, "filename", None) or out, e.strerror or str(e)) from None
-        if todo:
-            _check_recordable(out, keep_trajectories)         # before the first point, not after it
         store = ResultsFile(res_path)
         distinct = len({p.hash for p in pts})
         running = {p.hash for p in todo}
