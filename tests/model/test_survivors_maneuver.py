@@ -39,15 +39,13 @@ def _shifted_reversed(man):
     return TimeOptimal(theta_f=-man.theta_f, c=man.c, switches=tuple(man.switches), T=man.T, t0=0.7)
 
 
-# Found by this file: Shaped.switch_times rounds each switch to 15 decimals, which can put it
+# Found by this file: Shaped.switch_times rounded each switch to 15 decimals, which could put it
 # one ulp *before* the jump (paper zv: 2.506628274631 for 2.5066282746310002), so accel() and
-# scalars() at a reported switch return the left value (0.5 instead of -0.00785).  Fix in
-# mjslew/maneuvers/shaped.py (reported to the lead); strict: this goes red when it is fixed.
-ZV_ROUNDING = pytest.mark.xfail(strict=True, reason="Shaped.switch_times rounded below the jump")
+# scalars() at a reported switch returned the left value; fixed in mjslew/maneuvers/shaped.py.
 
 
 def _cases(mark_zv=False):
-    out = [pytest.param(k, None, marks=ZV_ROUNDING) if (mark_zv and k == "zv") else (k, None) for k in KINDS]
+    out = [(k, None) for k in KINDS]
     out += [("time-optimal", "shifted"), ("time-optimal-robust", "shifted")]
     return out
 

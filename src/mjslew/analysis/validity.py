@@ -16,7 +16,7 @@ def validity_map(source, overrides=(), cs=(0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.
     ``on_row(row, scenario)`` is called as each finishes.
     """
     from mjslew.run import run
-    scs = [scn.load(source, list(overrides) + [f"maneuver.c={c}"]) for c in cs]
+    scs = [scn.load(source, list(overrides), replace=[f"maneuver.c={c}"]) for c in cs]
     rows = []
     for c, sc in zip(cs, scs):
         sm = run(sc, quiet=True, force=force).summary

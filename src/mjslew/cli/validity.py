@@ -30,7 +30,7 @@ def cmd_validity(args):
                   f"peak/L MuJoCo {r['peak_over_L']:.4f}, linear {r['linear_max_abs_tip_m'] / sc.beam.length:.4f}",
                   flush=True)
     for c in cs:                                   # every point validated before any work
-        scn.load(args.scenario, (args.set or []) + [f"maneuver.c={c}"])
+        scn.load(args.scenario, args.set or [], replace=[f"maneuver.c={c}"])
     with output_dir(args.out, command=command_line(args), quiet=args.quiet) as tmp:
         rows = run_or_fail(validity_map, args.scenario, args.set or [], cs, force=args.force, on_row=say)
         write_json(tmp / "validity.json", {"scenario": s.name, "rows": rows})

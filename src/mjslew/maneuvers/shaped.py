@@ -141,9 +141,26 @@ class Shaped:
 
     @property
     def switch_times(self) -> tuple:
-        """Every shifted switch of the bang-bang [s], ascending, duplicates merged."""
-        ts = sorted({round(ti + sw, 15) for ti in self.times for sw in self.base.switch_times})
-        return tuple(ts)
+        """Every shifted switch of the bang-bang [s], ascending, near-duplicates merged.
+
+        Each is the first float at which the shifted bang-bang sees its jump (``accel`` is
+        right-continuous, so at a reported switch it already has the new value); two within
+        1e-12 relative are one switch, the later kept.
+        """
+        ts = []
+        for ti in self.times:
+            for sw in self.base.switch_times:
+                t = self.t0 + ti + sw
+                while (t - self.t0) - ti < sw:        # first float where the base sees the jump
+                    t = float(np.nextafter(t, np.inf))
+                ts.append(t)
+        out = []
+        for t in sorted(ts):
+            if out and t - out[-1] <= 1e-12 * max(1.0, abs(t)):
+                out[-1] = t
+            else:
+                out.append(t)
+        return tuple(out)
 
     def _sum(self, f, t):
         t = np.asarray(t, dtype=float)
