@@ -180,7 +180,8 @@ def test_folder_holds_one_run_and_is_replaced_whole(tmp_path, capsys):
     assert (d / "trajectory_linear.npz").exists()
     assert main(["run", "paper-fig2", "--plant", "mujoco", "--out", str(d), "--quiet"]) == 0
     names = sorted(p.name for p in d.iterdir())
-    assert names == ["hub.png", "manifest.json", "summary.json", "tip.png", "trajectory_mujoco.npz"]
+    assert names == ["effort.png", "hub.png", "manifest.json", "summary.json", "tip.png",
+                     "trajectory_mujoco.npz"]
     man = json.loads((d / "manifest.json").read_text())
     assert sorted(man["files"]) == [n for n in names if n != "manifest.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]      # no temporaries, no lock left
@@ -237,7 +238,7 @@ def test_killed_during_write_leaves_nothing_half_done(tmp_path, how, rc):
     if how == "term":
         assert left == ["D"]                          # SIGTERM cleans up like Ctrl-C
     else:
-        assert any(n.startswith(".D.tmp-") for n in left)   # SIGKILL cannot; the next run does
+        assert any(n.startswith(".mjslew-tmp-") for n in left)   # SIGKILL cannot; the next run does
     assert main(["run", "paper-fig2", "--plant", "both", "--out", str(d), "--quiet"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
     assert (d / "trajectory_linear.npz").exists() and (d / "trajectory_mujoco.npz").exists()
@@ -297,15 +298,18 @@ def test_symlinked_out_writes_through(tmp_path):
     assert link.is_symlink() and (target / "summary.json").exists()
 
 
-def test_a_pre_manifest_run_folder_is_replaced_but_not_a_look_alike(tmp_path, capsys):
-    # mjslew < 0.2 wrote run folders without manifest.json: recognised by their file names only
+def test_a_pre_manifest_run_folder_is_never_replaced(tmp_path, capsys):
+    # mjslew < 0.2 wrote run folders without manifest.json; names alone cannot tell them from the
+    # user's own files, so such a folder is refused (issue 18) and left as it was
     old = tmp_path / "old"
     old.mkdir()
     for n in ("summary.json", "tip.png", "hub.png", "trajectory_mujoco.npz"):
         (old / n).write_text("x")
-    assert main(["run", "paper-fig2", "--plant", "linear", "--set", "maneuver.post_s=0.5",
-                 "--out", str(old), "--quiet"]) == 0
-    assert not (old / "trajectory_mujoco.npz").exists() and (old / "manifest.json").exists()
+    _one_line_error(capsys, ["run", "paper-fig2", "--plant", "linear", "--set", "maneuver.post_s=0.5",
+                             "--out", str(old)], "manifest")
+    assert sorted(p.name for p in old.iterdir()) == ["hub.png", "summary.json", "tip.png",
+                                                      "trajectory_mujoco.npz"]
+    assert all((old / n).read_text() == "x" for n in ("summary.json", "tip.png"))
     mixed = tmp_path / "mixed"
     mixed.mkdir()
     (mixed / "summary.json").write_text("x")
