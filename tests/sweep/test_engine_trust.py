@@ -483,3 +483,39 @@ def test_an_unrecordable_sweep_closes_the_dask_client_it_opened(tmp_path):
         with pytest.raises(WriteError, match="trajectories"):
             engine.run_sweep(spec.load(f), out, executor=ex, quiet=True, keep_trajectories=True)
         assert ex._open is None                          # nothing left connected
+
+
+def test_a_full_disk_fails_before_the_first_point(tmp_path, capsys):
+    """A real 128 KiB tmpfs, filled: one line, exit 4, no point computed, the folder as it was."""
+    import errno
+    d = tmp_path / "disk"
+    d.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=128k", "tmpfs", str(d)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip()}): needs root")
+    try:
+        f = _write(tmp_path / "s.toml", ONE.format(plants='["linear"]', alphas="[3.0]"))
+        out = d / "o"
+        out.mkdir()
+        (out / "sweep.toml").write_text(spec.load(f).to_toml())        # an earlier start of this sweep
+        fd = os.open(d / "filler", os.O_WRONLY | os.O_CREAT)
+        try:
+            while True:
+                os.write(fd, b"\0" * 4096)
+        except OSError as e:
+            assert e.errno == errno.ENOSPC
+        finally:
+            os.close(fd)
+        t0 = time.perf_counter()
+        assert main(["sweep", f, "--out", str(out), "--workers", "1"]) == 4     # not even the lock's pid fits
+        assert "No space left on device" in _one_line(capsys.readouterr().err)
+        os.truncate(d / "filler", os.stat(d / "filler").st_size - 16384)        # room for the lock, not for rows
+        assert main(["sweep", f, "--out", str(out), "--workers", "1"]) == 4
+        line = _one_line(capsys.readouterr().err)
+        assert "No space left on device" in line and str(out / "results.jsonl") in line, line
+        assert time.perf_counter() - t0 < 10                          # refused, not flown
+        assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) in (
+            ["sweep.toml"], ["results.jsonl", "sweep.toml"])
+        assert not (out / "results.jsonl").exists() or (out / "results.jsonl").stat().st_size == 0
+    finally:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)

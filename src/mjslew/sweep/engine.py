@@ -651,10 +651,10 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
         raise ScenarioError(f"--limit = {limit}: must be >= 1")
     check_out(out, files)
     from mjslew.errors import WriteError
-    from mjslew.io import _check_parent_writable, _locked, write_text
+    from mjslew.io import _check_parent_writable, write_text
     _check_parent_writable(out, "--out")
     executor = executor or ProcessPool()
-    with _locked(out, "--out"):
+    with _lock(out):
         res_path = out / "results.jsonl"
         if res_path.exists() and not res_path.is_file():
             _check_recordable(out, keep_trajectories)             # one line, exit 4, before anything
@@ -729,6 +729,28 @@ def execute(pts, out, *, plants, label: str, files: dict, executor=None, retry_f
                    wall_s=wall, runs_per_min=60.0 * len(todo) / wall if wall > 0 and todo else float("nan"),
                    table_path=table_path, report_path=report_path, errors=len(errs), rerun=len(stale),
                    first_error=first)
+
+
+@contextmanager
+def _lock(out: Path):
+    """:func:`mjslew.io._locked` on ``out``; an OS error of taking it (a full disk writing the
+    lock file's pid) is a :class:`~mjslew.errors.WriteError` naming the lock file, before any work."""
+    from mjslew.errors import WriteError
+    from mjslew.io import _locked
+    cm = _locked(out, "--out")
+    try:
+        cm.__enter__()
+    except WriteError:
+        raise
+    except OSError as e:
+        raise WriteError(out.parent / f".{out.name}.lock", e.strerror or str(e)) from None
+    try:
+        yield
+    except BaseException:
+        if not cm.__exit__(*sys.exc_info()):
+            raise
+    else:
+        cm.__exit__(None, None, None)
 
 
 def _write_npz(path: Path, arrays: dict) -> None:
