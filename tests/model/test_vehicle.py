@@ -568,3 +568,41 @@ def test_chain_modal_damping_follows_the_appendages_zetas():
     assert np.allclose(ch.zeta_modes[:7], V.modal_zeta(cont), rtol=1e-14)
     assert np.all((ch.zeta_modes >= 0.005 - 1e-15) & (ch.zeta_modes <= 0.02 + 1e-15))
     assert np.ptp(ch.zeta_modes) > 0.005                 # the appendages' modes really differ
+
+
+# ---------------------------------------------------------------- item 5: against Exudyn ANCF
+def _ancf_vehicle():
+    """Two unequal appendages (one stepped) with tip bodies, light hub, undamped."""
+    return V.Vehicle.from_dict({"radius": 0.3, "mass": 10.0, "inertia": 0.4}, [
+        {"name": "px", "angle_deg": 0.0, "zeta": 0.0, "tip_mass": 0.5, "tip_inertia": 0.01,
+         "segments": [{"length": 1.0, "rho": 0.6, "EI": 14.0}, {"length": 1.0, "rho": 0.4, "EI": 8.0}]},
+        {"name": "mx", "angle_deg": 180.0, "zeta": 0.0, "length": 1.5, "rho": 0.5, "EI": 6.0, "tip_mass": 0.3}])
+
+
+HUB_DIFF = {3.6: 1e-2, 10.0: 5e-4}      # measured 5.2e-3 and 2.2e-4 rad
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tf, bar, min_tip_over_L", [(3.6, 0.015, 0.20), (10.0, 0.003, 0.0)])
+def test_chain_tips_match_converged_ancf(tf, bar, min_tip_over_L):
+    # 180 deg bang-bang slew, zeta = 0; truth: the same vehicle as geometrically exact ANCF
+    # cables in Exudyn, 16 elements per appendage, 1 ms.  Measured (tf = 3.6 s, tip 47 % of
+    # L): the 16-link chain is 0.15 / 0.17 % NRMSE off ANCF-32/0.5 ms; ANCF-16/1 ms is
+    # 0.016 % off it.  Gentle (tf = 10 s, tip 8 % of L): 0.18 / 0.20 %; ANCF-16/1 ms 0.027 %.
+    pytest.importorskip("exudyn")
+    from mjslew.maneuvers.bangbang import BangBang
+    from mjslew.plants import fe_vehicle as F
+    v = _ancf_vehicle()
+    man = BangBang(theta_f=math.pi, c=4 * math.pi / tf**2)
+    T = tf + 2.0
+    ch = V.build_chain(v, links=16, with_damping=False)
+    ch = V.build_chain(v, links=16, with_damping=False, timestep=0.01 / math.ceil(0.01 / ch.timestep))
+    mj = F.fly_chain(ch, man, t_end=T, sample_dt=0.01)
+    fe = F.fly_ancf(v, man, t_end=T, dt=0.001, sample_dt=0.01, elements=16)
+    L = np.array([a.length for a in v.appendages])
+    assert np.all(np.abs(fe.tip).max(axis=0) / L > min_tip_over_L)
+    err = F.nrmse(mj, fe)
+    assert np.all(err < bar), err
+    # the hub angles agree too (the slew turns them by pi): the difference stays at the
+    # tips' relative level (HUB_DIFF: twice the measured)
+    assert np.max(np.abs(mj.hub - fe.hub)) < HUB_DIFF[tf] and abs(fe.hub[int(tf / 0.01)] - math.pi) < 0.5
