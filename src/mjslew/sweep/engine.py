@@ -353,7 +353,27 @@ def _abandon_local_clusters() -> None:
 
 @dataclass
 class Outcome:
-    """What a sweep invocation did: counts, rows of the current points, the files written."""
+    """What a sweep invocation did: counts, rows of the current points, the files written.
+
+    Attributes
+    ----------
+    total, skipped, ran : int
+        Points of the sweep; points not run now (finished for the same work, duplicates,
+        beyond ``limit``); points run now.
+    not_ok, errors : int
+        Rows of the current points whose status is not ``ok``; of those, the ``error`` rows
+        (a failure of the input or the code, not a finding such as ``diverged``).
+    rerun : int
+        Finished points run again because their row was computed for other work (:func:`work`).
+    first_error : str
+        ``"point N: message"`` of the first error row, or ``""``.
+    rows : list of dict
+        The latest row of every current point.
+    wall_s : float
+        Wall time of the points run now [s]; ``runs_per_min`` [1/min] from it.
+    table_path, report_path : Path or None
+        ``results.parquet`` (or ``.csv``) and the report, when written.
+    """
     total: int
     skipped: int
     ran: int
