@@ -41,11 +41,13 @@ def add_parser(sub):
     """Add ``compare`` to an argparse subparsers object."""
     from mjslew.cli.common import add_scenario_args
     import argparse
+    import textwrap
+
     from mjslew.cli.sweep import EXIT_EPILOG
     q = sub.add_parser("compare", help="baselines vs the paper's compensator on both plants (table + figure)",
-                       description="Fly every method (open-loop shapers, LQG, the paper's compensator and the "
+                       description=textwrap.fill("Fly every method (open-loop shapers, LQG, the paper's compensator and the "
                                    "scenario's own controller, if it has one) on both plants; rows are durable "
-                                   "and a rerun resumes.",
+                                   "and a rerun resumes.", 79),
                        epilog=EXIT_EPILOG.replace("sweep file", "scenario").replace("mid-sweep", "midway"),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     add_scenario_args(q)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from pathlib import Path
 
 from mjslew.cli.common import UserError, add_force
@@ -129,11 +130,11 @@ write that fails mid-sweep stops it, the rows before stay); 6 finished, but some
 def add_parser(sub):
     """Add ``sweep`` and ``sweeps`` to an argparse subparsers object."""
     q = sub.add_parser("sweep", help="run a sweep over scenario keys (or: sweep report DIR)",
-                       description="Run every point of a sweep (built-in name or TOML file) on a process "
+                       description=textwrap.fill("Run every point of a sweep (built-in name or TOML file) on a process "
                                    "pool or Dask; rows go to DIR/results.jsonl as they finish, and a "
                                    "rerun skips finished points computed for the same work (scenario, plants, "
                                    "diagnostics, --keep-trajectories, mjslew version, user code files).  "
-                                   "`mjslew sweep report DIR` redraws the maps.",
+                                   "`mjslew sweep report DIR` redraws the maps.", 79, break_on_hyphens=False),
                        epilog=EXIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("sweep", help="built-in sweep (see `mjslew sweeps`), a sweep TOML file, or `report`")
     q.add_argument("dir", nargs="?", help="with `report`: the sweep folder")
