@@ -59,6 +59,8 @@ def cmd_run(args):
             res, err = r, e
         if err is None and res.failures:
             err = next(iter(res.failures.values()))
+            if not (res.trajectories or res.partial):      # nothing flown to keep: nothing written
+                raise _failure_line(err, res, None)
         if err is None:
             for r in reqs:
                 r.lookup(res.summary)             # a key the controller's summary lacks: exit 2, nothing written
@@ -92,7 +94,8 @@ def _failure_line(err, res, out):
     from mjslew.errors import SimulationError, UserCodeError
     kept = ", ".join(sorted(res.trajectories)) or "no plant"
     part = ", ".join(f"{p} up to t = {tr.t[-1]:.4g} s" for p, tr in sorted((res.partial or {}).items()))
-    wrote = f"wrote {out}: finished {kept}" + (f"; partial {part}" if part else "")
+    wrote = f"wrote {out}: finished {kept}" + (f"; partial {part}" if part else "") if out is not None \
+        else "nothing written"
     if isinstance(err, UserCodeError):
         e = UserCodeError(err.owner, err.method, f"{err.what} ({wrote})", plant=err.plant, t=err.t)
         return e
