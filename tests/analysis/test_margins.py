@@ -240,3 +240,27 @@ def test_cli_margins_writes_folder_and_refuses_bad_times(tmp_path, capsys):
     assert {"margins.md", "margins.json", "sigma.png", "nyquist.png", "manifest.json"} <= names
     md = (out / "margins.md").read_text()
     assert "mujoco" in md and "design_model" in md
+
+
+def test_delay_margin_against_linear_flights_fig3():
+    """A second design, paper-fig3 (16 links; the linear plant: its MuJoCo post loop is
+    unstable at 16 links, radius 1.0017, the documented limit cycle): the delay margin is 19.2
+    steps; 20 steps grow at the predicted rate (measured 0.3678 vs 0.3673 1/s: 5 % allowed for
+    the envelope fit), 19 decay (the fit sees faster modes too, so only the sign is checked)."""
+    from mjslew import maneuvers
+    from mjslew.run import run
+    s = scn.load("paper-fig3", ["mujoco.links=16"])
+    ls = mg.scenario_loops(s, times=("post",), plants=("linear",))
+    m = mg.loop_margins(ls.loops[("linear", "post")], outputs=False, curves=False)
+    tau = m.input_all.delay_steps
+    assert 19.0 < tau < 20.0
+    for d in (math.floor(tau), math.ceil(tau)):
+        pred = mg.growth_rate(mg.delay_loop(ls.loops[("linear", "post")], d).radius(), ls.dt)
+        s2 = scn.load("paper-fig3", ["mujoco.links=16", f"loop.delay_steps={d}", "maneuver.post_s=3.0"])
+        r = run(s2, ("linear",), failures="record", output_dt=ls.dt)
+        assert not r.failures
+        tr = r.trajectories["linear"]
+        meas = mg.measured_growth(tr.t, tr.tip, maneuvers.from_scenario(s2).tf + 1.0, tr.t[-1], window=0.2)
+        assert (meas < 0) == (pred < 0) == (d < tau)
+        if d > tau:
+            assert meas == pytest.approx(pred, rel=0.05), (meas, pred)

@@ -594,6 +594,7 @@ class LoopMargins:
     sv_L: np.ndarray | None = None           # (nf, nu) singular values of L_in
     sv_S: np.ndarray | None = None           # (nf, nu) singular values of S_in
     l_limiting: np.ndarray | None = None     # (nf,) loop-at-a-time response of the limiting channel
+    l_inputs: np.ndarray | None = None       # (nf, nu) loop-at-a-time responses of every input channel
     wall_s: float = 0.0
 
 
@@ -663,6 +664,7 @@ def loop_margins(loop: SampledLoop, *, outputs: bool = True, curves: bool = True
                       sv_L=np.linalg.svd(Lin, compute_uv=False) if curves else None,
                       sv_S=np.linalg.svd(Sin, compute_uv=False) if curves else None,
                       l_limiting=(1.0 / Sin[:, lim, lim] - 1.0) if curves else None,
+                      l_inputs=(1.0 / np.einsum("fii->fi", Sin) - 1.0) if curves else None,
                       wall_s=time.perf_counter() - t0)
     return out
 
@@ -790,18 +792,23 @@ def sigma_plot(res: dict, path, *, time_key: str = "post", title: str = "") -> N
 
 
 def nyquist_plot(res: dict, path, *, time_key: str = "post", title: str = "") -> None:
-    """Nyquist view of the limiting input channel (loop-at-a-time) of each plant, near -1 (PNG)."""
+    """Nyquist view near -1 of one input channel (loop-at-a-time) on every plant (PNG).
+
+    The channel: the limiting one (smallest disk margin) of the MuJoCo loop, else of the first
+    stable loop; positive frequencies only."""
     from mjslew.analysis.plots import _subplots, save
     fig, ax = _subplots(1, figsize=(6.5, 6))
     th = np.linspace(0, 2 * math.pi, 400)
     ax.plot(np.cos(th), np.sin(th), color="0.7", lw=0.6)
     ax.plot([-1], [0], "k+", ms=12)
-    for (name, key), m in res.items():
-        if key != time_key or m.l_limiting is None:
-            continue
-        l = m.l_limiting
-        ax.plot(l.real, l.imag, color=COLORS.get(name, "k"), lw=0.9, label=f"{name}: {m.limiting}")
-        ax.plot(l.real, -l.imag, color=COLORS.get(name, "k"), lw=0.5, ls=":")
+    stable = [(n, m) for (n, k), m in res.items() if k == time_key and m.l_inputs is not None]
+    ref = dict(stable).get("mujoco") or (stable[0][1] if stable else None)
+    ch = ref.limiting if ref is not None else ""
+    for name, m in stable:
+        names = [c.where.split(" ", 1)[1] for c in m.inputs]
+        l = m.l_inputs[:, names.index(ch)]
+        ax.plot(l.real, l.imag, color=COLORS.get(name, "k"), lw=0.9, label=f"{name}: input {ch}"
+                + (" (limiting)" if m.limiting == ch else ""))
     ax.set_xlim(-3, 2)
     ax.set_ylim(-2.5, 2.5)
     ax.set_aspect("equal")
@@ -809,7 +816,7 @@ def nyquist_plot(res: dict, path, *, time_key: str = "post", title: str = "") ->
     ax.set_ylabel("Im l")
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title or f"Nyquist, limiting input channel (others closed), {time_key}")
+    ax.set_title(title or f"Nyquist, input {ch} (the others closed), {time_key}")
     save(fig, path)
 
 

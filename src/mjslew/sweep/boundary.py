@@ -531,6 +531,13 @@ def plot(res: dict, path) -> None:
             else:
                 xn.append(x)
                 yn.append(hi_ax if r["verdict"] == "stable throughout" else lo_ax)
+        for r in rows:                                   # the flights: + flew, x diverged
+            if (r["plant"], r["criterion"]) != (p, crit) or r["crossing"] is None:
+                continue
+            x = labels.index(", ".join(str(r.get(k)) for k in other) or "all") + (j - 0.5 * (len(targets) - 1)) * 0.12
+            for end, st in ((r["stable_end"], r["stable_flight"]), (r["unstable_end"], r["unstable_flight"])):
+                if st is not None:
+                    ax.plot([x + 0.04], [end], "x" if st == "diverged" else "+", color="k", ms=5)
         mk = "o" if crit == "post" else "s"
         if xs:
             ax.errorbar(xs, ys, yerr=es, fmt=mk, color=colors.get(p, "k"), capsize=3, label=f"{p}, {crit}: crossing")
@@ -542,6 +549,8 @@ def plot(res: dict, path) -> None:
     ax.set_ylabel(res["key"])
     ax.set_ylim(lo_ax - 0.05 * (hi_ax - lo_ax), hi_ax + 0.05 * (hi_ax - lo_ax))
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=7)
+    ax.plot([], [], "k+", label="flight at a bracket end: flew")
+    ax.plot([], [], "kx", label="flight at a bracket end: diverged")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"{res['sweep']}: stability boundary along {res['key']} (predicted, tol {res['tol']:.3g})")
     save(fig, path)
