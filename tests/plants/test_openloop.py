@@ -144,7 +144,7 @@ def test_modal_damping_free_decay():
 
 
 def test_runs_are_reproducible_and_trajectories_roundtrip(tmp_path):
-    s = scenario.load("paper", ["maneuver.post_s=0.5", "maneuver.tf=2.0"])
+    s = scenario.load("paper", ["maneuver.post_s=0.5", "maneuver.tf=4.0"])   # peak 1.06 L: below the 2 L divergence rule
     a = run(s).trajectories
     b = run(s).trajectories
     for k in a:
@@ -156,7 +156,7 @@ def test_runs_are_reproducible_and_trajectories_roundtrip(tmp_path):
 
 def test_cli_run_outputs(tmp_path):
     out = tmp_path / "out"
-    assert main(["run", "paper", "--set", "maneuver.tf=2", "--set", "maneuver.post_s=1",
+    assert main(["run", "paper", "--set", "maneuver.tf=4", "--set", "maneuver.post_s=1",
                  "--out", str(out), "--quiet"]) == 0
     sm = json.loads((out / "summary.json").read_text())
     for plant in ("linear", "mujoco"):
@@ -167,7 +167,7 @@ def test_cli_run_outputs(tmp_path):
         assert (out / f).stat().st_size > 0
 
 
-def test_divergence_reported_with_time_and_no_partial_output(tmp_path):
+def test_divergence_reported_with_time_and_exit_3(tmp_path):
     # a timestep 5x the explicit stability limit blows the chain up; the run must say when
     s = scenario.load("paper", ["mujoco.timestep=0.008"])
     with pytest.raises(SimulationError) as e:
@@ -190,8 +190,8 @@ def test_divergence_reported_with_time_and_no_partial_output(tmp_path):
     r = subprocess.run([sys.executable, "-m", "mjslew.cli", "run", "paper", "--plant", "mujoco",
                         "--set", "mujoco.timestep=0.008", "--out", str(out), "--quiet"],
                        capture_output=True, text=True)
-    assert r.returncode == 2 and "Traceback" not in r.stderr and "at t = " in r.stderr
-    assert not out.exists() or not any(out.iterdir())
+    assert r.returncode == 3 and "Traceback" not in r.stderr and "at t = " in r.stderr   # EXIT["simulation"]
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.slow

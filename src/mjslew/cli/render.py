@@ -107,7 +107,8 @@ def _fly(s, args):
     if "fe" in (res.failures or {}):
         print(f"mjslew: warning: {s.name}: FE plant failed ({res.failures['fe']}); not drawn", file=sys.stderr)
     if "mujoco" in (res.failures or {}):
-        raise UserError(f"simulation failed: {res.failures['mujoco']}")
+        e = res.failures["mujoco"]              # a numerical failure is exit 3, not bad input
+        raise e if isinstance(e, MjslewError) else UserError(f"simulation failed: {e}")
     lin = res.trajectories.get("linear")
     if "linear" in (res.failures or {}):
         print(f"mjslew: warning: {s.name}: linear model failed ({res.failures['linear']}); "

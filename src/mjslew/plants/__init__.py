@@ -43,10 +43,9 @@ class LinearModel:
         the controller's compiled step inside), else the NumPy reference with the Python
         ``step``.  qpos is None; ``keep_qpos`` records the linear state instead, in
         ``Trajectory.state`` (the modal coordinates a render draws the model's beam from).
-        In closed loop a tip beyond 2 L (the MuJoCo plant's divergence rule) raises
-        :class:`~mjslew.errors.SimulationError` with the time of the first such sample; open
-        loop the linear model may legitimately predict any deflection (outside its validity:
-        ``mjslew validity``).
+        A tip beyond 2 L (the MuJoCo plant's divergence rule) is checked by :func:`mjslew.run.run`,
+        open and closed loop, which keeps the trajectory up to it and reports the time; this
+        method returns whatever the linear model predicted.
         """
         from mjslew.plants import linear
         s = self.scenario
@@ -54,22 +53,7 @@ class LinearModel:
         tr = linear.simulate(linear.LinearPlant(self.qm, maneuver, res), grid, scenario=s.name, I_C=s.inertia_cm,
                              d=s.cm_offset, progress=progress, controller=controller,
                              compiled=controller is None or bool(compiled), keep_state=keep_qpos)
-        if controller is not None:                 # open loop, a large tip is the linear model's answer
-            _check_bounded(tr, s.beam.length)
         return tr, None
-
-
-def _check_bounded(tr, L: float) -> None:
-    """The linear model diverged when |tip| exceeds 2 L (the MuJoCo plant's rule): report when.
-
-    Checked on the recorded samples after the run, so the time is that of the first sample
-    beyond the bound (at most one output interval after the step that crossed it).
-    """
-    import numpy as np
-    from mjslew.errors import SimulationError
-    bad = np.flatnonzero(np.abs(tr.tip) > 2.0 * L)
-    if bad.size:
-        raise SimulationError("linear model: diverged (|tip| > 2 L)", float(tr.t[bad[0]]))
 
 
 class MujocoChain:
