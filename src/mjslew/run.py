@@ -40,18 +40,23 @@ class RunResult:
     summary : dict
         The numbers of summary.json (:func:`mjslew.analysis.compare.summary`), plus
         ``"design"`` / ``"controller"`` (the controller's ``summary()``) and ``"failures"``
-        (plant -> ``{"what", "t_s"}``) when a plant failed.
+        (plant -> ``{"what", "t_s"}``, ``t_s`` in s) when a plant failed.  Per plant: every
+        length in both metres (``*_m``) and feet (``*_ft``), times in s (``sim_time_s``,
+        ``wall_s``), the linear model's validity (``linear_tip_max_over_L`` [-],
+        ``linear_valid``, ``linear_valid_limit_over_L`` [-]).
     chain : mjslew.model.mjcf.Chain
         The MuJoCo chain flown (with the ``[truth]`` scales applied).
     qpos, qvel : np.ndarray or None
-        MuJoCo joint positions [m, rad] and velocities per sample (``keep_qpos``).
+        MuJoCo joint positions [m, rad] and velocities [m/s, rad/s] per sample
+        (``keep_qpos``); slides first, then hub rotation, then the links' hinges.
     design : object or None
         The compensator design of a ``controller.kind = "paper"`` scenario.
     controller : object or None
         The controller that flew the plants (closed loop).
     failures : dict
         Plant name -> :class:`~mjslew.errors.SimulationError` of the plants that failed
-        numerically (``failures="record"``).
+        numerically (``failures="record"``): ``.t`` the start of the failing step [s],
+        ``.what`` what failed.
     partial : dict
         Plant name -> Trajectory up to the failure of a plant that did not finish (its
         samples before the failing step; missing when none finished).
