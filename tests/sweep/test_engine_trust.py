@@ -304,16 +304,16 @@ def test_sigkill_of_the_sweep_leaves_no_process_behind(tmp_path):
     parent = psutil.Process(proc.pid)
     try:
         deadline = time.time() + 120
+        res = tmp_path / "o" / "results.jsonl"
         kids = []
         while time.time() < deadline:
             kids = parent.children(recursive=True)
-            # two pool workers (and the resource tracker), past their start-up into a point
-            if len(kids) >= 2 and (tmp_path / "o" / "results.jsonl").exists():
+            # two pool workers and the resource tracker, a first point finished (the workers are
+            # past their start-up, the others of the 6 points are running)
+            if len(kids) >= 3 and res.is_file() and res.read_text().count("\n") >= 1:
                 break
-            time.sleep(0.1)
-        assert len(kids) >= 2, kids
-        time.sleep(1.0)
-        kids = parent.children(recursive=True)
+            time.sleep(0.05)
+        assert len(kids) >= 3, kids
         os.kill(proc.pid, signal.SIGKILL)                    # the parent only, not its group
         proc.wait()
 
@@ -335,25 +335,35 @@ def test_sigkill_of_the_sweep_leaves_no_process_behind(tmp_path):
             pass
 
 
-def test_worker_without_its_parent_exits(tmp_path):
-    """The watchdog alone (no PDEATHSIG: the initializer runs in a grandchild whose parent exits)."""
-    code = ("import os, sys, time\n"
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl, /proc")
+def test_worker_death_signal_and_watchdog_each_end_an_orphan(tmp_path):
+    """Each mechanism alone: the kernel's death signal is armed (read back with PR_GET_PDEATHSIG),
+    and with it disarmed the watchdog thread still ends the orphan (its parent exits after 1 s)."""
+    code = ("import ctypes, os, sys, time\n"
+            "libc = ctypes.CDLL(None)\n"
             "pid = os.fork()\n"
             "if pid == 0:\n"
             "    from mjslew.sweep.worker import die_with_parent\n"
             "    die_with_parent(os.getppid())\n"
-            "    print(os.getpid(), flush=True)\n"
+            "    sig = ctypes.c_int(-1)\n"
+            "    libc.prctl(2, ctypes.byref(sig), 0, 0, 0)          # PR_GET_PDEATHSIG\n"
+            "    libc.prctl(1, 0, 0, 0, 0)                          # disarm it: the watchdog alone\n"
+            "    print(os.getpid(), sig.value, flush=True)\n"
             "    time.sleep(30)\n"
             "    sys.exit(0)\n"
             "time.sleep(1.0)\n"
             "os._exit(0)\n")
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    child = int(p.stdout.readline())
+    child, sig = map(int, p.stdout.readline().split())
+    assert sig == signal.SIGKILL
     p.wait()
     deadline = time.time() + 3.0                   # 1 s parent life + the 0.5 s poll, and margin
     while time.time() < deadline and _running(child):
         time.sleep(0.05)
-    assert not _running(child)
+    alive = _running(child)
+    if alive:
+        os.kill(child, signal.SIGKILL)
+    assert not alive
 
 
 def _running(pid):
