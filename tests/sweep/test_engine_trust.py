@@ -529,3 +529,24 @@ def test_a_full_disk_fails_before_the_first_point(tmp_path, capsys):
         assert not (out / "results.jsonl").exists() or (out / "results.jsonl").stat().st_size == 0
     finally:
         subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+def test_an_output_folder_that_takes_no_new_file_fails_before_the_first_point(tmp_path, capsys):
+    """``chattr +i`` on the sweep folder: the kernel refuses new entries (EPERM), even to root."""
+    f = _write(tmp_path / "s.toml", ONE.format(plants='["linear"]', alphas="[3.0]"))
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "results.jsonl").write_text("")
+    r = subprocess.run(["chattr", "+i", str(out)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"chattr +i not possible here ({r.stderr.strip()})")
+    try:
+        t0 = time.perf_counter()
+        assert main(["sweep", f, "--out", str(out), "--workers", "1"]) == 4
+        line = _one_line(capsys.readouterr().err)
+        assert str(out) in line and "not permitted" in line, line
+        assert time.perf_counter() - t0 < 10
+    finally:
+        subprocess.run(["chattr", "-i", str(out)], capture_output=True)
+    assert sorted(p.name for p in out.iterdir()) == ["results.jsonl"]
+    assert (out / "results.jsonl").read_text() == ""
