@@ -102,3 +102,20 @@ def test_cli_refuses_bad_axis_and_tol(tmp_path, capsys):
     assert main(["boundary", "alpha-layout", "--axis", KEY, "--tol", "-1", "--out", str(out)]) == 2
     assert "--tol" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_killed_search_resumes_from_its_rows(sweep16, found, tmp_path):
+    """A search killed mid-way (half its rows kept, the last one torn) recomputes only the
+    missing rows and ends with the same brackets."""
+    import shutil
+    out, res = found
+    cut = tmp_path / "cut"
+    shutil.copytree(out, cut)
+    for name in ("boundary.md", "boundary.json", "boundary.png"):
+        (cut / name).unlink()
+    lines = (cut / "boundary.jsonl").read_text().splitlines(keepends=True)
+    keep = len(lines) // 2
+    (cut / "boundary.jsonl").write_text("".join(lines[:keep]) + lines[keep][: len(lines[keep]) // 2])
+    again = bd.find_boundaries(sweep16, KEY, cut, tol=TOL, workers=0, fly=True)
+    assert again["predictions"] + again["flights"] == len(lines) - keep
+    assert [(r["lo"], r["hi"]) for r in again["rows"]] == [(r["lo"], r["hi"]) for r in res["rows"]]

@@ -28,7 +28,7 @@ BLAS pinned to one thread (:func:`mjslew.sweep.worker.worker_env`; the engine's 
 flights), one evaluation per task, every unfinished combination's next evaluation in the same
 round.  Every evaluation and every flight is a row appended (fsync) to
 ``DIR/boundary.jsonl`` (:class:`mjslew.sweep.results.ResultsFile`) as it finishes, keyed by
-the scenario hash (``pred:`` / ``fly:<plant>:`` prefixes); a rerun of the same command reuses
+the scenario hash (``pred:<plants>:`` / ``fly:<plant>:`` prefixes); a rerun of the same command reuses
 every stored row (latest wins), so a killed search resumes where it stopped.  The table
 (``boundary.md``, ``boundary.json``) and the plot (``boundary.png``) are written at the end,
 each atomically.
@@ -270,7 +270,7 @@ def find_boundaries(sp, key: str, out, *, tol: float | None = None, overrides=()
             tasks, owners = [], []
             for srch, v in requests:
                 p = _point(sp, key, v, srch.combo, overrides)
-                h = f"pred:{p.hash}"
+                h = f"pred:{'+'.join(plants)}:{p.hash}"   # rows hold rho for these plants only
                 if h in latest and latest[h].get("status") in ("ok", "design_failed"):
                     srch.evals[v] = latest[h]
                     continue
