@@ -550,3 +550,13 @@ def test_an_output_folder_that_takes_no_new_file_fails_before_the_first_point(tm
         subprocess.run(["chattr", "-i", str(out)], capture_output=True)
     assert sorted(p.name for p in out.iterdir()) == ["results.jsonl"]
     assert (out / "results.jsonl").read_text() == ""
+
+
+@pytest.mark.parametrize("addr, needle", [("tcp://127.0.0.1:99999", "port 99999 must lie in 1-65535"),
+                                          ("tcp://127.0.0.1:0", "port 0 must"),
+                                          ("tls://127.0.0.1:1", "cannot connect")])
+def test_scheduler_addresses_that_cannot_work_are_one_line(tmp_path, capsys, addr, needle):
+    f = _write(tmp_path / "s.toml", ONE.format(plants='["linear"]', alphas="[3.0]"))
+    assert main(["sweep", f, "--out", str(tmp_path / "o"), "--scheduler", addr]) == 2
+    assert needle in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()

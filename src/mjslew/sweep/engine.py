@@ -205,6 +205,9 @@ class DaskCluster:
             if not re.fullmatch(r"((tcp|tls|ucx|inproc)://)?[A-Za-z0-9_.\-\[\]:]+:\d+", address or ""):
                 raise ScenarioError(f"--scheduler {address!r}: not a Dask scheduler address; expected "
                                     "tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786)")
+            port = int(address.rpartition(":")[2])
+            if not 1 <= port <= 65535:
+                raise ScenarioError(f"--scheduler {address!r}: port {port} must lie in 1-65535")
         if local is not None:
             check_worker_count(int(local), "--dask-local")
         self.address, self.local = address, local
@@ -227,8 +230,9 @@ class DaskCluster:
             probe_scheduler(self.address)            # one line within seconds if it is not Dask
             try:
                 return Client(self.address, timeout="10s"), None
-            except (OSError, TimeoutError, ValueError) as e:
-                raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({e})".splitlines()[0]) from None
+            except Exception as e:                       # noqa: BLE001 - Dask's own text, in one line
+                raise ScenarioError(f"--scheduler {self.address!r}: cannot connect ({type(e).__name__}: {e})"
+                                    .splitlines()[0]) from None
         try:
             # workers' own logs: CRITICAL only (a failed point is a row with its message; an
             # interrupt closes the scheduler under live workers, whose heartbeats then log errors)
