@@ -264,3 +264,27 @@ def test_delay_margin_against_linear_flights_fig3():
         assert (meas < 0) == (pred < 0) == (d < tau)
         if d > tau:
             assert meas == pytest.approx(pred, rel=0.05), (meas, pred)
+
+
+def test_delay_margin_against_flights_fig8_both_plants():
+    """A second design on MuJoCo, paper-fig8 (16 links): delay margins 0.36 steps (linear) and
+    0.044 steps (MuJoCo), so the nominal loop (0 steps) decays - on MuJoCo at the predicted
+    rate (measured -1.382 vs -1.392 1/s: the slowest mode dominates the tip there; 5 %) - and
+    one step diverges on both plants (predicted growth 25 1/s and 208 1/s at t_0+; flown:
+    the linear tip passes 2 L at 0.62 s, MuJoCo fails at 0.083 s)."""
+    from mjslew import maneuvers
+    from mjslew.run import run
+    s = scn.load("paper-fig8", ["mujoco.links=16", "maneuver.post_s=2.0"])
+    ls = mg.scenario_loops(s, times=("post",), plants=("linear", "mujoco"))
+    res = {k: mg.loop_margins(lp, outputs=False, curves=False) for k, lp in ls.loops.items()}
+    taus = {k[0]: m.input_all.delay_steps for k, m in res.items()}
+    assert 0.0 < taus["mujoco"] < taus["linear"] < 1.0
+    r = run(s, ("linear", "mujoco"), failures="record", output_dt=ls.dt)
+    assert not r.failures
+    tr = r.trajectories["mujoco"]
+    meas = mg.measured_growth(tr.t, tr.tip, maneuvers.from_scenario(s).tf + 0.2, tr.t[-1], window=0.1)
+    assert meas == pytest.approx(res[("mujoco", "post")].growth_per_s, rel=0.05)
+    s1 = scn.load("paper-fig8", ["mujoco.links=16", "maneuver.post_s=2.0", "loop.delay_steps=1"])
+    r1 = run(s1, ("linear", "mujoco"), failures="record")
+    assert set(r1.failures) == {"linear", "mujoco"}
+    assert r1.failures["mujoco"].t < r1.failures["linear"].t     # the faster predicted growth fails first
