@@ -38,3 +38,15 @@ def test_compare_bad_input(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
     with pytest.raises(Exception):
         compare.points("paper-fig6", ["compensator.alpha=-1"])
+
+
+def test_compare_refuses_a_scenario_controller_it_cannot_load_before_work(tmp_path, capsys):
+    (tmp_path / "ctl.py").write_text("class X:\n    pass\n")
+    for kind, needle in (("nothere.py:X", "no such file"), ("ctl.py:Y", "has no 'Y'")):
+        scen = tmp_path / "s.toml"
+        scen.write_text(f'extends = "paper-fig6"\n[controller]\nkind = "{kind}"\n')
+        out = tmp_path / "o"
+        assert main(["compare", str(scen), "--out", str(out), "--band", "0"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "(scenario)" in err and needle in err, err
+        assert not out.exists()

@@ -115,6 +115,12 @@ def points(source: str, overrides=(), methods=None, band: float = 0.1) -> list:
         methods.append(own)
     if not methods:
         raise ScenarioError("--methods: names no method")
+    if own is not None and own in methods:              # the user's code found before any work (as a sweep's)
+        from mjslew.controllers import resolve
+        try:
+            resolve(base.controller.kind)
+        except ScenarioError as err:
+            raise ScenarioError(f"compare method {own!r}: {err}") from None
     base_ctl = base.controller or scn.Controller()      # the closed-loop methods' table
     scales = [1.0] + ([1.0 - band, 1.0 + band] if band > 0 else [])
     import dataclasses
