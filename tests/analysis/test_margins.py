@@ -215,7 +215,7 @@ def test_delay_margin_against_mujoco_flights(fig6_16):
     assert meas == pytest.approx(pred, rel=0.2), (meas, pred)
     pred0 = res[("mujoco", "post")].growth_per_s
     _, t, tip = _fly(0, "mujoco", 1.5)
-    meas0 = mg.measured_growth(t, tip, tf := 5.0132565 + 0.2, t[-1], window=0.1)
+    meas0 = mg.measured_growth(t, tip, 5.0132565 + 0.2, t[-1], window=0.1)      # from t_f + 0.2 s
     assert meas0 < 0 and pred0 < 0
 
 
