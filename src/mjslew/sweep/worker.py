@@ -181,7 +181,8 @@ def refusal(s, plants, *, force: bool = False, keep_qpos: bool = False):
     """Why the resource limits refuse to fly scenario ``s`` on ``plants``, or None.
 
     The checks of :func:`mjslew.run.run` before its design (:mod:`mjslew.budget`: the
-    slew's resolution, steps, memory, the gain schedule, the MuJoCo and FE wall times), on
+    maneuver's own design or table, the slew's resolution, steps, memory, the gain schedule,
+    the MuJoCo and FE wall times), on
     a lower-bound estimate: the bang-bang duration of the slew (shaped and time-optimal slews
     last longer; their design is not run here) and the MuJoCo step measured only when the
     step count could make the wall limit bite (over ``MAX_WALL_S / MAX_PLAUSIBLE_STEP_S``
@@ -209,6 +210,9 @@ def refusal(s, plants, *, force: bool = False, keep_qpos: bool = False):
     except Exception:                                # noqa: BLE001 - not a refusal: the worker reports it
         return None
     try:
+        check_maneuver = getattr(budget, "check_maneuver", None)     # the slew's own design/table cost
+        if check_maneuver is not None:
+            check_maneuver(s, force=force, quiet=True)
         budget.check_run(s, est, force=force, stiffest_hz=float(chain.frequencies_hz.max()))
         if "mujoco" in plants and est.steps * budget.FLIGHT_STEP_FACTOR * MAX_PLAUSIBLE_STEP_S > budget.MAX_WALL_S:
             budget.check_wall(s, est, budget.measure_step_s(m, chain=chain), force=force, quiet=True)
