@@ -606,3 +606,84 @@ def test_chain_tips_match_converged_ancf(tf, bar, min_tip_over_L):
     # the hub angles agree too (the slew turns them by pi): the difference stays at the
     # tips' relative level (HUB_DIFF: twice the measured)
     assert np.max(np.abs(mj.hub - fe.hub)) < HUB_DIFF[tf] and abs(fe.hub[int(tf / 0.01)] - math.pi) < 0.5
+
+
+def _fly_quasimodal(qm, man, T, sample_dt=0.01, with_Psi_c=True):
+    """Integrate eq. (V3) in modal form, all 3 + N coordinates (zeta = 0 here):
+    v'' + (D + 2 W G) v' + (Lambda + W' G - W^2 K_bar) v = -W' Psi_bar + W^2 Psi_c_bar,
+    piecewise between the switch times (DOP853, rtol 1e-10); tips (T, n_app)."""
+    from scipy.integrate import solve_ivp
+    n = 3 + qm.N
+    Pc = qm.Psi_c_bar if with_Psi_c else np.zeros(n)
+    def f(t, z):
+        W, dW = float(man.rate(t)), float(man.accel(t))
+        x, xd = z[:n], z[n:]
+        return np.concatenate([xd, -(qm.D_bar + 2 * W * qm.G_bar) @ xd
+                               - (qm.Lambda + dW * qm.G_bar - W**2 * qm.K_bar) @ x - dW * qm.Psi_bar + W**2 * Pc])
+    t_eval = np.arange(int(round(T / sample_dt)) + 1) * sample_dt
+    edges = list(man.switch_times) + [T]
+    z, out = np.zeros(2 * n), []
+    for a, b in zip(edges[:-1], edges[1:]):
+        te = t_eval[(t_eval >= a - 1e-9) & (t_eval < b - 1e-9)]
+        sol = solve_ivp(f, (a, b), z, t_eval=np.append(te, b), rtol=1e-10, atol=1e-13, method="DOP853")
+        out.append(sol.y[:, :-1].T)
+        z = sol.y[:, -1]
+    Z = np.vstack(out + [z[None]])
+    return Z[:, 3:n] @ qm.tips_w.T
+
+
+def test_centrifugal_load_where_an_appendage_misses_the_mass_centre():
+    # An appendage whose line does not pass through C feels a transverse centrifugal load
+    # -Omega^2 (c . n_a) per unit mass: the first-order part of 1/2 Omega^2 int |rho|^2,
+    # Omega^2 Psi_c_bar in modal form.  Zero on the rigid modes; zero on the elastic ones for
+    # collinear appendages (the paper's beam).
+    sym = V.quasimodal(_symmetric(), 6, 16)
+    assert np.max(np.abs(sym.Psi_c_bar)) < 1e-12
+    qm = V.quasimodal(_asymmetric(), 7, 16)
+    assert np.max(np.abs(qm.Psi_c_bar[:3])) < 1e-12 and np.max(np.abs(qm.Psi_c_e)) > 1e-2
+    # its definition: the first variation of int |rho|^2 / 2 along each mode, from exact positions
+    ms = qm.modes
+    mp = ms.mass
+    for j in (0, 3):
+        q = ms.Phi[:, j]
+        def half_sq(eps):
+            v_h = ms.fe.vehicle.hub
+            t = eps * q[:2] - mp.c
+            th = eps * q[2]
+            R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+            tot = v_h.inertia + v_h.mass * t @ t
+            for a, app in enumerate(ms.fe.vehicle.appendages):
+                s, wq, rho, _ = ms.fe.quad_points(a, 10)
+                ss = np.concatenate([s, [app.length]])
+                dm = np.concatenate([rho * wq, [app.tip_mass]])
+                w = eps * (ms.fe.shape_rows(a, ss) @ q)       # first order is all a first variation needs
+                pos = t + (np.outer(app.radius + ss, app.direction) + np.outer(w, app.normal)) @ R.T
+                tot += np.sum(dm * np.sum(pos**2, axis=1))
+            return 0.5 * tot
+        e = 1e-4
+        assert (half_sq(e) - half_sq(-e)) / (2 * e) == pytest.approx(qm.Psi_c_e[j], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_quasimodal_model_flies_like_the_chain_on_a_gentle_slew():
+    # Dynamic check of the whole generalised model against the 16-link chain (zeta = 0): the
+    # non-collinear vehicle (0 / 120 deg, C off both hub axes) on a slow 180 deg slew (tips
+    # 1-2 % of L, where the linear model holds).  Measured 0.12 / 0.14 % NRMSE; without the
+    # centrifugal load Psi_c: 4.4 / 6.8 %.
+    from mjslew.maneuvers.bangbang import BangBang
+    from mjslew.plants import fe_vehicle as F
+    v = V.Vehicle.from_dict({"radius": 0.3, "mass": 10.0, "inertia": 0.4}, [
+        {"name": "px", "angle_deg": 0.0, "zeta": 0.0, "tip_mass": 0.5, "tip_inertia": 0.01,
+         "segments": [{"length": 1.0, "rho": 0.6, "EI": 14.0}, {"length": 1.0, "rho": 0.4, "EI": 8.0}]},
+        {"name": "q2", "angle_deg": 120.0, "zeta": 0.0, "length": 1.5, "rho": 0.5, "EI": 6.0, "tip_mass": 0.3}])
+    tf = 20.0
+    man = BangBang(theta_f=math.pi, c=4 * math.pi / tf**2)
+    T = tf + 2.0
+    ch = V.build_chain(v, links=16, with_damping=False)
+    ch = V.build_chain(v, links=16, with_damping=False, timestep=0.01 / math.ceil(0.01 / ch.timestep))
+    mj = F.fly_chain(ch, man, t_end=T, sample_dt=0.01)
+    qm = V.quasimodal(v, 7, 40)
+    def err(tips):
+        return np.sqrt(np.mean((tips - mj.tip) ** 2, axis=0)) / np.sqrt(np.mean(mj.tip**2, axis=0))
+    assert np.all(err(_fly_quasimodal(qm, man, T)) < 5e-3)
+    assert np.all(err(_fly_quasimodal(qm, man, T, with_Psi_c=False)) > 3e-2)

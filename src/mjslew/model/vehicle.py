@@ -32,7 +32,7 @@ from mjslew.errors import ScenarioError
 __all__ = ["Segment", "Appendage", "HubBody", "Vehicle", "MassProperties", "mass_properties",
            "NAME_CHARS", "validate", "VehicleFE", "VehicleModes", "assemble", "modes", "rigid_modes",
            "segment_dynamic_stiffness", "dynamic_stiffness", "count_below", "exact_frequencies",
-           "tension", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device",
+           "tension", "centrifugal_load", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device",
            "VehicleChain", "build_chain", "calibrate_chain", "chain_frequencies", "chain_xml"]
 
 # appendage names address devices ("px:0.25") and --set keys (appendages.px.tip_mass)
@@ -853,6 +853,29 @@ def tension(v: Vehicle, a: int, s, mp: MassProperties | None = None):
     return out
 
 
+def centrifugal_load(ms: VehicleModes) -> np.ndarray:
+    """(n,) Psi_c with Psi_c . q = int rho0 . eps1(q) dm: the first-order part of 1/2 int |rho|^2.
+
+    In the rotating frame it is a load Omega0^2 Psi_c on the structure (the centrifugal
+    force's component across each appendage, -Omega0^2 (c . n_a) per unit mass, where the
+    appendage's line misses the mass centre C).  It vanishes on the rigid modes, and on the
+    elastic ones when every appendage points through C (the paper's beam, collinear pairs).
+    """
+    fe, v, mp = ms.fe, ms.fe.vehicle, ms.mass
+    c = mp.c
+    Psi = np.zeros(fe.n)
+    Psi[IX] -= v.hub.mass * c[0]                 # hub: int ((X, Y) + theta J p) . (p - c) dm
+    Psi[IY] -= v.hub.mass * c[1]
+    for ia, app in enumerate(v.appendages):
+        s, wq, rho, _ = fe.quad_points(ia)
+        ss = np.concatenate([s, [app.length]])
+        dm = np.concatenate([rho * wq, [app.tip_mass]])
+        Px, Py = fe.point_rows(ia, ss)
+        p0 = (app.radius + ss)[:, None] * app.direction[None, :] - c[None, :]
+        Psi += Px.T @ (dm * p0[:, 0]) + Py.T @ (dm * p0[:, 1])
+    return Psi
+
+
 def centrifugal_matrices(ms: VehicleModes):
     """FE-coordinate matrices G, K_c and the inertial load Psi_in of eq. (Q2) for a vehicle.
 
@@ -934,6 +957,7 @@ def _quasimodal_cls():
         ``act_app`` / ``sen_app`` (indices); ``tip_w``/``tip_slope`` are the first
         appendage's, ``tips_w``/``tips_slope`` (n_app, N) every appendage's.
         """
+        Psi_c_bar: np.ndarray = None     # (3+N,) centrifugal load Phi^T Psi_c: + Omega0^2 Psi_c_bar (V7)
         act_app: np.ndarray = None       # (p,) appendage index of each actuator
         sen_app: np.ndarray = None       # (m/2,) appendage index of each sensor pair
         tips_w: np.ndarray = None        # (n_app, N) tip deflection w_a(L_a) per unit v_j
@@ -949,6 +973,14 @@ def _quasimodal_cls():
             the Coriolis term 2 Omega0 G_ee v' and the Omega0' G_ee v term (:meth:`A_full`).
             """
             return self.G_bar[3:, 3:]
+
+        @property
+        def Psi_c_e(self) -> np.ndarray:
+            """(N,) elastic part of the centrifugal load: eq. (3c) gains + Omega0^2 Psi_c_e (V7).
+
+            Zero when every appendage points through the mass centre (the paper's case).
+            """
+            return self.Psi_c_bar[3:]
 
         @property
         def collinear(self) -> bool:
@@ -1037,7 +1069,8 @@ def build(ms: VehicleModes, *, act=(), sen=()):
         C_e_star=C_e - np.outer(np.ones(len(sen)), E3),      # eq. (4)
         tip_w=tips_w[0], tip_slope=tips_slope[0],
         act_app=np.array([a for a, _ in act], dtype=int), sen_app=np.array([a for a, _ in sen], dtype=int),
-        tips_w=tips_w, tips_slope=tips_slope, n_el=_n_el_of(fe))
+        tips_w=tips_w, tips_slope=tips_slope, n_el=_n_el_of(fe),
+        Psi_c_bar=Phi.T @ centrifugal_load(ms))
 
 
 def _n_el_of(fe: VehicleFE) -> int:
