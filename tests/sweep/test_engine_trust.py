@@ -104,21 +104,11 @@ def test_changing_plants_reruns_the_point_and_flies_mujoco(tmp_path, capsys, mon
             assert f"{p}.{b_}_m" in row and f"{p}.{b_}_ft" in row
 
 
-def test_metric_accepts_both_units():
-    for m in ("mujoco.residual_tip_rms_ft", "mujoco.residual_tip_rms_m", "linear.max_abs_tip_m",
-              "mujoco.observer_tip_error_at_tf_ft"):
+def test_metric_accepts_both_units(tmp_path):
+    for i, m in enumerate(("mujoco.residual_tip_rms_ft", "mujoco.residual_tip_rms_m", "linear.max_abs_tip_m",
+                           "mujoco.observer_tip_error_at_tf_ft")):
         body = f'base = "paper-fig6"\nmetric = "{m}"\n[axes]\n"compensator.alpha" = [2.0]\n'
-        assert spec.load(_write_tmp(body)).metric == m
-
-
-def _write_tmp(body, _n=[0]):
-    import tempfile
-    _n[0] += 1
-    d = tempfile.mkdtemp(prefix="mjslew-trust-")
-    p = os.path.join(d, f"m{_n[0]}.toml")
-    with open(p, "w") as fh:
-        fh.write(body)
-    return p
+        assert spec.load(_write(tmp_path / f"m{i}.toml", body)).metric == m
 
 
 # -- 8. FILE.py:Name in a sweep file is beside the sweep file; 1. its content is in the key --
