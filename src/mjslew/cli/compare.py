@@ -45,7 +45,8 @@ def add_parser(sub):
 
     from mjslew.cli.sweep import EXIT_EPILOG
     q = sub.add_parser("compare", help="baselines vs the paper's compensator on both plants (table + figure)",
-                       description=textwrap.fill("Fly every method (open-loop shapers, LQG, the paper's compensator and the "
+                       description=textwrap.fill("Fly every method (open-loop shapers, LQG, the paper's "
+                                                 "compensator and the "
                                    "scenario's own controller, if it has one) on both plants; rows are durable "
                                    "and a rerun resumes.", 79),
                        epilog=EXIT_EPILOG.replace("sweep file", "scenario").replace("mid-sweep", "midway"),
