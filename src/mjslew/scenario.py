@@ -141,9 +141,14 @@ class ModelSettings:
     residual_flexibility: bool = False  # linear PLANT only: + static response of the truncated FE modes
 
 
+class DeviceAddress:
+    """Schema marker of a device position: a bare y/L (a number: the first appendage) or
+    ``"NAME:y"`` (appendage NAME of ``[[appendages]]``, y = s / L_a in (0, 1])."""
+
+
 @dataclass(frozen=True)
 class Placement:
-    positions: tuple[float, ...] = ()  # y/L of each device along the beam, in (0, 1]
+    positions: tuple[DeviceAddress, ...] = ()  # y/L of each device along the beam, in (0, 1]; or "NAME:y"
 
 
 @dataclass(frozen=True)
@@ -236,9 +241,13 @@ class Loop:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A whole scenario.  The structure is either ``beam`` (the paper's shorthand: one uniform
+    appendage at angle 0) or ``appendages`` (``[[appendages]]``: a tuple of
+    :class:`mjslew.model.vehicle.Appendage`, ``beam`` then None); :attr:`vehicle` is the
+    :class:`mjslew.model.vehicle.Vehicle` of either."""
     name: str
     hub: Hub
-    beam: Beam
+    beam: Optional[Beam] = None
     description: str = ""
     maneuver: Maneuver = field(default_factory=Maneuver)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
@@ -252,11 +261,34 @@ class Scenario:
     riccati_demo: Optional[RiccatiDemo] = None
     truth: Optional[Truth] = None
     loop: Optional[Loop] = None
+    appendages: tuple = field(default=(), metadata=OMIT_DEFAULT)   # (vehicle.Appendage, ...) of [[appendages]]
+
+    # -- the structure ---------------------------------------------------------
+    @property
+    def is_vehicle(self) -> bool:
+        """True when the structure is given as ``[[appendages]]`` (not the ``[beam]`` shorthand)."""
+        return bool(self.appendages)
+
+    @property
+    def vehicle(self):
+        """The :class:`mjslew.model.vehicle.Vehicle` of the scenario: its ``[hub]`` and
+        ``[[appendages]]``, or the one-beam shorthand (:meth:`Vehicle.from_scenario_beam`)."""
+        return _vehicle_of(self.hub, self.beam, self.appendages)
+
+    def stations(self, which: str) -> tuple:
+        """((appendage index, s [m]), ...) of ``"actuators"`` or ``"sensors"`` (their
+        ``positions``: ``"NAME:y"`` or a bare y/L on the first appendage)."""
+        from mjslew.model import vehicle as V
+        v = self.vehicle
+        key = f"{which}.positions"
+        return tuple(V.device(v, key, p) for p in getattr(self, which).positions)
 
     # -- derived rigid-body properties (SI) ---------------------------------
     @property
     def beam_mass(self) -> float:
-        """m_b = rho L [kg]: mass of the beam."""
+        """m_b = rho L [kg]: mass of the beam (of every appendage's beam, tip bodies excluded)."""
+        if self.appendages:
+            return float(sum(a.beam_mass for a in self.appendages))
         return self.beam.rho * self.beam.length
 
     @property
@@ -266,8 +298,18 @@ class Scenario:
 
     @property
     def cm_offset(self) -> float:
-        """d [m]: distance from hub centre to the system mass centre, along the beam axis."""
+        """d [m]: distance from hub centre to the system mass centre, along the beam axis
+        (a vehicle: |c|, see :attr:`cm`)."""
         return self._mass_properties()[1]
+
+    @property
+    def cm(self):
+        """c (2,) [m]: the system mass centre from the hub centre in the hub frame ((d, 0) for one beam)."""
+        import numpy as np
+        if self.appendages:
+            from mjslew.model.vehicle import mass_properties
+            return np.array(mass_properties(self.vehicle).c, dtype=float)
+        return np.array([self.cm_offset, 0.0])
 
     @property
     def inertia_cm(self) -> float:
@@ -275,6 +317,10 @@ class Scenario:
         return self._mass_properties()[2]
 
     def _mass_properties(self):
+        if self.appendages:                      # one source for both plants: model.vehicle
+            from mjslew.model.vehicle import mass_properties as vmp
+            mp = vmp(self.vehicle)
+            return mp.M, mp.d, mp.I_C
         from mjslew.model.massprops import mass_properties
         return mass_properties(self.hub.radius, self.hub.mass, self.hub.inertia, self.beam.length, self.beam.rho)
 
@@ -308,11 +354,37 @@ class Scenario:
 # dict <-> dataclass, with unknown-key and type errors that name the key
 # --------------------------------------------------------------------------------------
 
+def _appendage_dict(a) -> dict:
+    """The ``[[appendages]]`` table of a :class:`mjslew.model.vehicle.Appendage` (what loads back to it)."""
+    d = {"name": a.name, "angle_deg": a.angle_deg, "radius": a.radius, "zeta": a.zeta,
+         "tip_mass": a.tip_mass, "tip_inertia": a.tip_inertia}
+    if len(a.segments) == 1:
+        g = a.segments[0]
+        d.update(length=g.length, rho=g.rho, EI=g.EI)
+    else:
+        d["segments"] = [{"length": g.length, "rho": g.rho, "EI": g.EI} for g in a.segments]
+    return d
+
+
+@functools.lru_cache(maxsize=64)
+def _vehicle_of(hub, beam, appendages):
+    """The Vehicle of a scenario's hub and beam or appendages (cached: all three are frozen)."""
+    from mjslew.model import vehicle as V
+    if appendages:
+        return V.Vehicle(V.HubBody(hub.radius, hub.mass, hub.inertia), tuple(appendages))
+    from types import SimpleNamespace
+    return V.Vehicle.from_scenario_beam(SimpleNamespace(hub=hub, beam=beam))
+
+
 def _to_dict(obj) -> dict:
     out = {}
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         if v is None:
+            continue
+        if isinstance(obj, Scenario) and f.name == "appendages":
+            if v:
+                out[f.name] = [_appendage_dict(a) for a in v]
             continue
         if f.metadata.get("omit_default"):
             default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
@@ -338,6 +410,12 @@ def _unwrap_optional(tp):
 
 def _coerce(key: str, value: Any, tp) -> Any:
     tp = _unwrap_optional(tp)
+    if tp is DeviceAddress:
+        if isinstance(value, str):
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{key} = {value!r}: must be a number y/L or a string 'NAME:y'")
+        return float(value)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(f"{key} = {value!r}: must be a number")
@@ -397,6 +475,12 @@ def _from_dict(cls, data: dict, prefix: str = ""):
             continue
         tp = types[f.name]
         v = data[f.name]
+        if cls is Scenario and f.name == "appendages":
+            # [[appendages]]: built and checked by the vehicle model, keys named appendages.NAME.*
+            from mjslew.model.vehicle import Vehicle
+            hub = data.get("hub")
+            kwargs[f.name] = Vehicle.from_dict(hub if isinstance(hub, dict) else {}, v).appendages
+            continue
         if dataclasses.is_dataclass(tp):
             if not isinstance(v, dict):
                 raise ScenarioError(f"{key} = {v!r}: must be a table")
@@ -421,6 +505,8 @@ TRUTH_SCALE = (0.5, 2.0)       # [truth] scales: beyond, the nominal timestep is
 LINKS_RANGE = (2, 400)      # beam links the truth plant supports (calibration is exact over all of it)
 FE_ELEMENTS_RANGE = (2, 256)   # ANCF elements of the FE plant (0: automatic)
 TABLE_INTERPOLATIONS = ("constant", "linear")   # maneuver.interpolation of kind "table"
+# maneuvers designed on the one-beam modes (beam.zeta, model.beam): refused on [[appendages]] for now
+VEHICLE_REFUSED_MANEUVERS = ("zv", "zvd", "ei", "time-optimal", "time-optimal-robust")
 NAME_MAX = 200                 # characters of a scenario name (one line in every message and file)
 # loop.beam_torque_limit below this fraction of the slew's own torque I_C c clips every beam
 # command to (numerically) nothing: refused as a meaningless run rather than flown.
@@ -494,12 +580,22 @@ def validate(s: Scenario) -> Scenario:
         raise ScenarioError(
             f"hub.inertia = {s.hub.inertia!r}: unsatisfiable for a hub of mass {s.hub.mass!r} kg "
             f"within radius {s.hub.radius!r} m (must be <= m r^2 = {s.hub.mass * s.hub.radius**2:.6g})")
-    _positive("beam.length", s.beam.length)
-    _positive("beam.rho", s.beam.rho)
-    _positive("beam.EI", s.beam.EI)
-    if not (0 <= s.beam.zeta < 1):
-        raise ScenarioError(f"beam.zeta = {s.beam.zeta!r}: must lie in [0, 1)")
+    if s.appendages:
+        if s.beam is not None:
+            raise ScenarioError("beam: give either [beam] (the one-appendage shorthand) or [[appendages]], not both")
+        s.vehicle                                            # noqa: B018 - validates every appendages.* key
+    elif s.beam is None:
+        raise ScenarioError("beam: missing (give a [beam] table, or [hub] with [[appendages]])")
+    else:
+        _positive("beam.length", s.beam.length)
+        _positive("beam.rho", s.beam.rho)
+        _positive("beam.EI", s.beam.EI)
+        if not (0 <= s.beam.zeta < 1):
+            raise ScenarioError(f"beam.zeta = {s.beam.zeta!r}: must lie in [0, 1)")
     m = s.maneuver
+    if s.appendages and m.kind in VEHICLE_REFUSED_MANEUVERS:
+        raise ScenarioError(f"maneuver.kind = {m.kind!r}: designed on the one-beam modes, not yet on a vehicle "
+                            "with [[appendages]] (use bang-bang, smooth, table or your own maneuver)")
     builtin_kind = _validate_maneuver_kind(m.kind)
     if m.interpolation not in TABLE_INTERPOLATIONS:
         raise ScenarioError(f"maneuver.interpolation = {m.interpolation!r}: must be one of "
@@ -552,8 +648,16 @@ def validate(s: Scenario) -> Scenario:
                             f"{FE_ELEMENTS_RANGE[0]}..{FE_ELEMENTS_RANGE[1]}")
     if not (math.isfinite(s.fe.timestep) and 0.0 <= s.fe.timestep <= 0.01):
         raise ScenarioError(f"fe.timestep = {s.fe.timestep!r}: must be 0 (automatic) or a step in (0, 0.01] s")
-    _positions("actuators.positions", s.actuators.positions)
-    _positions("sensors.positions", s.sensors.positions)
+    for key in ("actuators", "sensors"):
+        ps = getattr(s, key).positions
+        if s.appendages:
+            s.stations(key)                                  # each "NAME:y" / bare y/L, one line if bad
+        else:
+            for p in ps:
+                if isinstance(p, str):
+                    raise ScenarioError(f"{key}.positions = {list(ps)!r}: {p!r}: a 'NAME:y' address needs "
+                                        "[[appendages]]; the one-beam [beam] takes bare y/L numbers")
+            _positions(f"{key}.positions", ps)
     c = s.compensator
     if not (c.alpha >= 0 and math.isfinite(c.alpha)):
         raise ScenarioError(f"compensator.alpha = {c.alpha!r}: must be a finite number >= 0")
@@ -591,7 +695,12 @@ def validate(s: Scenario) -> Scenario:
     if s.model.n_elements > N_ELEMENTS_MAX:
         raise ScenarioError(f"model.n_elements = {s.model.n_elements!r}: must be <= {N_ELEMENTS_MAX} "
                             "(the FEM converges at 4th order: 40 elements give 0.005 %)")
-    if s.beam.length / s.mujoco.links < 1e-4 or s.beam_mass / s.mujoco.links < 1e-9:
+    for a in s.appendages:
+        if a.length / s.mujoco.links < 1e-4 or a.beam_mass / s.mujoco.links < 1e-9:
+            raise ScenarioError(f"appendages.{a.name}: length {a.length:g} m and beam mass {a.beam_mass:g} kg give "
+                                f"links of {s.mujoco.links} shorter than 0.1 mm or lighter than 1e-9 kg "
+                                "(MuJoCo cannot compile them)")
+    if not s.appendages and (s.beam.length / s.mujoco.links < 1e-4 or s.beam_mass / s.mujoco.links < 1e-9):
         raise ScenarioError(f"beam.length = {s.beam.length!r}, beam.rho = {s.beam.rho!r}: a link of "
                             f"{s.mujoco.links} would be shorter than 0.1 mm or lighter than 1e-9 kg "
                             "(MuJoCo cannot compile it)")
@@ -612,9 +721,11 @@ def validate(s: Scenario) -> Scenario:
                 raise ScenarioError(f"truth.{key} = {v!r}: must lie in [{TRUTH_SCALE[0]:g}, {TRUTH_SCALE[1]:g}] "
                                     "(a scale on the nominal value; the truth chain flies at the nominal "
                                     "timestep, whose stability margin is (1/0.6)^2 = 2.8 in stiffness/mass)")
-        if not (0.0 <= s.truth.zeta_scale and s.beam.zeta * s.truth.zeta_scale < 1.0):
-            raise ScenarioError(f"truth.zeta_scale = {s.truth.zeta_scale!r}: must be >= 0 with "
-                                f"beam.zeta x scale < 1 (beam.zeta = {s.beam.zeta!r})")
+        zetas = [(f"appendages.{a.name}.zeta", a.zeta) for a in s.appendages] or [("beam.zeta", s.beam.zeta)]
+        for zkey, z in zetas:
+            if not (0.0 <= s.truth.zeta_scale and z * s.truth.zeta_scale < 1.0):
+                raise ScenarioError(f"truth.zeta_scale = {s.truth.zeta_scale!r}: must be >= 0 with "
+                                    f"{zkey} x scale < 1 ({zkey} = {z!r})")
     if s.loop is not None:
         _validate_loop(s)
     if s.controller is not None and s.controller.kind == "paper" and m.kind != "bang-bang":
@@ -841,6 +952,15 @@ def _combine(inherited: dict, own: dict) -> dict:
     import copy
     data = copy.deepcopy(inherited)
     _deep_merge(data, copy.deepcopy(own))
+    # the structure: own [[appendages]] replace an inherited [beam]; an own [beam] an inherited vehicle
+    if "appendages" in own and "beam" not in own:
+        data.pop("beam", None)
+    elif "beam" in own and "appendages" not in own and "appendages" in inherited:
+        b = own["beam"]
+        if not (isinstance(b, dict) and all(k in b for k in ("length", "rho", "EI"))):
+            raise ScenarioError(f"beam = {b!r}: the inherited scenario describes its structure with "
+                                "[[appendages]]; set appendages.NAME.* (or give a whole [beam]: length, rho, EI)")
+        data.pop("appendages", None)
     m, own_m = data.get("maneuver"), own.get("maneuver")
     own_m = own_m if isinstance(own_m, dict) else {}
     if isinstance(m, dict) and m.get("kind") == "table":
@@ -903,6 +1023,46 @@ def _set_path(own: dict, inherited: dict, path: list, value, what: str) -> None:
     cur[path[-1]] = value
 
 
+def _is_appendage_path(path: list) -> bool:
+    """``appendages.NAME.key`` or ``appendages.NAME.segments.I.key`` (not the whole array)."""
+    return len(path) >= 3 and path[0] == "appendages"
+
+
+def _set_appendage(data: dict, path: list, value, what: str = "--set") -> None:
+    """Set ``appendages.NAME.key`` / ``appendages.NAME.segments.I.key`` (I from 1) in the merged table."""
+    key = ".".join(path)
+    apps = data.get("appendages")
+    if not isinstance(apps, list):
+        raise ScenarioError(f"{what} {key}: the scenario has no [[appendages]] (the one-beam shorthand: "
+                            "set beam.* instead)")
+    name, rest = path[1], path[2:]
+    hits = [a for a in apps if isinstance(a, dict) and a.get("name") == name]
+    if not hits:
+        have = ", ".join(str(a.get("name")) for a in apps if isinstance(a, dict))
+        raise ScenarioError(f"{what} {key}: no appendage {name!r} (have: {have})")
+    app = hits[0]
+    if rest[0] == "segments" and len(rest) > 1:
+        segs = app.get("segments")
+        if len(rest) != 3:
+            raise ScenarioError(f"{what} {key}: expected appendages.{name}.segments.I.KEY (I from 1)")
+        if not isinstance(segs, list):
+            raise ScenarioError(f"{what} {key}: appendage {name!r} is uniform (no segments); set "
+                                f"appendages.{name}.{rest[2]}")
+        try:
+            i = int(rest[1])
+        except ValueError:
+            i = 0
+        if not (1 <= i <= len(segs)) or str(i) != rest[1]:
+            raise ScenarioError(f"{what} {key}: segment index {rest[1]!r} must be an integer in 1..{len(segs)}")
+        if not isinstance(segs[i - 1], dict):
+            raise ScenarioError(f"{what} {key}: appendages.{name}.segments[{i}] is not a table")
+        segs[i - 1][rest[2]] = value
+    elif len(rest) == 1:
+        app[rest[0]] = value
+    else:
+        raise ScenarioError(f"{what} {key}: expected appendages.{name}.KEY or appendages.{name}.segments.I.KEY")
+
+
 def _check_alternatives(own: dict, where: dict) -> None:
     """Both maneuver.c and maneuver.tf given (> 0) by the user: the "give exactly one" error."""
     m = own.get("maneuver")
@@ -954,8 +1114,12 @@ def load(source: str | dict, overrides: list[str] | tuple[str, ...] = (), *,
     inherited, own, label = _layers(source)
     where = {"c": label, "tf": label}
     cwd = Path.cwd()
+    later = []                                  # appendages.NAME.*: set in the merged table
     for text in overrides:
         path, value = parse_override(text)
+        if _is_appendage_path(path):
+            later.append((path, value))
+            continue
         for table, key, fix in _PATH_KEYS:
             if path == [table, key]:
                 value = fix(value, cwd)
@@ -964,8 +1128,13 @@ def load(source: str | dict, overrides: list[str] | tuple[str, ...] = (), *,
             where[path[1]] = "--set"
     _check_alternatives(own, where)
     data = _combine(inherited, own)
+    for path, value in later:
+        _set_appendage(data, path, value)
     for text in replace:
         path, value = parse_override(text)
+        if _is_appendage_path(path):
+            _set_appendage(data, path, value)
+            continue
         for table, key, fix in _PATH_KEYS:
             if path == [table, key]:
                 value = fix(value, cwd)
