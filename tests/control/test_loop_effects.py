@@ -166,7 +166,7 @@ def test_linear_divergence_is_reported_with_its_time():
     shorter and two of them do not destabilise the loop)."""
     from mjslew.errors import SimulationError
     s = scenario.load("paper-fig6", ["loop.delay_steps=2", "mujoco.links=16"])
-    with pytest.raises(SimulationError, match=r"linear model: diverged \(\|tip\| > 2 L\)") as e:
+    with pytest.raises(SimulationError, match=r"linear model: diverged \(\|tip\| > 2 L") as e:
         run(s, ("linear",))
     assert 0.0 < e.value.t <= s.maneuver.duration + s.maneuver.post_s
     res = run(s, ("linear",), failures="record")

@@ -20,14 +20,17 @@ PLANT_KEYS = {
     "tip_at_tf_m": "m", "tip_at_tf_ft": "ft",
     "tip_at_t1_m": "m", "tip_at_t1_ft": "ft",
     "tip_at_th_m": "m", "tip_at_th_ft": "ft",
-    "residual_tip_rms_m": "m", "settling_time_s": "s",
+    "residual_tip_rms_m": "m", "residual_tip_rms_ft": "ft", "settling_time_s": "s",
     "sim_time_s": "s", "wall_s": "s",
     "peak_torque": "N or N m",
     "control_energy_beam_N2m2s": "N^2 m^2 s", "control_energy_hub_N2m2s": "N^2 m^2 s",
     "observer_tip_error_at_t1_m": "m", "observer_tip_error_at_tf_m": "m",
+    "observer_tip_error_at_t1_ft": "ft", "observer_tip_error_at_tf_ft": "ft",
 }
 MUJOCO_ONLY = {"steps_per_s": "1/s", "real_time_factor": "1"}
-TOP_KEYS = {"linear", "mujoco", "tip_nrmse", "design"}
+TOP_KEYS = {"linear", "mujoco", "tip_nrmse", "design",
+            # the linear model's small-deflection validity: a ratio to L [-] and a flag
+            "linear_tip_max_over_L", "linear_valid_limit_over_L", "linear_valid"}
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +51,10 @@ def test_every_summary_key_has_a_checked_unit(fig6):
     assert set(sm["linear"]) == set(PLANT_KEYS)
     assert set(sm["mujoco"]) == set(PLANT_KEYS) | set(MUJOCO_ONLY)
     assert set(sm["design"]) == {"alpha", "beta", "design_wall_s"}
+    s = fig6[0]
+    # the validity ratio is dimensionless: the linear model's peak |tip| [m] over L [m]
+    assert sm["linear_tip_max_over_L"] == pytest.approx(sm["linear"]["max_abs_tip_m"] / s.beam.length, rel=1e-12)
+    assert sm["linear_valid"] == (sm["linear_tip_max_over_L"] <= sm["linear_valid_limit_over_L"])
 
 
 @pytest.mark.parametrize("plant", ["linear", "mujoco"])
@@ -67,7 +74,8 @@ def test_tip_numbers_in_metres_and_feet(fig6, plant):
     last_out = max(i for i in range(len(t)) if abs(tip[i]) >= 0.01 * FOOT_M)
     assert last_out < len(t) - 1 and sm["settling_time_s"] == t[last_out + 1]
     # every *_ft is the *_m value in international feet
-    for k in ("max_abs_tip", "tip_at_t1", "tip_at_tf"):
+    for k in ("max_abs_tip", "tip_at_t1", "tip_at_tf", "residual_tip_rms", "observer_tip_error_at_t1",
+              "observer_tip_error_at_tf"):
         assert sm[k + "_ft"] == pytest.approx(sm[k + "_m"] / FOOT_M, rel=1e-12), k
     assert sm["tip_at_th_ft"] == pytest.approx([x / FOOT_M for x in sm["tip_at_th_m"]], rel=1e-12)
     # observer error: |estimate - actual| at the half-interval ends, metres like the tip

@@ -356,6 +356,7 @@ class Response:
         self.K = _Modal(loop.F, loop.G, loop.H, loop.J)
 
     def z(self, w):
+        """z = exp(j w dt) on the unit circle at angular frequencies ``w`` [rad/s]."""
         return np.exp(1j * np.asarray(w, dtype=float) * self.loop.dt)
 
     def L_in(self, w) -> np.ndarray:
