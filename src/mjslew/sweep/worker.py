@@ -101,6 +101,8 @@ def metric_keys(plants) -> set:
     out = {f"{p}.{k}" for p in plants for k in _PLANT_METRICS} | {"wall_s", "tf_s", "design.alpha", "design.beta"}
     if len(plants) == 2:
         out.add("tip_nrmse")
+    from mjslew.analysis.margins import METRIC_KEYS, PLANTS as MARGIN_PLANTS
+    out |= {f"{p}.{k}" for p in MARGIN_PLANTS for k in METRIC_KEYS}
     return out | {k for k in ROW_KEYS if k not in ("residual_energy_qvel", "predicted_stable_post")}
 
 
@@ -226,6 +228,21 @@ def refusal(s, plants, *, force: bool = False, keep_qpos: bool = False):
     return None
 
 
+def _margins(res) -> dict:
+    """Stability margins of the post-maneuver loop per plant (:func:`mjslew.analysis.margins.margin_metrics`).
+
+    Only for the paper's compensator (the margins need its exact per-step maps); a failure is
+    recorded in ``margins_error`` and never turns the row into an error.
+    """
+    if res.scenario.controller.kind != "paper" or res.controller is None:
+        return {}
+    try:
+        from mjslew.analysis.margins import margin_metrics
+        return margin_metrics(res.scenario, chain=res.chain, controller=res.controller)
+    except Exception as e:                        # noqa: BLE001 - margins are extra columns
+        return {"margins_error": f"{type(e).__name__}: {e}"}
+
+
 def run_point(task: dict) -> dict:
     """Fly one point and return its row (plus ``"_arrays"`` when trajectories are kept).
 
@@ -265,6 +282,7 @@ def run_point(task: dict) -> dict:
             row.update(status="diverged", failed_plant=name, t_fail=float(err.t), message=str(err))
         if task.get("diagnostics", True) and "mujoco" in plants:
             row.update(_diagnostics(res))
+            row.update(_margins(res))
         if task.get("keep"):
             arrays = {}
             for name, tr in res.trajectories.items():
