@@ -504,7 +504,9 @@ def write_report(sp, rows: list, out) -> Path:
     ok = [r for r in rows if r.get("status") == "ok" and isinstance(r.get(metric), (int, float))]
     ok.sort(key=lambda r: r[metric])
     cols = keys + [metric] + [c for c in ("tip_nrmse", "spectral_radius_post", "spectral_radius_t1",
-                                          "residual_energy_post_frac") if any(c in r for r in rows)]
+                                          "residual_energy_post_frac", "mujoco.margin_delay_steps",
+                                          "mujoco.margin_disk", "linear.margin_delay_steps")
+                              if c != metric and any(r.get(c) is not None for r in rows)]
     lines += [f"## Best points by `{metric}`", "", "| point | " + " | ".join(cols) + " |",
               "|---" * (len(cols) + 1) + "|"]
     for r in ok[:8]:
