@@ -445,5 +445,9 @@ class LQG:
 @register("lqg")
 def lqg_controller(scenario, ctx):
     """Design the time-invariant LQG at ``ctx.dt``; return its :class:`LQG`."""
-    d = design_lqg(scenario, ctx.dt, maneuver=ctx.maneuver)
+    qm = None
+    if getattr(scenario, "is_vehicle", False):      # [[appendages]]: the vehicle's model, devices anywhere
+        from mjslew.plants import vehicle_quasimodal
+        qm = vehicle_quasimodal(scenario, scenario.compensator.n_modeled)
+    d = design_lqg(scenario, ctx.dt, maneuver=ctx.maneuver, qm=qm)
     return LQG(d, rigid=scenario.controller.rigid)

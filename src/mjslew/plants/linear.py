@@ -136,6 +136,13 @@ class LinearPlant:
         A0[ide, ie] = -qm.Lambda_e
         A0[ide, ide] = -qm.D_e
         A2[ide, ie] = qm.K22
+        # a vehicle whose appendages are not on one line: the Coriolis coupling of the elastic
+        # modes, -2 Omega0 G_ee v_e' - Omega0' G_ee v_e (VehicleQuasimodal.A_full, docs/vehicle.md)
+        G_ee = None if getattr(qm, "collinear", True) else np.asarray(qm.G_ee, dtype=float)
+        if G_ee is not None:
+            A1[ide, ide] = -2.0 * G_ee
+            A3[ide, ie] = -G_ee
+        self.G_ee = G_ee
         self.A0, self.A1, self.A2, self.A3 = A0, A1, A2, A3
         p = qm.E_e_star.shape[1]
         self.p = p
@@ -171,6 +178,13 @@ class LinearPlant:
         self.Cy = Cy
         self.tip_row = np.zeros(n); self.tip_row[ie] = qm.tip_w
         self.tip_ang_row = np.zeros(n); self.tip_ang_row[4] = qm.e2; self.tip_ang_row[ie] = qm.E3 + qm.tip_slope
+        # a vehicle: every appendage's tip deflection, tips = X @ tip_rows.T [m]
+        tips_w = getattr(qm, "tips_w", None)
+        self.tip_names = tuple(a.name for a in qm.modes.fe.vehicle.appendages) if tips_w is not None else ()
+        self.tip_rows = None
+        if tips_w is not None:
+            self.tip_rows = np.zeros((len(tips_w), n))
+            self.tip_rows[:, ie] = tips_w
         # the block form the compiled loops use: Lambda_e, D_e diagonal (eq. 1a), K_22 dense
         self.lam, self.dmp = np.diag(qm.Lambda_e).copy(), np.diag(qm.D_e).copy()
         self.K22 = np.ascontiguousarray(qm.K22, dtype=float)
@@ -179,6 +193,9 @@ class LinearPlant:
         self.table, self.compiled_reason = accel_table(man)
         if not (np.array_equal(qm.Lambda_e, np.diag(self.lam)) and np.array_equal(qm.D_e, np.diag(self.dmp))):
             self.table, self.compiled_reason = None, "Lambda_e or D_e is not diagonal"
+        if G_ee is not None:
+            self.table, self.compiled_reason = None, ("non-collinear appendages: the Coriolis coupling G_ee "
+                                                      "has no compiled form")
 
     def _residual(self, res, Tr) -> None:
         """D_y, d_y (and the tip's) of the static residual-flexibility correction; zeros without one.
@@ -324,7 +341,8 @@ def simulate(plant: LinearPlant, grid: TimeGrid, *, scenario: str, I_C: float, d
     ``step(t, y)`` gives the perturbation inputs for every step from the measurements
     (layout :class:`mjslew.plants.layout.MeasurementLayout`); its ``estimates()`` (``tip_est`` [m],
     ``f_est``) are recorded at the samples, after the update with y(t).  ``I_C`` [kg m^2]
-    gives the reported feedforward torque, ``d`` [m] the hub-centre to mass-centre distance.
+    gives the reported feedforward torque, ``d`` [m] the hub-centre to mass-centre distance
+    along the beam (a vehicle: the (2,) mass centre c from the hub centre in the hub frame).
 
     ``compiled`` (default) runs the numba loops of :mod:`mjslew.plants.linear_kernels`: the
     open loop, or the closed loop with the controller's compiled step inside it (the paper's
@@ -390,8 +408,14 @@ def _assemble(plant, grid, X, U, UP, est, wall, n, *, scenario, I_C, d, controll
         tip = tip + UP @ plant.tip_D + AP * plant.tip_d
         tip_ang = tip_ang + UP @ plant.tip_ang_D + AP * plant.tip_ang_d
     dx, dy, dth = Y[:, 0], Y[:, 1], Y[:, 2]
-    # hub centre: mass-centre point minus R(dtheta)(d, 0), then into the world frame
-    hx_r, hy_r = dx - d * np.cos(dth), dy - d * np.sin(dth)
+    if np.ndim(d) == 0:
+        # hub centre: mass-centre point minus R(dtheta)(d, 0), then into the world frame
+        hx_r, hy_r = dx - d * np.cos(dth), dy - d * np.sin(dth)
+    else:
+        # a vehicle: minus R(dtheta) c, c the mass centre from the hub centre in the hub frame
+        cx, cy = float(d[0]), float(d[1])
+        hx_r = dx - (cx * np.cos(dth) - cy * np.sin(dth))
+        hy_r = dy - (cx * np.sin(dth) + cy * np.cos(dth))
     c, s = np.cos(theta0), np.sin(theta0)
     hub = np.column_stack([c * hx_r - s * hy_r, s * hx_r + c * hy_r, theta0 + dth])
     hub_rate = np.gradient(hub, tt, axis=0) if n > 1 else np.zeros_like(hub)
@@ -408,7 +432,16 @@ def _assemble(plant, grid, X, U, UP, est, wall, n, *, scenario, I_C, d, controll
                       meta={"dt": dt, "steps": grid.n_steps, "wall_s": wall, "N": plant.N,
                             "residual_modes": 0 if plant.residual is None else plant.residual.K,
                             "substeps": n_sub,
-                            "closed_loop": controller is not None, **meta_extra})
+                            "closed_loop": controller is not None, **meta_extra,
+                            **_tips_meta(plant, X)})
+
+
+def _tips_meta(plant, X) -> dict:
+    """``{"tips_m": {name: [m, ...]}}`` of a vehicle's plant (every appendage's tip), else ``{}``."""
+    if plant.tip_rows is None:
+        return {}
+    T = X @ plant.tip_rows.T
+    return {"tips_m": {name: T[:, i].tolist() for i, name in enumerate(plant.tip_names)}}
 
 
 def _compiled_form(plant: LinearPlant, controller):

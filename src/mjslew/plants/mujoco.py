@@ -34,7 +34,7 @@ from mjslew.trajectory import Trajectory
 from mjslew.errors import UserCodeError
 from mjslew.plants.common import SimulationError, TimeGrid
 
-__all__ = ["SensorMap", "simulate", "simulate_closed", "feedforward", "measurement", "physics",
+__all__ = ["SensorMap", "VehicleSensorMap", "sensor_map", "simulate", "simulate_closed", "feedforward", "measurement", "physics",
            "control_callback", "mujoco_warnings", "stack_estimates"]
 
 # Compiled runs step mj_step(m, d, chunk) between failure checks and progress updates:
@@ -100,6 +100,77 @@ class SensorMap:
         return self.angles(Q, [self.tip_count])[:, 0]
 
 
+class VehicleSensorMap(SensorMap):
+    """:class:`SensorMap` of a vehicle chain (:func:`mjslew.model.vehicle.build_chain`).
+
+    A section of appendage a is hub_theta plus a's hinges inboard of it; they follow
+    hub_theta only on the first appendage.  ``sen_dofs`` lists each sensor's hinge dofs;
+    ``kernel_ok`` says whether every sensor is on the first appendage (then the compiled
+    :func:`mjslew.plants.kernels.measure_into` applies, with the same prefix counts);
+    otherwise :func:`measurement` computes y in NumPy and the closed loop runs the Python
+    callback.  ``tips``: per appendage (name, x column, y column, n_a) of ``{A}_tip_pos_hub``.
+    """
+
+    def __init__(self, m: mujoco.MjModel, sen_names, vehicle):
+        self.vehicle = vehicle
+        self.sen_dofs = [self._dofs(m, s) for s in sen_names]
+        hq = int(m.joint("hub_theta").qposadr[0])
+        self.kernel_ok = all(d == list(range(hq + 1, hq + 1 + len(d))) for d in self.sen_dofs)
+        super().__init__(m, list(sen_names) if self.kernel_ok else [])
+        if not self.kernel_ok:                  # the counts the base class could not resolve
+            self.sen_count = np.array([len(d) for d in self.sen_dofs], dtype=np.int64)
+        self.tips = []
+        for app in vehicle.appendages:
+            adr = int(m.sensor(f"{app.name}_tip_pos_hub").adr[0])
+            self.tips.append((app.name, adr, adr + 1, np.asarray(app.normal, dtype=float)))
+        # the divergence check reads one column: the hub-frame component of the first tip
+        # along which its deflection lies (exact at 0/180 deg; the larger component otherwise)
+        nx, ny = self.tips[0][3]
+        self.tip = self.tips[0][2] if abs(ny) >= abs(nx) else self.tips[0][1]
+
+    @staticmethod
+    def _dofs(m, site: str) -> list:
+        """Hinge dofs between the hub and ``site``, root first."""
+        hub = m.body("hub").id
+        b = int(m.site(site).bodyid[0])
+        dofs = []
+        while b != hub:
+            for jid in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                dofs.append(int(m.jnt_dofadr[jid]))
+            b = int(m.body_parentid[b])
+        return sorted(dofs)
+
+    def angles(self, Q: np.ndarray, counts=None) -> np.ndarray:
+        """Absolute section angles (T, m/2) [rad] at the sensors (or rates from velocities)."""
+        if counts is not None or self.kernel_ok:
+            return super().angles(Q, counts)
+        Q = np.asarray(Q)
+        h = Q[:, self.hub_q]
+        return np.column_stack([h + Q[:, d].sum(axis=1) for d in self.sen_dofs]) if self.sen_dofs \
+            else np.zeros((len(Q), 0))
+
+    def tip_deflections(self, S: np.ndarray) -> np.ndarray:
+        """(T, n_app) tip deflection of every appendage along its normal n_a in the hub frame [m]."""
+        return np.column_stack([S[:, cx] * n[0] + S[:, cy] * n[1] for _, cx, cy, n in self.tips])
+
+
+def sensor_map(chain) -> SensorMap:
+    """The :class:`SensorMap` of a chain (a :class:`VehicleSensorMap` for a vehicle chain)."""
+    m = chain.sim_model
+    if _is_vehicle(chain):
+        return VehicleSensorMap(m, chain.sen_names, chain.vehicle)
+    return SensorMap(m, chain.sen_names)
+
+
+def _is_vehicle(chain) -> bool:
+    return hasattr(chain, "hinge_app")
+
+
+def _length(chain) -> float:
+    """The length [m] of the divergence bound: the beam's, or a vehicle's first appendage's."""
+    return chain.vehicle.appendages[0].length if _is_vehicle(chain) else chain.hb.L
+
+
 def feedforward(man, I_C: float, n_steps: int, dt: float) -> np.ndarray:
     """Hub torque per step: I_C times the step average of Omega0' (exact angular impulse)."""
     t = np.arange(n_steps) * dt
@@ -153,7 +224,8 @@ def physics(chain: Chain, d: mujoco.MjData):
     from mjslew.plants import kernels as K
     m = chain.sim_model
     C = np.ascontiguousarray(chain.damping_matrix, dtype=np.float64)
-    dof0 = int(m.joint("joint_1").dofadr[0])
+    first = f"{chain.vehicle.appendages[0].name}_joint_1" if _is_vehicle(chain) else "joint_1"
+    dof0 = int(m.joint(first).dofadr[0])
     if C.shape != (m.nv - dof0, m.nv - dof0):
         raise ValueError(f"damping matrix {C.shape} does not fit the {m.nv - dof0} hinge dofs")
     slot = K.claim_row(K.PASSIVE_TABLE, d._address, [d.qvel.ctypes.data, d.qfrc_passive.ctypes.data,
@@ -289,7 +361,7 @@ def _attach_partial(e, chain, man, grid, H, sm, state, reset_t, *, scenario, wal
                     extra_meta=None, n_rec=0):
     """Give the failure ``e`` the trajectory up to it (``e.partial``), when any sample finished."""
     try:
-        n = _partial_rows(H, sm, chain.hb.L, state, reset_t)
+        n = _partial_rows(H, sm, _length(chain), state, reset_t)
         if n < 2:                       # a single sample (t = 0) tells nothing
             return
         Hp = H[:n]
@@ -316,12 +388,12 @@ def simulate(chain: Chain, man, grid: TimeGrid, *, scenario: str, I_C: float,
     if abs(m.opt.timestep - grid.dt) > 1e-15:
         raise ValueError(f"time grid dt {grid.dt} differs from the model's {m.opt.timestep}")
     d = mujoco.MjData(m)
-    sm = SensorMap(m, chain.sen_names)
+    sm = sensor_map(chain)
     ff = feedforward(man, I_C, grid.n_steps + 1, grid.dt)
     G = np.concatenate([[grid.dt, len(ff), sm.clock, -1.0, -1.0], ff]).astype(np.float64)
     nsd, nu, nq, nv = m.nsensordata, m.nu, m.nq, m.nv
     H = np.full((grid.n_samples, nsd + nu + nq + nv), np.nan)
-    L = chain.hb.L
+    L = _length(chain)
     slot = K.claim_row(K.OPENLOOP_TABLE, d._address, [
         G.ctypes.data, G.size, d.sensordata.ctypes.data, nsd, d.ctrl.ctypes.data, nu,
         d.qpos.ctypes.data, nq, d.qvel.ctypes.data, nv, H.ctypes.data, H.shape[0], H.shape[1],
@@ -361,8 +433,13 @@ def _trajectory(chain, man, grid, S, U, Q, V, sm, *, scenario, wall, extra_meta=
             "steps_per_s": grid.n_steps / wall if wall > 0 else float("nan"),
             "links": chain.links, "rule": chain.rule, "damping_form": chain.damping_form}
     meta.update(extra_meta or {})
+    tip = S[:, sm.tip]
+    if isinstance(sm, VehicleSensorMap):       # every appendage's tip along its normal n_a
+        W = sm.tip_deflections(S)
+        tip = W[:, 0].copy()
+        meta["tips_m"] = {name: W[:, i].tolist() for i, (name, *_) in enumerate(sm.tips)}
     return Trajectory(plant="mujoco", scenario=scenario, t=t, hub=hub, hub_rate=S[:, sm.hub_rate],
-                      v_hub=v_hub, tip=S[:, sm.tip], tip_angle=sm.tip_angles(Q), sensors=sensors,
+                      v_hub=v_hub, tip=tip, tip_angle=sm.tip_angles(Q), sensors=sensors,
                       controls=U, theta0=theta0, meta=meta)
 
 
@@ -391,7 +468,29 @@ def measurement(sm: SensorMap, d: mujoco.MjData, theta0: float, Omega0: float) -
     """
     from mjslew.plants.kernels import measure_into
     y = np.empty(MeasurementLayout(len(sm.sen_count)).size)
+    if isinstance(sm, VehicleSensorMap) and not sm.kernel_ok:
+        return _measure_vehicle(sm, d, float(theta0), float(Omega0), y)
     measure_into(d.sensordata, d.qpos, d.qvel, sm.index, float(theta0), float(Omega0), y)
+    return y
+
+
+def _measure_vehicle(sm: VehicleSensorMap, d, th0: float, W: float, y: np.ndarray) -> np.ndarray:
+    """:func:`mjslew.plants.kernels.measure_into` for sensors on any appendage (NumPy): the
+    same rigid entries, each section angle hub_theta + its appendage's inboard hinges."""
+    cs, sn = np.cos(th0), np.sin(th0)
+    sd, q, v = d.sensordata, d.qpos, d.qvel
+    px, py = sd[sm.cm[0]], sd[sm.cm[1]]
+    vx, vy = sd[sm.cm_vel[0]], sd[sm.cm_vel[1]]
+    dx, dy = cs * px + sn * py, -sn * px + cs * py
+    h = sm.hub_q
+    y[0], y[1], y[2] = dx, dy, q[h] - th0
+    y[3] = cs * vx + sn * vy + W * dy
+    y[4] = -sn * vx + cs * vy - W * dx
+    y[5] = v[h] - W
+    m2 = len(sm.sen_dofs)
+    for j, dofs in enumerate(sm.sen_dofs):
+        y[6 + j] = q[h] + q[dofs].sum() - th0
+        y[6 + m2 + j] = v[h] + v[dofs].sum() - W
     return y
 
 
@@ -410,7 +509,7 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     if abs(m.opt.timestep - grid.dt) > 1e-15:
         raise ValueError(f"time steps differ: model {m.opt.timestep}, grid {grid.dt}")
     d = mujoco.MjData(m)
-    sm = SensorMap(m, chain.sen_names)
+    sm = sensor_map(chain)
     ff = feedforward(man, I_C, grid.n_steps + 1, grid.dt)
     ff[-1] = 0.0
     t_steps = np.arange(grid.n_steps + 1) * grid.dt
@@ -423,10 +522,13 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     generic = callable(getattr(controller, "compiled_step", None)) and callable(
         getattr(controller, "compiled_params", None))
     compiled = bool(compiled) and (native or generic)
+    vehicle_python = isinstance(sm, VehicleSensorMap) and not sm.kernel_ok
+    if vehicle_python:                         # sensors beyond the first appendage: no compiled measure_into
+        compiled = False
     has_est = callable(getattr(controller, "estimates", None))
     ns = grid.n_samples
     nsd, nu, nq, nv = m.nsensordata, m.nu, m.nq, m.nv
-    L = chain.hb.L
+    L = _length(chain)
     where = " (closed loop, compiled callback)" if compiled else " (closed loop)"
     est = {}
     if compiled:
@@ -500,8 +602,10 @@ def simulate_closed(chain: Chain, man, grid: TimeGrid, controller, *, scenario: 
     wall = time.perf_counter() - wall
     S, U = H[:, :nsd], H[:, nsd:nsd + nu]
     Q, V = H[:, -(nq + nv):-nv], H[:, -nv:]
-    traj = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall,
-                       extra_meta={"closed_loop": True, "compiled_callback": bool(compiled)})
+    extra = {"closed_loop": True, "compiled_callback": bool(compiled)}
+    if vehicle_python:
+        extra["compiled_fallback"] = "sensors beyond the first appendage (NumPy measurement, Python callback)"
+    traj = _trajectory(chain, man, grid, S, U, Q, V, sm, scenario=scenario, wall=wall, extra_meta=extra)
     traj = replace(traj, tip_est=est.get("tip_est"), f_est=est.get("f_est"),
                    qvel=V.copy() if keep_qpos else None)
     return (traj, Q) if keep_qpos else traj
