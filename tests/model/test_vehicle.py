@@ -341,6 +341,7 @@ def test_quasimodal_structure_for_an_asymmetric_vehicle():
 
 
 NGRID = 1501
+_J = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
 def test_centrifugal_stiffness_is_the_second_variation_of_exact_kinematics():
@@ -359,26 +360,40 @@ def test_centrifugal_stiffness_is_the_second_variation_of_exact_kinematics():
         s = np.concatenate([np.linspace(b0, b1, NGRID) for b0, b1 in zip(app.breaks[:-1], app.breaks[1:])])
         rho = np.concatenate([np.full(NGRID, g.rho) for g in app.segments])
         grids.append((s, rho, fe.shape_rows(a, s, 1) @ q))
-    def F(eps):
+    def F(eps, which=0):
+        # which = 0: int |rho|^2 dm;  1: int rho . J rho0 dm (rho0: the same point undeformed)
         X, Y, th = eps * q[:3]
         R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
         t = np.array([X, Y]) - mp.c
-        tot = v.hub.inertia + v.hub.mass * t @ t
+        tot = v.hub.inertia + v.hub.mass * t @ t if which == 0 else \
+            v.hub.mass * t @ (_J @ -mp.c) + v.hub.inertia * math.sin(th)
         for app, (s, rho, dw) in zip(v.appendages, grids):
             phi = eps * dw
             h = np.diff(s)
             ax = app.radius + np.concatenate([[0], np.cumsum(0.5 * h * (np.cos(phi[1:]) + np.cos(phi[:-1])))])
             tr = np.concatenate([[0], np.cumsum(0.5 * h * (np.sin(phi[1:]) + np.sin(phi[:-1])))])
             pos = t[None, :] + (np.outer(ax, app.direction) + np.outer(tr, app.normal)) @ R.T
-            f = np.sum(pos**2, axis=1)
+            pos0 = -mp.c[None, :] + np.outer(app.radius + s, app.direction)
+            f = np.sum(pos**2, axis=1) if which == 0 else np.sum(pos * (pos0 @ _J.T), axis=1)
             # rho is constant between breaks; a zero-length step at each break carries no weight
             tot += np.sum(0.5 * h * (rho[1:] * f[1:] + rho[:-1] * f[:-1]) * (h > 0))
-            tot += app.tip_mass * pos[-1] @ pos[-1] + app.tip_inertia
+            if which == 0:
+                tot += app.tip_mass * pos[-1] @ pos[-1] + app.tip_inertia
+            else:                        # the tip body's own spin adds J_t sin(phi): no 2nd order
+                tot += app.tip_mass * pos[-1] @ (_J @ pos0[-1]) + app.tip_inertia * math.sin(th + phi[-1])
         return tot
     e = 1e-2
-    d2 = [(F(k * e) - 2 * F(0.0) + F(-k * e)) / (k * e) ** 2 for k in (1, 2)]
-    second = (4 * d2[0] - d2[1]) / 3                     # Richardson: O(e^4)
+    def second_variation(which):
+        d2 = [(F(k * e, which) - 2 * F(0.0, which) + F(-k * e, which)) / (k * e) ** 2 for k in (1, 2)]
+        return (4 * d2[0] - d2[1]) / 3                   # Richardson: O(e^4)
+    second = second_variation(0)
     ours = q @ (fe.M - Kc) @ q * 2
+    # the Euler-force stiffness (V8): q^T K_E q = 2 int eps2 . J rho0 dm, the second variation of
+    # int rho . J rho0 dm; nonzero here (both appendages miss C).  The trapezoid error of this
+    # small quantity is 1.6e-4 relative at 1500 intervals (4.6x less at 3000: h^2, to ours)
+    KE = V.euler_stiffness(ms)
+    assert second_variation(1) == pytest.approx(q @ KE @ q, rel=5e-4)
+    assert abs(q @ KE @ q) > 1e-4 * abs(ours)           # 1.6e-4 of the centrifugal sum here
     # trapezoid error (1500 intervals per segment) ~1e-7 relative; a factor-2 or sign slip
     # in any tension, tip or cross term is >= 1e-3 of this sum
     assert second == pytest.approx(ours, rel=2e-6)
@@ -608,18 +623,19 @@ def test_chain_tips_match_converged_ancf(tf, bar, min_tip_over_L):
     assert np.max(np.abs(mj.hub - fe.hub)) < HUB_DIFF[tf] and abs(fe.hub[int(tf / 0.01)] - math.pi) < 0.5
 
 
-def _fly_quasimodal(qm, man, T, sample_dt=0.01, with_Psi_c=True):
+def _fly_quasimodal(qm, man, T, sample_dt=0.01, with_Psi_c=True, with_K_E=True):
     """Integrate eq. (V3) in modal form, all 3 + N coordinates (zeta = 0 here):
-    v'' + (D + 2 W G) v' + (Lambda + W' G - W^2 K_bar) v = -W' Psi_bar + W^2 Psi_c_bar,
+    v'' + (D + 2 W G) v' + (Lambda + W' (G + K_E) - W^2 K_bar) v = -W' Psi_bar + W^2 Psi_c_bar,
     piecewise between the switch times (DOP853, rtol 1e-10); tips (T, n_app)."""
     from scipy.integrate import solve_ivp
     n = 3 + qm.N
     Pc = qm.Psi_c_bar if with_Psi_c else np.zeros(n)
+    GK = qm.G_bar + (qm.K_E_bar if with_K_E else 0.0)
     def f(t, z):
         W, dW = float(man.rate(t)), float(man.accel(t))
         x, xd = z[:n], z[n:]
         return np.concatenate([xd, -(qm.D_bar + 2 * W * qm.G_bar) @ xd
-                               - (qm.Lambda + dW * qm.G_bar - W**2 * qm.K_bar) @ x - dW * qm.Psi_bar + W**2 * Pc])
+                               - (qm.Lambda + dW * GK - W**2 * qm.K_bar) @ x - dW * qm.Psi_bar + W**2 * Pc])
     t_eval = np.arange(int(round(T / sample_dt)) + 1) * sample_dt
     edges = list(man.switch_times) + [T]
     z, out = np.zeros(2 * n), []

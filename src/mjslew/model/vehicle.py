@@ -32,7 +32,7 @@ from mjslew.errors import ScenarioError
 __all__ = ["Segment", "Appendage", "HubBody", "Vehicle", "MassProperties", "mass_properties",
            "NAME_CHARS", "validate", "VehicleFE", "VehicleModes", "assemble", "modes", "rigid_modes",
            "segment_dynamic_stiffness", "dynamic_stiffness", "count_below", "exact_frequencies",
-           "tension", "centrifugal_load", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device",
+           "tension", "centrifugal_load", "euler_stiffness", "centrifugal_matrices", "modal_zeta", "build", "quasimodal", "residual", "device",
            "VehicleChain", "build_chain", "calibrate_chain", "chain_frequencies", "chain_xml"]
 
 # appendage names address devices ("px:0.25") and --set keys (appendages.px.tip_mass)
@@ -876,6 +876,42 @@ def centrifugal_load(ms: VehicleModes) -> np.ndarray:
     return Psi
 
 
+def euler_stiffness(ms: VehicleModes) -> np.ndarray:
+    """(n, n) K_E with q^T K_E q = 2 int eps2(q) . J rho0 dm: the Euler force's geometric stiffness.
+
+    In the rotating frame the Euler force -Omega0' J rho pulls along appendage a by
+    -Omega0' (n_a . c) per unit mass wherever its line misses the mass centre C; from the
+    term Omega0 int eps2' . J rho0 dm of the kinetic energy the equations gain
+    + Omega0' K_E q (docs/vehicle.md, (V8)):
+
+        q^T K_E q = -sum_a (n_a . c) [2 theta int w_a dm + int m_a^out(s) w_a'(s)^2 ds]
+
+    with m_a^out(s) the appendage mass outboard of s (tip body included).  Zero for
+    collinear appendages through C (the paper's beam), where n_a . c = 0.
+    """
+    fe, v, mp = ms.fe, ms.fe.vehicle, ms.mass
+    n = fe.n
+    KE = np.zeros((n, n))
+    eth = np.zeros(n)
+    eth[ITH] = 1.0
+    for ia, app in enumerate(v.appendages):
+        nc = float(app.normal @ mp.c)
+        if nc == 0.0:
+            continue
+        s, wq, rho, _ = fe.quad_points(ia)
+        ss = np.concatenate([s, [app.length]])
+        dm = np.concatenate([rho * wq, [app.tip_mass]])
+        mw = fe.shape_rows(ia, ss).T @ dm                     # int w_a dm
+        KE -= nc * (np.outer(eth, mw) + np.outer(mw, eth))
+        dW = fe.shape_rows(ia, s, 1)
+        b = app.breaks
+        m_out = np.full(s.shape, app.tip_mass)
+        for j, g in enumerate(app.segments):
+            m_out += g.rho * (b[j + 1] - np.clip(s, b[j], b[j + 1]))
+        KE -= nc * ((dW.T * (m_out * wq)) @ dW)
+    return KE
+
+
 def centrifugal_matrices(ms: VehicleModes):
     """FE-coordinate matrices G, K_c and the inertial load Psi_in of eq. (Q2) for a vehicle.
 
@@ -958,6 +994,7 @@ def _quasimodal_cls():
         appendage's, ``tips_w``/``tips_slope`` (n_app, N) every appendage's.
         """
         Psi_c_bar: np.ndarray = None     # (3+N,) centrifugal load Phi^T Psi_c: + Omega0^2 Psi_c_bar (V7)
+        K_E_bar: np.ndarray = None       # (3+N, 3+N) Euler-force stiffness Phi^T K_E Phi: + Omega0' K_E_bar v (V8)
         act_app: np.ndarray = None       # (p,) appendage index of each actuator
         sen_app: np.ndarray = None       # (m/2,) appendage index of each sensor pair
         tips_w: np.ndarray = None        # (n_app, N) tip deflection w_a(L_a) per unit v_j
@@ -988,12 +1025,13 @@ def _quasimodal_cls():
             return _collinear(self.modes.fe.vehicle)
 
         def A_full(self, Omega0, dOmega0=0.0) -> np.ndarray:
-            """Eq. (5a) with the Coriolis terms kept:
-            [[0, I], [-Lambda_e - Omega0' G_ee + Omega0^2 K_22, -D_e - 2 Omega0 G_ee]] (2N x 2N).
-            Equals :meth:`A` when G_ee = 0 (collinear appendages)."""
+            """Eq. (5a) with the Coriolis and Euler-force terms kept:
+            [[0, I], [-Lambda_e - Omega0' (G_ee + K_E,ee) + Omega0^2 K_22, -D_e - 2 Omega0 G_ee]]
+            (2N x 2N).  Equals :meth:`A` for collinear appendages (G_ee = K_E = 0); the load
+            R then also gains Omega0^2 Psi_c_e (:attr:`Psi_c_e`)."""
             A = self.A(Omega0)
             N = self.N
-            A[N:, :N] -= dOmega0 * self.G_ee
+            A[N:, :N] -= dOmega0 * (self.G_ee + self.K_E_bar[3:, 3:])
             A[N:, N:] -= 2.0 * Omega0 * self.G_ee
             return A
 
@@ -1070,7 +1108,7 @@ def build(ms: VehicleModes, *, act=(), sen=()):
         tip_w=tips_w[0], tip_slope=tips_slope[0],
         act_app=np.array([a for a, _ in act], dtype=int), sen_app=np.array([a for a, _ in sen], dtype=int),
         tips_w=tips_w, tips_slope=tips_slope, n_el=_n_el_of(fe),
-        Psi_c_bar=Phi.T @ centrifugal_load(ms))
+        Psi_c_bar=Phi.T @ centrifugal_load(ms), K_E_bar=Phi.T @ euler_stiffness(ms) @ Phi)
 
 
 def _n_el_of(fe: VehicleFE) -> int:
