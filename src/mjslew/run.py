@@ -82,6 +82,9 @@ def truth_chain(s):
     the nominal parameters.
     """
     import dataclasses
+    if s.is_vehicle:                                  # [[appendages]]: the vehicle chain
+        from mjslew.plants import truth_chain as vehicle_chain
+        return vehicle_chain(s)
     nominal = mjcf.build(s)
     tr = s.truth
     if tr is None or all(getattr(tr, k) == 1.0 for k in ("EI_scale", "rho_scale", "zeta_scale",
@@ -177,7 +180,7 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     elif "fe" in plants:
         budget.check_maneuver_steps(s, man, est, plants, python_linear=False, force=force, quiet=quiet)
     I_C = s.inertia_cm
-    L = s.beam.length
+    L = s.length
     trajs, qpos, partial = {}, None, {}
     ctl = guard = None
     failed = {}
@@ -186,6 +189,15 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
         """What finished so far, as a RunResult (also what a failure carries as ``e.result``);
         ``user_error``: ``(plant, UserCodeError)`` recorded in the summary's ``"failures"``."""
         sm = summary(trajs, tf=man.tf, t1=getattr(man, "t1", None), L=L)
+        if s.is_vehicle:                              # every appendage's tip
+            from mjslew.plants import tip_metrics
+            from mjslew.units import FT
+            for k, v in tip_metrics(trajs, s).items():
+                if isinstance(v, dict):                   # per plant, metres and their feet twins
+                    v = {**v, **{kk[:-2] + "_ft": vv / FT for kk, vv in v.items() if kk.endswith("_m")}}
+                    sm.setdefault(k, {}).update(v)
+                else:
+                    sm[k] = v
         fails = {p: {"what": e.what, "t_s": e.t} for p, e in failed.items()}
         if user_error is not None:
             p, e = user_error

@@ -275,6 +275,13 @@ class Scenario:
         ``[[appendages]]``, or the one-beam shorthand (:meth:`Vehicle.from_scenario_beam`)."""
         return _vehicle_of(self.hub, self.beam, self.appendages)
 
+    @property
+    def length(self) -> float:
+        """L [m]: the reference length of tip metrics - the beam's, or the first appendage's."""
+        if self.appendages:
+            return float(self.appendages[0].length)
+        return float(self.beam.length)
+
     def stations(self, which: str) -> tuple:
         """((appendage index, s [m]), ...) of ``"actuators"`` or ``"sensors"`` (their
         ``positions``: ``"NAME:y"`` or a bare y/L on the first appendage)."""

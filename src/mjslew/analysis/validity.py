@@ -23,7 +23,7 @@ def validity_map(source, overrides=(), cs=(0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.
         rows.append({"c": c, "tf_s": sc.maneuver.duration, "tip_nrmse": sm["tip_nrmse"],
                      "linear_max_abs_tip_m": sm["linear"]["max_abs_tip_m"],
                      "mujoco_max_abs_tip_m": sm["mujoco"]["max_abs_tip_m"],
-                     "peak_over_L": sm["mujoco"]["max_abs_tip_m"] / sc.beam.length})
+                     "peak_over_L": sm["mujoco"]["max_abs_tip_m"] / sc.length})
         if on_row is not None:
             on_row(rows[-1], sc)
     return rows

@@ -187,7 +187,7 @@ def cmd_render(args):
                     raise
                 raise UserError(f"--compare {label!r} (side {'AB'[i]}): {e}") from None
         # one factor and one tip axis for every panel: the largest peak (relative to its beam length)
-        ratio = max(rd.peak_tip(res.trajectories["mujoco"], lin) / s.beam.length
+        ratio = max(rd.peak_tip(res.trajectories["mujoco"], lin) / s.length
                     for _, s, res, lin, _ in flown)
         K = rd.auto_magnify(ratio, 1.0) if magnify == "auto" else magnify
         scale = max(rd.peak_tip(res.trajectories["mujoco"], lin) for _, _, res, lin, _ in flown)

@@ -85,7 +85,7 @@ def _check_requirements(reqs, s, plants) -> None:
     from mjslew.analysis.compare import summary_skeleton
     closed = s.controller is not None
     sk = summary_skeleton(plants, n_actuators=len(s.actuators.positions),
-                          t1=s.maneuver.kind not in _NO_T1_KINDS, estimates=closed, L=s.beam.length)
+                          t1=s.maneuver.kind not in _NO_T1_KINDS, estimates=closed, L=s.length)
     require.check_keys(reqs, sk, deferred=("design", "controller") if closed else ())
 
 

@@ -27,14 +27,14 @@ def cmd_validity(args):
     def say(r, sc):
         if not args.quiet:
             print(f"c = {r['c']:<7g} t_f = {r['tf_s']:6.2f} s  tip NRMSE {100 * r['tip_nrmse']:7.3f} %  "
-                  f"peak/L MuJoCo {r['peak_over_L']:.4f}, linear {r['linear_max_abs_tip_m'] / sc.beam.length:.4f}",
+                  f"peak/L MuJoCo {r['peak_over_L']:.4f}, linear {r['linear_max_abs_tip_m'] / sc.length:.4f}",
                   flush=True)
     for c in cs:                                   # every point validated before any work
         scn.load(args.scenario, args.set or [], replace=[f"maneuver.c={c}"])
     with output_dir(args.out, command=command_line(args), quiet=args.quiet) as tmp:
         rows = run_or_fail(validity_map, args.scenario, args.set or [], cs, force=args.force, on_row=say)
         write_json(tmp / "validity.json", {"scenario": s.name, "rows": rows})
-        plots.save(plots.validity_plot(rows, L=s.beam.length), tmp / "validity.png")
+        plots.save(plots.validity_plot(rows, L=s.length), tmp / "validity.png")
     if not args.quiet:
         print(f"wrote {args.out}/validity.json and validity.png")
 

@@ -1,0 +1,51 @@
+"""`run` on a vehicle with appendages: every appendage's tip in the summary, both plants.
+
+Independent truths: a vehicle symmetric under a half turn about the hub centre flown through a
+pure hub torque keeps that symmetry, so both arrays' tips are equal on every plant (MuJoCo to
+the chain's round-off: its two chains are built link by link in the same order); a gentle slew
+keeps the nonlinear chain and the linear model together (geometric nonlinearity scales with
+the deflection squared).
+"""
+
+import numpy as np
+import pytest
+
+from mjslew import scenario
+from mjslew.run import run
+from mjslew.units import FT
+
+
+@pytest.fixture(scope="module")
+def arrays():
+    s = scenario.load("two-arrays", ["maneuver.post_s=1.0"])
+    return s, run(s, ("linear", "mujoco"))
+
+
+def test_every_appendage_tip_is_in_the_summary_in_m_and_ft(arrays):
+    s, res = arrays
+    for p in ("linear", "mujoco"):
+        sm = res.summary[p]
+        for a in ("px", "mx"):
+            assert sm[f"max_abs_tip_{a}_ft"] == pytest.approx(sm[f"max_abs_tip_{a}_m"] / FT, rel=1e-12)
+            tips = res.trajectories[p].meta["tips_m"]
+            assert sm[f"max_abs_tip_{a}_m"] == pytest.approx(np.max(np.abs(tips[a])), rel=1e-12)
+        # the first appendage's tip is the run's tip
+        assert sm["max_abs_tip_m"] == pytest.approx(sm["max_abs_tip_px_m"], rel=1e-12)
+    assert s.length == 3.0 and 0.0 < res.summary["linear_tip_max_over_L"] < 0.2
+
+
+def test_symmetric_arrays_deflect_alike(arrays):
+    _, res = arrays
+    for p, tol in (("linear", 1e-9), ("mujoco", 1e-6)):     # MuJoCo: separate chains' round-off
+        tips = res.trajectories[p].meta["tips_m"]
+        a, b = np.asarray(tips["px"]), np.asarray(tips["mx"])
+        assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(a)), p
+
+
+def test_gentle_slew_plants_agree_on_every_appendage():
+    # c = 0.05 rad/s^2 on the asymmetric vehicle: ~1-2 % of L of deflection, where the linear
+    # model's neglected terms (order (w/L)^2) are far below 1 %
+    s = scenario.load("asymmetric", ["maneuver.c=0.05", "maneuver.post_s=1.0"])
+    res = run(s, ("linear", "mujoco"))
+    for a in ("px", "mx"):
+        assert res.summary[f"tip_{a}_nrmse"] < 0.01, (a, res.summary[f"tip_{a}_nrmse"])
