@@ -345,6 +345,8 @@ def _compound_label(d: dict) -> str:
 def _check_key(key: str, where: str) -> None:
     """A dotted key must name a scenario value (``controller.params.*`` is free-form)."""
     parts = key.split(".")
+    if scn._is_appendage_path(parts):                    # appendages.NAME.key: checked on the scenario
+        return
     cls = scn.Scenario
     for i, part in enumerate(parts):
         if cls is dict:                                  # controller.params.<anything>
@@ -365,8 +367,11 @@ def _check_key(key: str, where: str) -> None:
 
 
 def _set(data: dict, key: str, value) -> None:
-    cur = data
     parts = key.split(".")
+    if scn._is_appendage_path(parts):                    # appendages.NAME.key / .segments.I.key
+        scn._set_appendage(data, parts, _thaw(value), "sweep")
+        return
+    cur = data
     for part in parts[:-1]:
         nxt = cur.setdefault(part, {})
         if not isinstance(nxt, dict):

@@ -234,7 +234,8 @@ def _margins(res) -> dict:
     Only for the paper's compensator (the margins need its exact per-step maps); a failure is
     recorded in ``margins_error`` and never turns the row into an error.
     """
-    if res.scenario.controller.kind != "paper" or res.controller is None:
+    ctl = res.scenario.controller
+    if ctl is None or ctl.kind != "paper" or res.controller is None:
         return {}
     try:
         from mjslew.analysis.margins import margin_metrics
