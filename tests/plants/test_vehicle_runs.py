@@ -49,3 +49,14 @@ def test_gentle_slew_plants_agree_on_every_appendage():
     res = run(s, ("linear", "mujoco"))
     for a in ("px", "mx"):
         assert res.summary[f"tip_{a}_nrmse"] < 0.01, (a, res.summary[f"tip_{a}_nrmse"])
+
+
+def test_non_collinear_arrays_linear_model_keeps_the_rotating_frame_terms():
+    # arrays at 0 and 120 deg: the elastic modes gain the Coriolis coupling G_ee, the Euler-force
+    # stiffness K_E and the centrifugal load Psi_c (docs/vehicle.md). On a gentle slew (1.6 % of
+    # L) the chain and the linear model agree to 0.12 % per tip with them and 2.8 % without
+    # (measured); 0.5 % sits between, above the 16-link chain's own error.
+    s = scenario.load("two-arrays", ["appendages.mx.angle_deg=120.0", "maneuver.c=0.05", "maneuver.post_s=2.0"])
+    res = run(s, ("linear", "mujoco"))
+    for a in ("px", "mx"):
+        assert res.summary[f"tip_{a}_nrmse"] < 0.005, (a, res.summary[f"tip_{a}_nrmse"])

@@ -138,10 +138,15 @@ class LinearPlant:
         A2[ide, ie] = qm.K22
         # a vehicle whose appendages are not on one line: the Coriolis coupling of the elastic
         # modes, -2 Omega0 G_ee v_e' - Omega0' G_ee v_e (VehicleQuasimodal.A_full, docs/vehicle.md)
+        # and the Euler-force stiffness -Omega0' K_E,ee; the centrifugal load + Omega0^2 Psi_c_e
+        # enters the load below (all zero for appendages on one line)
         G_ee = None if getattr(qm, "collinear", True) else np.asarray(qm.G_ee, dtype=float)
+        self.r2 = None
         if G_ee is not None:
             A1[ide, ide] = -2.0 * G_ee
-            A3[ide, ie] = -G_ee
+            A3[ide, ie] = -(G_ee + np.asarray(qm.K_E_bar, dtype=float)[3:, 3:])
+            self.r2 = np.zeros(n)
+            self.r2[ide] = np.asarray(qm.Psi_c_e, dtype=float)      # multiplied by Omega0^2
         self.G_ee = G_ee
         self.A0, self.A1, self.A2, self.A3 = A0, A1, A2, A3
         p = qm.E_e_star.shape[1]
@@ -279,7 +284,8 @@ class LinearPlant:
 
     def _stage(self, t, Wd):
         W = self.man.scalars(t)[0]
-        return self.A0 + W * self.A1 + Wd * self.A3 + (W * W) * self.A2, Wd * self.r
+        b = Wd * self.r if self.r2 is None else Wd * self.r + (W * W) * self.r2
+        return self.A0 + W * self.A1 + Wd * self.A3 + (W * W) * self.A2, b
 
     def propagate(self, t, x, u, dt, n_steps: int = 1, *, compiled: bool = True) -> np.ndarray:
         """``n_steps`` steps of dt [s] from t [s] with u = [T1, T2, T3, T_e] [N, N, N m, N m] held.
