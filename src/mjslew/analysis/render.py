@@ -32,7 +32,8 @@ import numpy as np
 
 from mjslew.errors import GLError
 
-__all__ = ["GLError", "ensure_gl_backend", "check_gl", "Ghost", "ghost_from_linear", "ghost_from_fe", "nice_125",
+__all__ = ["GLError", "ensure_gl_backend", "check_gl", "Ghost", "ghost_from_linear", "ghost_from_vehicle",
+           "ghost_from_fe", "nice_125",
            "auto_magnify", "peak_tip", "Panel", "render_run", "compare_frames", "write_video",
            "write_frames", "AUTO_THRESHOLD", "AUTO_TARGET", "RenderEstimate", "estimate_render",
            "check_render", "check_video", "MAX_RENDER_FRAMES", "MAX_RENDER_S"]
@@ -54,6 +55,8 @@ REF_RGBA = (0.35, 0.95, 0.45, 0.90)
 _MJ_RGB = (217, 140, 51)
 _LIN_RGB = (110, 185, 255)
 _FE_RGB = (90, 220, 100)
+# a vehicle's appendages, in order (cycled): the chain's links in the render, the plot curves, the labels
+APP_RGB = ((217, 140, 51), (225, 95, 200), (240, 220, 80), (110, 220, 160), (185, 145, 255), (255, 115, 105))
 
 
 def ensure_gl_backend() -> str:
@@ -130,16 +133,21 @@ def peak_tip(*trajectories) -> float:
 
 @dataclass(frozen=True)
 class Ghost:
-    """The linear model's beam over a run, ready to draw.
+    """The linear model's beam (or one appendage of a vehicle) over a run, ready to draw.
 
-    ``r`` hub radius [m]; ``s`` (P,) arc lengths from the root [m]; ``hub`` (T, 3) hub centre
-    x, y [m] (world) and hub angle [rad]; ``w`` (T, P) deflection relative to the hub frame [m].
+    ``r`` root offset from the hub centre [m] (the hub radius of the one-beam spacecraft);
+    ``s`` (P,) arc lengths from the root [m]; ``hub`` (T, 3) hub centre x, y [m] (world) and
+    hub angle [rad]; ``w`` (T, P) deflection relative to the hub frame [m], along the
+    appendage's normal n = J e.  ``e`` the unit root direction e = (cos alpha, sin alpha) in
+    the hub frame (``(1, 0)``: the one beam); ``name`` the appendage's name ("" for the beam).
     """
     r: float
     s: np.ndarray
     hub: np.ndarray
     w: np.ndarray
     along: np.ndarray = None      # (T, P) distance along the hub axis [m], if not r + s (FE)
+    e: tuple = (1.0, 0.0)         # root direction in the hub frame [-]
+    name: str = ""
 
     def points(self, i: int, magnify: float = 1.0) -> np.ndarray:
         """(P, 2) world x, y [m] of the beam at sample i, the deflection times ``magnify``."""
@@ -147,6 +155,9 @@ class Ghost:
         c, sn = math.cos(th), math.sin(th)
         px = self.r + self.s if self.along is None else self.along[i]
         py = magnify * self.w[i]
+        if self.e != (1.0, 0.0):                  # an appendage at alpha: into the hub frame first
+            ex, ey = self.e
+            px, py = ex * px - ey * py, ey * px + ex * py
         return np.column_stack([x + c * px - sn * py, y + sn * px + c * py])
 
 
@@ -176,6 +187,43 @@ def ghost_from_linear(traj, modes, r: float, n_points: int = 32) -> Ghost:
     return Ghost(r=float(r), s=s, hub=np.asarray(traj.hub, dtype=float), w=w)
 
 
+def ghost_from_vehicle(traj, modes, n_points: int = 32) -> tuple:
+    """One :class:`Ghost` per appendage of a vehicle's linear trajectory (``keep_state``).
+
+    w_a(s, t) = sum_j w_aj(s) v_j(t): the coupled modes' shapes on appendage a
+    (:meth:`mjslew.model.vehicle.VehicleModes.w`) times the recorded modal coordinates
+    v = x[6:6 + N]; at s = L_a this is the linear plant's own ``meta["tips_m"][name]``.
+
+    Parameters
+    ----------
+    traj : mjslew.trajectory.Trajectory
+        Linear-plant trajectory of a vehicle with ``state`` (T, 6 + 2N).
+    modes : mjslew.model.vehicle.VehicleModes
+        The N elastic modes of that model (``VehicleQuasimodal.modes``) [m kg^-1/2].
+    n_points : int
+        Stations along each appendage, root to tip inclusive.
+
+    Returns
+    -------
+    tuple of Ghost
+        In appendage order, each with its root offset r_a [m], root direction e_a and name.
+    """
+    if traj.state is None:
+        raise ValueError("ghost_from_vehicle: the trajectory has no state (fly the linear plant with keep_state)")
+    N = modes.N
+    if traj.state.shape[1] != 6 + 2 * N:
+        raise ValueError(f"ghost_from_vehicle: state has {traj.state.shape[1]} columns, "
+                         f"expected 6 + 2N = {6 + 2 * N} for N = {N} modes")
+    v = traj.state[:, 6:6 + N]
+    hub = np.asarray(traj.hub, dtype=float)
+    out = []
+    for a, app in enumerate(modes.fe.vehicle.appendages):
+        s = np.linspace(0.0, app.length, n_points)
+        e = tuple(float(c) for c in app.direction)
+        out.append(Ghost(r=float(app.radius), s=s, hub=hub, w=v @ modes.w(a, s).T, e=e, name=app.name))
+    return tuple(out)
+
+
 def ghost_from_fe(traj, r: float) -> Ghost:
     """The :class:`Ghost` of an FE trajectory recorded with its nodes (``keep_qpos``): the
     nodes' true positions in the hub frame (no small-deflection assumption), the lateral part
@@ -196,10 +244,25 @@ def ghost_from_fe(traj, r: float) -> Ghost:
 
 # -- frames --------------------------------------------------------------------------------
 
+def _is_vehicle(chain) -> bool:
+    """A vehicle chain (:class:`mjslew.model.vehicle.VehicleChain`) rather than the one-beam Chain."""
+    return hasattr(chain, "vehicle")
+
+
+def _reach(chain) -> float:
+    """Radius [m] about the world origin (the undeformed mass centre) that holds the spacecraft."""
+    if not _is_vehicle(chain):
+        return chain.hb.r + chain.hb.L + chain.hb.d
+    from mjslew.model.vehicle import mass_properties
+    v = chain.vehicle
+    c = float(np.hypot(*mass_properties(v).c))
+    return max(max(a.radius + a.length for a in v.appendages), v.hub.radius) + c
+
+
 def _render_model(chain, width, height):
     import mujoco
     spec = chain.spec.copy()
-    R = chain.hb.r + chain.hb.L + chain.hb.d
+    R = _reach(chain)
     fovy = 45.0
     z = FRAME_MARGIN * R / math.tan(math.radians(fovy / 2)) * max(1.0, height / width)
     spec.worldbody.add_camera(name="top", pos=[0, 0, z], xyaxes=[1, 0, 0, 0, 1, 0], fovy=fovy)
@@ -210,7 +273,16 @@ def _render_model(chain, width, height):
     spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
-    return spec.compile()
+    m = spec.compile()
+    if _is_vehicle(chain):             # render-only: each appendage's links in its own colour
+        for a, app in enumerate(chain.vehicle.appendages):
+            rgba = [c / 255 for c in APP_RGB[a % len(APP_RGB)]] + [1.0]
+            for g in range(m.ngeom):
+                body = m.body(int(m.geom_bodyid[g])).name
+                if m.geom(g).name != f"{app.name}_tipmass" and (
+                        body == f"{app.name}_root" or body.startswith(f"{app.name}_link_")):
+                    m.geom_rgba[g] = rgba
+    return m
 
 
 def _font(size):
@@ -257,7 +329,7 @@ class _TipPlot:
         d.line([(self.x0, self._py(0.0)), (self.x1, self._py(0.0))], fill=(90, 90, 100, 255))
         cols = np.arange(self.x0, self.x1 + 1)
         tc = self.t0 + (cols - self.x0) / max(self.x1 - self.x0, 1) * (self.t1 - self.t0)
-        for y, (rgb, dashed) in series:
+        for y, (rgb, dashed, *_) in series:
             yc = np.interp(tc, t, y)
             pts = [(float(c), self._py(v)) for c, v in zip(cols, yc)]
             if not dashed:
@@ -269,8 +341,13 @@ class _TipPlot:
         if th:
             d.text((pad + 1, pad), f"tip [ft], max |tip| {self.ymax:.3g} ft", fill=(220, 220, 220, 255), font=font)
             xl = pad + 1
-            for y, (rgb, dashed) in series:
-                text = "linear (dashed)" if dashed else ("FE" if rgb == _FE_RGB else "MuJoCo")
+            legend = [(lab[0], rgb) for _, (rgb, _, *lab) in series if lab and lab[0]]   # labelled: a vehicle
+            if legend:
+                legend.append(("solid MuJoCo, dashed linear", (200, 200, 200)))
+            else:
+                legend = [("linear (dashed)" if dashed else ("FE" if rgb == _FE_RGB else "MuJoCo"), rgb)
+                          for _, (rgb, dashed, *_) in series]
+            for text, rgb in legend:
                 d.text((xl, height - 1 - pad - fs), text, fill=rgb + (255,), font=font)
                 xl += d.textlength(text, font=font) + 8
         self.img = img
@@ -291,9 +368,15 @@ class _TipPlot:
 class Panel:
     """Frames of one run: MuJoCo chain, reference line, linear ghost, HUD and tip plot.
 
+    A vehicle chain (:class:`mjslew.model.vehicle.VehicleChain`) is drawn whole: every
+    appendage's links (each in its colour of :data:`APP_RGB`) and tip body, a reference line
+    per appendage at theta_0 + alpha_a (r_a + L_a long), the ghost of every appendage, a name
+    label at each tip, and every appendage's tip (``Trajectory.meta["tips_m"]``) in the HUD
+    and the plot (MuJoCo solid, linear dashed, one colour per appendage).
+
     Parameters
     ----------
-    chain : mjslew.model.mjcf.Chain
+    chain : mjslew.model.mjcf.Chain or mjslew.model.vehicle.VehicleChain
         The MuJoCo chain that flew (``RunResult.chain``).
     traj : Trajectory
         The MuJoCo trajectory; ``qpos`` its joint positions per sample.
@@ -301,17 +384,22 @@ class Panel:
         Pixels.
     magnify : float
         Render-only deflection factor K [-] (MuJoCo hinge angles and ghost deflection).
-    ghost : Ghost, optional
-        The linear model's beam (drawn translucent when given).
+    ghost : Ghost or sequence of Ghost, optional
+        The linear model's beam, or one per appendage (:func:`ghost_from_vehicle`), drawn
+        translucent when given.
     linear : Trajectory, optional
-        The linear trajectory: its tip in the HUD and, dashed, in the plot.
+        The linear trajectory: its tip(s) in the HUD and, dashed, in the plot.
     label : str
         First HUD line (scenario, maneuver, controller).
     reference, plot : bool
-        Draw the theta_0 reference line; the live tip plot.
+        Draw the theta_0 reference line(s); the live tip plot.
     plot_scale : float, optional
         Half-range of the plot's tip axis [m] (/1.1); default the largest |tip| of this run
         (side by side, give both panels the same).
+
+    After each :meth:`frame`, ``drawn`` holds the overlay geometry just added to the scene, in
+    float64 world coordinates [m]: ``{"ghost": {name: (P, 2)}, "reference": {name: (2, 2)},
+    "fe": (P, 2) or None}`` (name "" for the one beam).
     """
 
     def __init__(self, chain, traj, qpos, *, width=640, height=480, magnify=1.0, ghost=None,
@@ -319,28 +407,60 @@ class Panel:
         import mujoco
         self.chain, self.traj, self.qpos = chain, traj, qpos
         self.width, self.height, self.magnify = width, height, float(magnify)
-        self.ghost, self.linear, self.label, self.reference = ghost, linear, label, reference
+        self.ghosts = () if ghost is None else ((ghost,) if isinstance(ghost, Ghost) else tuple(ghost))
+        self.ghost = self.ghosts[0] if self.ghosts else None
+        self.linear, self.label, self.reference = linear, label, reference
         self.fe, self.fe_ghost = fe, fe_ghost
+        self.vehicle = chain.vehicle if _is_vehicle(chain) else None
         self.model = _render_model(chain, width, height)
         self.data = mujoco.MjData(self.model)
-        self.hinge_q = np.array([self.model.joint(f"joint_{i}").qposadr[0] for i in range(1, chain.links + 1)])
+        if self.vehicle is None:
+            names = [f"joint_{i}" for i in range(1, chain.links + 1)]
+            self.vis_r = 0.01 * chain.hb.L             # the chain's capsule radius (mjcf)
+            # (name, root offset r [m], root direction e, length L [m]) of the reference line
+            self.arms = (("", chain.hb.r, (1.0, 0.0), chain.hb.L),)
+        else:
+            apps = self.vehicle.appendages
+            names = [f"{a.name}_joint_{i}" for a in apps for i in range(1, chain.links + 1)]
+            self.vis_r = 0.01 * max(a.length for a in apps)      # vehicle.build_chain's capsule radius
+            self.arms = tuple((a.name, a.radius, tuple(float(c) for c in a.direction), a.length) for a in apps)
+        self.hinge_q = np.array([self.model.joint(n).qposadr[0] for n in names])
         self.hub_id = self.model.body("hub").id
-        self.vis_r = 0.01 * chain.hb.L                 # the chain's capsule radius (mjcf)
         self.renderer = mujoco.Renderer(self.model, height=height, width=width)
         self.fs = max(8, round(height / 38))
         self.font = _font(self.fs)
-        self.bar = 2 * (self.fs + 3) + 2
+        self.bar = (2 if self.vehicle is None else 3) * (self.fs + 3) + 2
+        # every appendage's tip [m] per sample (a vehicle), name -> (T,)
+        self.tips_mj = self._tips(traj)
+        self.tips_lin = self._tips(linear)
         self.plot = None
         if plot:
             pw, ph = max(24, int(0.38 * width)), max(16, int(0.28 * height))
-            self.plot = _TipPlot(traj.t, [(traj.tip, (_MJ_RGB, False)),
-                                          (None if linear is None else linear.tip, (_LIN_RGB, True)),
-                                          (None if fe is None else fe.tip, (_FE_RGB, False))],
-                                 pw, ph, self.font, ymax_m=plot_scale)
+            if self.vehicle is None:
+                series = [(traj.tip, (_MJ_RGB, False)),
+                          (None if linear is None else linear.tip, (_LIN_RGB, True)),
+                          (None if fe is None else fe.tip, (_FE_RGB, False))]
+            else:
+                series = []
+                for a, (name, *_) in enumerate(self.arms):
+                    rgb = APP_RGB[a % len(APP_RGB)]
+                    series.append((self.tips_mj.get(name), (rgb, False, name)))
+                    series.append((self.tips_lin.get(name), (rgb, True, "")))
+            self.plot = _TipPlot(traj.t, series, pw, ph, self.font, ymax_m=plot_scale)
             theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
             # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
             self.plot_xy = (3, height - ph - 3) if theta_f >= 0 else (3, self.bar + 3)
+        cam = self.model.cam("top")
+        # pixels per metre in the z = 0 plane of the top camera (vertical field of view fovy)
+        self.px_per_m = (height / 2) / (float(cam.pos[2]) * math.tan(math.radians(float(cam.fovy[0]) / 2)))
         self.ngeom = 0                                  # scene geoms of the last frame
+        self.drawn = {"ghost": {}, "reference": {}, "fe": None}
+
+    def _tips(self, tr) -> dict:
+        """A vehicle trajectory's ``meta["tips_m"]`` as arrays [m] (empty for the one beam or None)."""
+        if self.vehicle is None or tr is None:
+            return {}
+        return {k: np.asarray(v, dtype=float) for k, v in (tr.meta.get("tips_m") or {}).items()}
 
     @property
     def t_end(self) -> float:
@@ -350,6 +470,12 @@ class Panel:
     def n_frames(self, fps: float) -> int:
         """Frames at ``fps`` [1/s] from t = 0 to the last sample, both included."""
         return int(np.floor(self.t_end * fps + 1e-9)) + 1
+
+    def pixel(self, xy) -> np.ndarray:
+        """(K, 2) pixel (column, row) of world points ``xy`` (K, 2) [m] in the z = 0 plane."""
+        xy = np.atleast_2d(np.asarray(xy, dtype=float))
+        return np.column_stack([self.width / 2 + xy[:, 0] * self.px_per_m,
+                                self.height / 2 - xy[:, 1] * self.px_per_m])
 
     def frame(self, t: float) -> np.ndarray:
         """The RGB frame (height, width, 3) at time t [s] (the nearest sample; the last after the end)."""
@@ -363,24 +489,33 @@ class Panel:
         mujoco.mj_camlight(m, d)                     # camera and light poses
         self.renderer.update_scene(d, camera="top")
         scene = self.renderer.scene
-        hb, vr = self.chain.hb, self.vis_r
+        vr = self.vis_r
+        drawn = {"ghost": {}, "reference": {}, "fe": None}
         if self.reference:
             hx, hy = d.xpos[self.hub_id][:2]
             th = float(tr.theta0[i])
-            ell = hb.r + hb.L
-            _add_connector(scene, mujoco.mjtGeom.mjGEOM_LINE, max(1.0, self.width / 320),
-                           [hx, hy, 3 * vr], [hx + ell * math.cos(th), hy + ell * math.sin(th), 3 * vr], REF_RGBA)
-        if self.ghost is not None:
-            P = self.ghost.points(min(i, len(self.ghost.hub) - 1), K)
+            c, sn = math.cos(th), math.sin(th)
+            for name, r, (ex, ey), L in self.arms:
+                ell = r + L
+                ux, uy = (c, sn) if (ex, ey) == (1.0, 0.0) else (c * ex - sn * ey, sn * ex + c * ey)
+                end = [hx + ell * ux, hy + ell * uy]
+                _add_connector(scene, mujoco.mjtGeom.mjGEOM_LINE, max(1.0, self.width / 320),
+                               [hx, hy, 3 * vr], [end[0], end[1], 3 * vr], REF_RGBA)
+                drawn["reference"][name] = np.array([[hx, hy], end], dtype=float)
+        for g in self.ghosts:
+            P = g.points(min(i, len(g.hub) - 1), K)
             for a, b in zip(P[:-1], P[1:]):          # a wider band just below the solid beam
                 _add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, GHOST_RADIUS * vr,
                                [a[0], a[1], -2 * vr], [b[0], b[1], -2 * vr], GHOST_RGBA)
+            drawn["ghost"][g.name] = P
         if self.fe_ghost is not None:
             P = self.fe_ghost.points(min(i, len(self.fe_ghost.hub) - 1), K)
             for a, b in zip(P[:-1], P[1:]):          # a band above the ghost, below the chain
                 _add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, 1.4 * vr,
                                [a[0], a[1], -1 * vr], [b[0], b[1], -1 * vr], FE_RGBA)
+            drawn["fe"] = P
         self.ngeom = scene.ngeom
+        self.drawn = drawn
         return self._decorate(self.renderer.render(), i, t)
 
     def _decorate(self, frame, i, t):
@@ -391,17 +526,47 @@ class Panel:
         if self.plot is not None:
             img.alpha_composite(self.plot.draw(min(t, self.t_end)), dest=self.plot_xy)
         draw = ImageDraw.Draw(img)
+        if self.vehicle is not None:
+            self._tip_labels(draw)
         draw.rectangle([0, 0, img.width, self.bar], fill=(0, 0, 0, 255))
         mag = f"deflection x{self.magnify:g}" if self.magnify != 1 else "deflection x1 (true scale)"
         line1 = f"{self.label}   {mag}" if self.label else mag
-        lin = "" if self.linear is None else f"  linear {m_to_ft(self.linear.tip[i]):+.3f}"
-        if self.fe is not None:
-            lin += f"  FE {m_to_ft(self.fe.tip[min(i, len(self.fe.tip) - 1)]):+.3f}"
-        line2 = (f"t = {tr.t[i]:6.2f} s   theta0 = {np.degrees(tr.theta0[i]):6.1f} deg   "
-                 f"hub = {np.degrees(tr.hub[i, 2]):6.1f} deg   tip [ft]: MuJoCo {m_to_ft(tr.tip[i]):+.3f}{lin}")
-        draw.text((4, 2), line1, fill=(255, 255, 255, 255), font=self.font)
-        draw.text((4, 2 + self.fs + 3), line2, fill=(255, 255, 255, 255), font=self.font)
+        head = (f"t = {tr.t[i]:6.2f} s   theta0 = {np.degrees(tr.theta0[i]):6.1f} deg   "
+                f"hub = {np.degrees(tr.hub[i, 2]):6.1f} deg")
+        white = (255, 255, 255, 255)
+        draw.text((4, 2), line1, fill=white, font=self.font)
+        if self.vehicle is None:
+            lin = "" if self.linear is None else f"  linear {m_to_ft(self.linear.tip[i]):+.3f}"
+            if self.fe is not None:
+                lin += f"  FE {m_to_ft(self.fe.tip[min(i, len(self.fe.tip) - 1)]):+.3f}"
+            line2 = f"{head}   tip [ft]: MuJoCo {m_to_ft(tr.tip[i]):+.3f}{lin}"
+            draw.text((4, 2 + self.fs + 3), line2, fill=white, font=self.font)
+        else:                                     # a third row: every appendage's tip, in its colour
+            draw.text((4, 2 + self.fs + 3), head, fill=white, font=self.font)
+            x = 4
+            y = 2 + 2 * (self.fs + 3)
+            draw.text((x, y), "tip [ft]:", fill=white, font=self.font)
+            x += draw.textlength("tip [ft]: ", font=self.font)
+            for a, (name, *_) in enumerate(self.arms):
+                text = f"{name} MuJoCo {m_to_ft(self.tips_mj[name][i]):+.3f}" if name in self.tips_mj else name
+                if name in self.tips_lin:
+                    text += f" linear {m_to_ft(self.tips_lin[name][min(i, len(self.tips_lin[name]) - 1)]):+.3f}"
+                draw.text((x, y), text, fill=APP_RGB[a % len(APP_RGB)] + (255,), font=self.font)
+                x += draw.textlength(text + "   ", font=self.font)
         return np.asarray(img.convert("RGB"))
+
+    def _tip_labels(self, draw) -> None:
+        """Each appendage's name beside its MuJoCo tip, in the appendage's colour."""
+        d, m = self.data, self.model
+        for a, (name, *_) in enumerate(self.arms):
+            tip = d.site_xpos[m.site(f"{name}_tip").id][:2]
+            root = d.xpos[m.body(f"{name}_root").id][:2]
+            u = tip - root
+            u = u / max(float(np.hypot(*u)), 1e-12)
+            col, row = self.pixel(tip)[0] + np.array([u[0], -u[1]]) * (self.fs + 2)
+            tw = draw.textlength(name, font=self.font)
+            draw.text((col - tw / 2, row - self.fs / 2), name, fill=APP_RGB[a % len(APP_RGB)] + (255,),
+                      font=self.font)
 
     def close(self) -> None:
         """Release the GL context."""

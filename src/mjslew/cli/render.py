@@ -1,5 +1,9 @@
 """``mjslew render``: offscreen H.264 video of a run (MuJoCo beam, linear ghost, live tip plot).
 
+A vehicle (``[[appendages]]``) is drawn whole: every appendage's chain and tip body, the
+linear model's ghost of each, and every appendage's tip in the HUD and the plot; ``--magnify
+auto`` looks at the largest tip relative to its own appendage's length.
+
 One scenario: ``mjslew render SCENARIO [--set K=V] --out F.mp4``.  Two side by side:
 ``mjslew render --compare A B --out F.mp4`` where A and B are each one shell word,
 ``"NAME_OR_TOML [KEY=VALUE ...]"`` (whitespace-separated overrides of that side only, shell
@@ -91,6 +95,10 @@ def _sides(args):
             side = "A" if text == args.compare[0] else "B"
             blame = f" (with --set {' '.join(sets)})" if sets and not own else ""
             raise UserError(f"--compare {text!r} (side {side}){blame}: {e}") from None
+        if args.fe and getattr(s, "is_vehicle", False):
+            where = "" if args.compare is None else f"--compare {text!r}: "
+            raise UserError(f"{where}--fe: the Exudyn plant flies the one-beam [beam] shorthand, not a vehicle "
+                            "with [[appendages]]; render it without --fe")
         out.append((text, s, float(man.tf) + float(s.maneuver.post_s)))
     return out
 
@@ -114,9 +122,32 @@ def _fly(s, args):
         print(f"mjslew: warning: {s.name}: linear model failed ({res.failures['linear']}); "
               "no ghost", file=sys.stderr)
     ghost = None
-    if lin is not None:
+    if lin is not None and getattr(s, "is_vehicle", False):       # one ghost per appendage
+        from mjslew.analysis.render import ghost_from_vehicle
+        from mjslew.plants import vehicle_quasimodal
+        ghost = ghost_from_vehicle(lin, vehicle_quasimodal(s).modes)
+    elif lin is not None:
         ghost = ghost_from_linear(lin, quasimodal.from_scenario(s).modes, s.hub.radius)
     return res, lin, ghost
+
+
+def _peaks(s, res, lin):
+    """(peak |tip| / L [-], peak |tip| [m]) of a run: the one beam's, or the largest over a
+    vehicle's appendages (each relative to its own length L_a), both plants."""
+    from mjslew.analysis.render import peak_tip
+    mj = res.trajectories["mujoco"]
+    if not getattr(s, "is_vehicle", False):
+        p = peak_tip(mj, lin)
+        return p / s.length, p
+    import numpy as np
+    ratio = peak = 0.0
+    for app in s.vehicle.appendages:
+        for tr in (mj, lin):
+            w = None if tr is None else (tr.meta.get("tips_m") or {}).get(app.name)
+            if w is not None and len(w):
+                p = float(np.max(np.abs(w)))
+                ratio, peak = max(ratio, p / app.length), max(peak, p)
+    return ratio, peak
 
 
 def _fe_of(res, s):
@@ -187,10 +218,10 @@ def cmd_render(args):
                     raise
                 raise UserError(f"--compare {label!r} (side {'AB'[i]}): {e}") from None
         # one factor and one tip axis for every panel: the largest peak (relative to its beam length)
-        ratio = max(rd.peak_tip(res.trajectories["mujoco"], lin) / s.length
-                    for _, s, res, lin, _ in flown)
+        peaks = [_peaks(s, res, lin) for _, s, res, lin, _ in flown]
+        ratio = max(r for r, _ in peaks)
         K = rd.auto_magnify(ratio, 1.0) if magnify == "auto" else magnify
-        scale = max(rd.peak_tip(res.trajectories["mujoco"], lin) for _, _, res, lin, _ in flown)
+        scale = max(p for _, p in peaks)
         panels = []
         try:
             for label, s, res, lin, ghost in flown:
