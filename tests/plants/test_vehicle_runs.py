@@ -60,3 +60,20 @@ def test_non_collinear_arrays_linear_model_keeps_the_rotating_frame_terms():
     res = run(s, ("linear", "mujoco"))
     for a in ("px", "mx"):
         assert res.summary[f"tip_{a}_nrmse"] < 0.005, (a, res.summary[f"tip_{a}_nrmse"])
+
+
+def test_modes_of_a_vehicle_and_the_one_line_refusals(tmp_path):
+    # mjslew modes: the vehicle chain's mass properties measured by MuJoCo equal the
+    # scenario's (from model.vehicle), and the chain's calibrated modes its continuum's
+    import subprocess
+    import sys
+    from mjslew.analysis.modes import modes_report
+    s = scenario.load("asymmetric")
+    rep = modes_report(s)
+    assert rep["total_mass_kg"] == pytest.approx(s.total_mass, rel=1e-9)
+    assert rep["inertia_cm_kg_m2"] == pytest.approx(s.inertia_cm, rel=1e-9)
+    assert np.allclose(rep["mujoco_hz"], rep["continuum_hz"], rtol=3e-3)    # the 0.3 % bar
+    r = subprocess.run([sys.executable, "-m", "mjslew.cli", "margins", "two-arrays-closed", "--out",
+                        str(tmp_path / "m")], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "[[appendages]]" in r.stderr
+    assert not (tmp_path / "m").exists()

@@ -242,6 +242,8 @@ def scenario_loops(s, *, times=("post",), plants=PLANTS, chain=None, controller=
     ScenarioError
         Open loop, or a controller whose step cannot be probed as a linear map.
     """
+    from mjslew.analysis.spillover import _one_beam_only
+    _one_beam_only(s, "margins")
     from mjslew import maneuvers
     from mjslew.analysis import spillover as sp
     from mjslew.controllers import PlantContext, make as make_controller

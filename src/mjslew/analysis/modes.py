@@ -11,6 +11,8 @@ def modes_report(s: scn.Scenario, links: int | None = None) -> dict:
     """Frequencies [Hz] of paper, continuum and chain, slope MAC, mass [kg] and inertia [kg m^2]."""
     from mjslew.model import beam
     from mjslew.model import mjcf
+    if s.is_vehicle:
+        return _vehicle_report(s, links)
     hb = beam.HubBeam.from_scenario(s)
     ms = beam.modes(hb, s.model.n_modes, s.model.n_elements)
     ch = mjcf.build(s, links=links)
@@ -30,6 +32,34 @@ def modes_report(s: scn.Scenario, links: int | None = None) -> dict:
         "inertia_cm_kg_m2": I,
         "scenario_total_mass_kg": s.total_mass,
         "scenario_inertia_cm_kg_m2": s.inertia_cm,
+    }
+
+
+def _vehicle_report(s, links):
+    """:func:`modes_report` of a vehicle (``[[appendages]]``): the coupled free-free modes of the
+    continuum (:func:`mjslew.model.vehicle.modes`) against the vehicle chain's; no paper column,
+    no slope MAC (a one-beam measure)."""
+    from mjslew.model import mjcf
+    from mjslew.model import vehicle as V
+    N = s.model.n_modes
+    ms = V.modes(s.vehicle, N, s.model.n_elements)
+    ch = mjcf.build(s, links=links)
+    M, I, _ = mjcf.rigid_properties(ch.model)
+    return {
+        "scenario": s.name,
+        "paper_hz": [],
+        "continuum_hz": ms.hz[:N].tolist(),
+        "mujoco_hz": ch.frequencies_hz[:N].tolist(),
+        "links": ch.links if hasattr(ch, "links") else (links or s.mujoco.links),
+        "rule": getattr(ch, "rule", s.mujoco.rule),
+        "timestep_s": ch.timestep,
+        "stiffest_chain_mode_hz": float(ch.frequencies_hz.max()),
+        "slope_mac": [float("nan")] * N,
+        "total_mass_kg": M,
+        "inertia_cm_kg_m2": I,
+        "scenario_total_mass_kg": s.total_mass,
+        "scenario_inertia_cm_kg_m2": s.inertia_cm,
+        "appendages": [a.name for a in s.vehicle.appendages],
     }
 
 

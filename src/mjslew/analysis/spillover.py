@@ -108,6 +108,16 @@ class SpilloverModes:
         return self.Phi[3:]
 
 
+def _one_beam_only(s, what: str) -> None:
+    """Refuse (one line, exit 2) a diagnostic that is not written for ``[[appendages]]`` yet."""
+    if getattr(s, "is_vehicle", False):
+        from mjslew.errors import ScenarioError
+        raise ScenarioError(f"{what}: not available for a vehicle with [[appendages]] yet (the truth "
+                            "linearisation about the commanded slew is written for one beam); fly it "
+                            "with mjslew run")
+
+
+
 def modeled_order(s) -> int:
     """N, the number of modeled elastic modes of scenario ``s``.
 
@@ -582,6 +592,7 @@ def diagnostics(res, *, qvel: np.ndarray | None = None) -> dict:
         ``spectral_radius_post``, ``_t1``, ``_t0`` and the growth rates ln(rho)/dt [1/s];
         ``predicted_stable_post`` (bool, None if open loop); ``diagnostics_wall_s`` [s].
     """
+    _one_beam_only(res.scenario, "spillover diagnostics")
     from mjslew import maneuvers
     wall = time.perf_counter()
     s = res.scenario
@@ -610,6 +621,7 @@ def scenario_diagnostics(s, *, chain=None, controller=None) -> dict:
     Builds the chain and the controller when not given (a compensator design: ~0.3 s for
     paper-fig6); the energy keys are NaN.  Same keys as :func:`diagnostics`.
     """
+    _one_beam_only(s, "spillover diagnostics")
     from mjslew import maneuvers
     from mjslew.controllers import PlantContext, make as make_controller
     from mjslew.plants.layout import InputLayout, MeasurementLayout

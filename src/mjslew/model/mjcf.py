@@ -481,6 +481,14 @@ def build(scenario, *, links: int | None = None, rule: str | None = None,
         link count, rule, modal targets, damping, devices, timestep, integrator), so a
         repeated call costs a few copies, and mutating one chain's model never reaches another.
     """
+    if getattr(scenario, "is_vehicle", False):    # [[appendages]]: one chain per appendage
+        from mjslew.model import vehicle as V
+        mj = scenario.mujoco
+        return V.build_chain(scenario.vehicle, links=links or mj.links, rule=rule or mj.rule,
+                             n_modes=scenario.model.n_modes, n_el=scenario.model.n_elements,
+                             act=scenario.stations("actuators"), sen=scenario.stations("sensors"),
+                             timestep=mj.timestep if timestep is None else timestep,
+                             integrator=mj.integrator, with_damping=with_damping, damping_form=damping_form)
     integ = scenario.mujoco.integrator
     form = damping_form or ("passive" if integ == "euler" else "tendons")
     if form not in DAMPING_FORMS:

@@ -421,6 +421,10 @@ def from_scenario(s, *, n_modes: int | None = None) -> Quasimodal:
     -------
     Quasimodal
     """
+    if getattr(s, "is_vehicle", False):           # [[appendages]]: the vehicle's model (docs/vehicle.md)
+        from mjslew.model import vehicle as V
+        return V.quasimodal(s.vehicle, int(n_modes or s.model.n_modes), int(s.model.n_elements),
+                            act=s.stations("actuators"), sen=s.stations("sensors"))
     hb = HubBeam.from_scenario(s)
     L = s.beam.length
     act_s = tuple(float(y) * L for y in s.actuators.positions)     # arc lengths [m]
