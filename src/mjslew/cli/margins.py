@@ -49,6 +49,8 @@ def cmd_margins(args):
     times = _times(args.times) if args.times else ("post", "t0", "t1")
     if s.controller is None:
         raise UserError(f"scenario {s.name!r}: open loop (no [controller]); margins need a closed loop")
+    from mjslew.analysis.spillover import _one_beam_only
+    _one_beam_only(s, "margins")                     # before any work or output
     man = maneuvers.from_scenario(s)
     end = man.tf + s.maneuver.post_s
     for x in times:
