@@ -77,3 +77,17 @@ def test_modes_of_a_vehicle_and_the_one_line_refusals(tmp_path):
                         str(tmp_path / "m")], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "[[appendages]]" in r.stderr
     assert not (tmp_path / "m").exists()
+
+
+def test_the_describe_your_spacecraft_example_flies(tmp_path):
+    # the page's complete example is a working scenario (the docs cannot drift from the code)
+    import re
+    from pathlib import Path
+    page = Path(__file__).resolve().parents[2] / "docs" / "describe-your-spacecraft.md"
+    toml = re.findall(r"```toml\n(.*?)```", page.read_text(), re.S)[0]
+    (tmp_path / "mine.toml").write_text(toml)
+    s = scenario.load(str(tmp_path / "mine.toml"))
+    assert s.is_vehicle and [a.name for a in s.vehicle.appendages] == ["px", "mx"]
+    assert s.stations("actuators")[2] == (1, 2.0)            # "mx:1.0": appendage 2, s = L_mx
+    res = run(s, ("linear",))
+    assert res.summary["linear_valid"] and res.summary["linear"]["max_abs_tip_px_m"] > 0
