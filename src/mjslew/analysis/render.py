@@ -244,6 +244,11 @@ def ghost_from_fe(traj, r: float) -> Ghost:
 
 # -- frames --------------------------------------------------------------------------------
 
+def _lighter(rgb) -> tuple:
+    """An appendage's colour half way to white: its linear (dashed) curve, visible on the solid one."""
+    return tuple(int(round(0.5 * c + 127.5)) for c in rgb)
+
+
 def _is_vehicle(chain) -> bool:
     """A vehicle chain (:class:`mjslew.model.vehicle.VehicleChain`) rather than the one-beam Chain."""
     return hasattr(chain, "vehicle")
@@ -343,7 +348,7 @@ class _TipPlot:
             xl = pad + 1
             legend = [(lab[0], rgb) for _, (rgb, _, *lab) in series if lab and lab[0]]   # labelled: a vehicle
             if legend:
-                legend.append(("solid MuJoCo, dashed linear", (200, 200, 200)))
+                legend.append(("solid MuJoCo, dashed (lighter) linear", (200, 200, 200)))
             else:
                 legend = [("linear (dashed)" if dashed else ("FE" if rgb == _FE_RGB else "MuJoCo"), rgb)
                           for _, (rgb, dashed, *_) in series]
@@ -372,7 +377,7 @@ class Panel:
     appendage's links (each in its colour of :data:`APP_RGB`) and tip body, a reference line
     per appendage at theta_0 + alpha_a (r_a + L_a long), the ghost of every appendage, a name
     label at each tip, and every appendage's tip (``Trajectory.meta["tips_m"]``) in the HUD
-    and the plot (MuJoCo solid, linear dashed, one colour per appendage).
+    and the plot (one colour per appendage: MuJoCo solid, linear dashed in a lighter tint).
 
     Parameters
     ----------
@@ -445,7 +450,7 @@ class Panel:
                 for a, (name, *_) in enumerate(self.arms):
                     rgb = APP_RGB[a % len(APP_RGB)]
                     series.append((self.tips_mj.get(name), (rgb, False, name)))
-                    series.append((self.tips_lin.get(name), (rgb, True, "")))
+                    series.append((self.tips_lin.get(name), (_lighter(rgb), True, "")))
             self.plot = _TipPlot(traj.t, series, pw, ph, self.font, ymax_m=plot_scale)
             theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
             # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
