@@ -268,6 +268,29 @@ def test_hud_and_plot_carry_every_appendage_in_its_colour(asym):
         p.close()
 
 
+def test_plot_sits_in_a_corner_the_appendages_do_not_sweep():
+    # two-arrays' 90 deg slew sweeps px through the first quadrant and mx through the third,
+    # across the bottom-left corner the one-beam panel uses: the plot goes where no link of
+    # either chain passes during the run (checked on the posed chain, not on the sweep the
+    # placement samples)
+    s, res, _ = _fly("two-arrays", ["maneuver.post_s=0"])
+    mj = res.trajectories["mujoco"]
+    p = rd.Panel(res.chain, mj, res.qpos, width=160, height=120)
+    try:
+        x0, y0 = p.plot_xy
+        assert (x0, y0) != (3, p.height - p.plot.h - 3)            # not the one-beam corner here
+        for t in np.linspace(0.0, p.t_end, 9):
+            p.frame(t)
+            for app in s.vehicle.appendages:
+                line = p.pixel(_chain_line(p, app))
+                dense = np.concatenate([np.linspace(a, b, 30) for a, b in zip(line[:-1], line[1:])])
+                inside = ((dense[:, 0] >= x0) & (dense[:, 0] <= x0 + p.plot.w)
+                          & (dense[:, 1] >= y0) & (dense[:, 1] <= y0 + p.plot.h))
+                assert not inside.any(), (t, app.name)
+    finally:
+        p.close()
+
+
 # -- the videos ------------------------------------------------------------------------------------
 
 def _read(path):

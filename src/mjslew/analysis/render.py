@@ -348,7 +348,7 @@ class _TipPlot:
             xl = pad + 1
             legend = [(lab[0], rgb) for _, (rgb, _, *lab) in series if lab and lab[0]]   # labelled: a vehicle
             if legend:
-                legend.append(("solid MuJoCo, dashed (lighter) linear", (200, 200, 200)))
+                legend.append(("solid MuJoCo, dashed linear", (200, 200, 200)))
             else:
                 legend = [("linear (dashed)" if dashed else ("FE" if rgb == _FE_RGB else "MuJoCo"), rgb)
                           for _, (rgb, dashed, *_) in series]
@@ -452,14 +452,40 @@ class Panel:
                     series.append((self.tips_mj.get(name), (rgb, False, name)))
                     series.append((self.tips_lin.get(name), (_lighter(rgb), True, "")))
             self.plot = _TipPlot(traj.t, series, pw, ph, self.font, ymax_m=plot_scale)
-            theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
-            # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
-            self.plot_xy = (3, height - ph - 3) if theta_f >= 0 else (3, self.bar + 3)
         cam = self.model.cam("top")
         # pixels per metre in the z = 0 plane of the top camera (vertical field of view fovy)
         self.px_per_m = (height / 2) / (float(cam.pos[2]) * math.tan(math.radians(float(cam.fovy[0]) / 2)))
+        if plot:
+            theta_f = float(traj.theta0[-1]) if len(traj.theta0) else 0.0
+            if self.vehicle is None:
+                # bottom-left, clear of a positive slew's sweep; top-left (under the HUD) for a negative one
+                self.plot_xy = (3, height - ph - 3) if theta_f >= 0 else (3, self.bar + 3)
+            else:
+                self.plot_xy = self._clear_corner(pw, ph)
         self.ngeom = 0                                  # scene geoms of the last frame
         self.drawn = {"ghost": {}, "reference": {}, "fe": None}
+
+    def _clear_corner(self, pw, ph) -> tuple:
+        """The plot's corner (left, top) [px] that the appendages' undeformed sweep crosses
+        least (ties: bottom-left, top-left, bottom-right, top-right)."""
+        tr = self.traj
+        idx = np.unique(np.linspace(0, len(tr.t) - 1, 41).round().astype(int))
+        pts = []
+        for _, r, (ex, ey), L in self.arms:
+            u = r + np.linspace(0.0, L, 12)
+            for i in idx:
+                x, y, th = tr.hub[i]
+                c, sn = math.cos(th), math.sin(th)
+                dx, dy = c * ex - sn * ey, sn * ex + c * ey
+                pts.append(np.column_stack([x + u * dx, y + u * dy]))
+        px = self.pixel(np.concatenate(pts))
+        W, H = self.width, self.height
+        corners = [(3, H - ph - 3), (3, self.bar + 3), (W - pw - 3, H - ph - 3), (W - pw - 3, self.bar + 3)]
+
+        def hits(xy):
+            x0, y0 = xy
+            return int(np.sum((px[:, 0] >= x0) & (px[:, 0] <= x0 + pw) & (px[:, 1] >= y0) & (px[:, 1] <= y0 + ph)))
+        return min(corners, key=hits)
 
     def _tips(self, tr) -> dict:
         """A vehicle trajectory's ``meta["tips_m"]`` as arrays [m] (empty for the one beam or None)."""
