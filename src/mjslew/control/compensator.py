@@ -48,7 +48,10 @@ __all__ = [
 
 
 # Numerical thresholds of the design checks
-RANK_RTOL = 1e-10         # a singular value below this x the largest makes L_y / W rank-deficient
+RANK_RTOL = 1e-7          # L_y's smallest singular value below this x its largest: cond(W) = (1/ratio)^2
+                          # > 1e14, W = L_y^T L_y singular to double precision and K_D of eq. (60)
+                          # set by round-off (two-arrays with L_y on one array only: 2.2e-10, issue 19;
+                          # the paper's stations on its beam: 1.9e-3)
 GAMMA_COND_MAX = 1e14     # cond(Gamma) above this: Gamma is singular to double precision (eq. 57)
 
 
@@ -239,9 +242,11 @@ def reduced_model(scenario, qm: Optional[quasimodal.Quasimodal] = None) -> Reduc
     L_y = L_y_matrix(qm, np.asarray(c.Ly_positions) * scenario.beam.length)[:, perm]
     sv = np.linalg.svd(L_y, compute_uv=False)
     if sv[-1] <= RANK_RTOL * sv[0]:
+        cond_W = (sv[0] / sv[-1]) ** 2 if sv[-1] > 0 else np.inf
         raise ScenarioError(
             f"compensator.Ly_positions = {list(c.Ly_positions)!r}: the slopes at these stations do not "
-            f"span the {N} modeled modes (W = L_y^T L_y singular); choose distinct, non-nodal positions")
+            f"span the {N} modeled modes (W = L_y^T L_y singular, cond = {cond_W:.3g}); choose distinct, "
+            f"non-nodal positions")
     return ReducedModel(
         qm=qm, part=part, disturbance_modes=tuple(c.disturbance_modes),
         A0=P2(qm.A0), A2=P2(qm.A2), B=qm.B[perm], R=qm.R[perm], C=qm.C[:, perm],

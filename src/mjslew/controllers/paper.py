@@ -8,6 +8,8 @@ disturbance states, K_D, rigid-body LQR, gain schedule) is made once; the per-st
 
 from __future__ import annotations
 
+import numpy as np
+
 from mjslew.scenario import ScenarioError
 from mjslew.controllers.base import register
 
@@ -30,16 +32,30 @@ def paper_compensator(scenario, ctx):
                    hold_compensation=k.hold_compensation, disturbance_reset=k.disturbance_reset)
 
 
-class _FirstAppendageModes:
-    """A vehicle's :class:`mjslew.model.vehicle.VehicleModes` seen as a one-beam ModeSet for the
-    L_y stations of eq. (44): ``slope(s)`` / ``w(s)`` on the first appendage; the rest delegated."""
+class _VehicleLyModes:
+    """A vehicle's :class:`mjslew.model.vehicle.VehicleModes` seen as a one-beam ModeSet by the
+    design: ``slope(s)`` gives the L_y stations of eq. (44) on *every* appendage; the rest is
+    delegated (``w(s)``: the first appendage).
 
-    def __init__(self, ms):
+    The design asks for slopes at the arc lengths s = y L_1 (``compensator.Ly_positions`` times
+    ``beam.length`` = L_1); each y is a station on every appendage a, at y L_a.  Stations on
+    the first appendage only leave W = L_y^T L_y blind to what the others do: on two-arrays
+    the 7 modes' slopes on px alone span them only to 2.2e-10 (cond W = 8.8e17), and the K_D of
+    eq. (60) that "minimises" J_D there holds px's tip at 0.06 mm by bending mx's to 0.9 m,
+    with |K_D| = 418 and a closed loop A_tilde_0 unstable at Re = +3.46 1/s (issue 19).
+    """
+
+    def __init__(self, ms, lengths):
         self._ms = ms
+        self._L = tuple(float(x) for x in lengths)
 
     def slope(self, s):
-        """(len(s), N) slope of the first appendage at arc lengths s [m] [rad kg^-1/2]."""
-        return self._ms.slope(0, s)
+        """(n_app len(s), N) slopes at y L_a on each appendage a (appendage-major), y = s / L_1
+        [rad kg^-1/2]."""
+        s = np.asarray(s, dtype=float)
+        y = s / self._L[0]          # the first appendage at s itself (one appendage: unchanged)
+        return np.vstack([self._ms.slope(0, s)] + [self._ms.slope(a, y * La) for a, La in
+                                                   enumerate(self._L) if a > 0])
 
     def w(self, s):
         """(len(s), N) deflection of the first appendage at arc lengths s [m] [m kg^-1/2]."""
@@ -53,10 +69,12 @@ def vehicle_design_inputs(scenario):
     """(scenario, model) for :func:`mjslew.control.compensator.design` of a vehicle scenario.
 
     The model is the vehicle's quasimodal model with ``compensator.n_modeled`` modes and the
-    devices at their addresses (:func:`mjslew.plants.vehicle_quasimodal`).  The design reads
-    ``compensator.Ly_positions`` as y/L on the first appendage (``beam.length`` = its length L_1
-    in the returned scenario, which nothing else reads).  A non-collinear vehicle's Coriolis
-    coupling G_ee is not in the design model (eq. (5a) as printed); the plants fly it.
+    devices at their addresses (:func:`mjslew.plants.vehicle_quasimodal`).  Each of
+    ``compensator.Ly_positions`` (y/L) is a slope station of eq. (44) on every appendage, at
+    y L_a (:class:`_VehicleLyModes`; ``beam.length`` = the first appendage's length L_1 in the
+    returned scenario, which nothing else reads), so J_D of eq. (53) weighs every appendage.
+    A non-collinear vehicle's Coriolis coupling G_ee is not in the design model (eq. (5a) as
+    printed); the plants fly it.
 
     Returns
     -------
@@ -66,7 +84,8 @@ def vehicle_design_inputs(scenario):
     from mjslew.plants import vehicle_quasimodal
     from mjslew.scenario import Beam
     qm = vehicle_quasimodal(scenario, scenario.compensator.n_modeled)
-    qm = dataclasses.replace(qm, modes=_FirstAppendageModes(qm.modes))
+    lengths = [a.length for a in scenario.vehicle.appendages]
+    qm = dataclasses.replace(qm, modes=_VehicleLyModes(qm.modes, lengths))
     a0 = scenario.vehicle.appendages[0]
     s1 = scenario.replace(beam=Beam(length=a0.length, rho=a0.beam_mass / a0.length, EI=a0.segments[0].EI,
                                     zeta=a0.zeta))
