@@ -324,9 +324,12 @@ def test_vehicle_render_writes_a_readable_video(tmp_path, capsys, name, extra):
     ratio = max(np.max(np.abs(tr.meta["tips_m"][a.name])) / a.length
                 for tr in res.trajectories.values() for a in s.vehicle.appendages)
     line = next(ln for ln in text.splitlines() if ln.startswith("deflection x"))
-    pct = float(line.split(" ft = ")[1].split(" %")[0])
+    pct = float(line.split("largest |tip|/L ")[1].split(" %")[0])
     assert pct == pytest.approx(100 * ratio, rel=1e-3)          # printed to 4 significant digits
     assert float(line.split()[1][1:]) == rd.auto_magnify(ratio, 1.0)
+    peak = max(np.max(np.abs(w)) for tr in res.trajectories.values() for w in tr.meta["tips_m"].values())
+    ft = float(line.split("peak |tip| ")[1].split(" ft")[0])
+    assert ft == pytest.approx(peak / 0.3048, rel=5e-3)         # printed to 3 significant digits
     if extra:                       # the case is what it claims: the second appendage's tip rules
         first = max(np.max(np.abs(tr.meta["tips_m"]["px"])) for tr in res.trajectories.values()) / 2.5
         assert ratio > 1.2 * first

@@ -237,7 +237,12 @@ def cmd_render(args):
                             name=args.out)
     if not args.quiet:
         how = "auto" if magnify == "auto" else "as given"
-        print(f"deflection x{K:g} ({how}; peak |tip| {m_to_ft(scale):.3g} ft = {100 * ratio:.4g} % of L; "
+        if any(getattr(s, "is_vehicle", False) for _, s, *_ in flown):    # the peak and ratio may be two appendages'
+            peak = (f"peak |tip| {m_to_ft(scale):.3g} ft; largest |tip|/L {100 * ratio:.4g} % "
+                    "(each appendage over its own L)")
+        else:
+            peak = f"peak |tip| {m_to_ft(scale):.3g} ft = {100 * ratio:.4g} % of L"
+        print(f"deflection x{K:g} ({how}; {peak}; "
               f"auto magnifies below {100 * rd.AUTO_THRESHOLD:g} % to ~{100 * rd.AUTO_TARGET:g} %)")
         print(f"wrote {args.out}: {n} frames, {args.width * len(panels)}x{args.height} at {args.fps:g} fps")
 
