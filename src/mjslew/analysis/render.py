@@ -16,6 +16,13 @@ What a frame shows (:class:`Panel`):
 * a HUD (label, magnification, time, angles, tip of both plants) and a small live plot of
   the tip deflection [ft]: MuJoCo solid, linear dashed, a cursor at the current time.
 
+A vehicle chain (``[[appendages]]``, :class:`mjslew.model.vehicle.VehicleChain`) is drawn
+whole: every appendage's links (each in its colour of :data:`APP_RGB`) and tip body, a
+reference line per appendage, the ghost of each (:func:`ghost_from_vehicle`: the coupled
+modes' shapes on that appendage times the recorded modal coordinates), a name at each tip,
+every appendage's tip (``Trajectory.meta["tips_m"]``) in the HUD and the plot, the plot in the
+corner the appendages sweep least.
+
 ``K`` is a number or chosen by :func:`auto_magnify` (a peak tip below 2 % of L is magnified
 to appear ~10 % of L, K a 1-2-5 value). :func:`compare_frames` puts two panels side by side.
 Frames are written as H.264 (yuv420p) by imageio-ffmpeg's ffmpeg, to a temporary that is checked
