@@ -97,3 +97,63 @@ def test_a_jump_missing_from_switch_times_is_refused():
     check(_Asymmetric(listed=True), owner="Asym")          # the same slew, honest: accepted
     with pytest.raises(UserCodeError, match="not the integral"):
         check(_Asymmetric(listed=False), owner="Asym")
+
+
+class _BangBang:
+    """Piecewise-constant Omega0' = c on [0, t1), -c on [t1, tf) starting at rate w0 [rad/s]
+    (t1 chosen so that Omega0(tf) = 0); exact integrals written out by hand."""
+
+    piecewise_constant_accel = False
+
+    def __init__(self, c=0.01, tf=6.0, w0=0.0):
+        self.c, self.tf, self.t0, self.w0 = c, tf, 0.0, w0
+        self.t1 = 0.5 * (tf - w0 / c)
+        self.duration = tf
+        self.switch_times = (0.0, self.t1, tf)
+        self.theta_f = float(self._th(np.array([tf]))[0])
+
+    def _th(self, t):
+        a, b = np.minimum(t, self.t1), np.maximum(t - self.t1, 0.0)
+        return self.w0 * a + 0.5 * self.c * a ** 2 + (self.w0 + self.c * self.t1) * b - 0.5 * self.c * b ** 2
+
+    def accel(self, t):
+        t = np.asarray(t, dtype=float)
+        return np.where((t >= 0) & (t < self.t1), self.c, np.where((t >= self.t1) & (t < self.tf), -self.c, 0.0))
+
+    def rate(self, t):
+        t = np.asarray(t, dtype=float)
+        w = self.w0 + self.c * np.minimum(t, self.t1) - self.c * np.maximum(t - self.t1, 0.0)
+        return np.where((t >= 0) & (t < self.tf), w, 0.0)
+
+    def angle(self, t):
+        t = np.asarray(t, dtype=float)
+        return np.where(t < 0, 0.0, np.where(t >= self.tf, self.theta_f, self._th(np.clip(t, 0, self.tf))))
+
+    def scalars(self, t):
+        return float(self.rate(np.array([t]))[0]), float(self.accel(np.array([t]))[0])
+
+
+def test_a_slew_that_starts_moving_is_not_rest_to_rest():
+    # audit M2: Omega0(t0) = 1 % of the peak (a rate jump from 0 at t0 that the integral checks
+    # cannot see, they start from rate(t0)); the module's rule: rest at t0 to 1e-6 of the peak
+    check(_BangBang(), owner="BB")                          # from rest: accepted
+    with pytest.raises(UserCodeError, match=r"at t0: not at rest"):
+        check(_BangBang(w0=0.01 * 0.01 * 3.0), owner="BB")   # c t1 ~ 0.03 rad/s peak; w0 = 1 % of it
+
+
+class _LeftContinuous(_BangBang):
+    """scalars() takes the left limit at the switch time t1 (Omega0' = +c there, not -c)."""
+
+    def scalars(self, t):
+        w = float(self.rate(np.array([t]))[0])
+        a = self.c if 0 <= t <= self.t1 else (-self.c if t < self.tf else 0.0)
+        return w, a
+
+
+def test_scalars_left_continuous_at_a_switch_time_is_refused():
+    # audit M3: scalars() must equal accel() AT the switch times (right-continuous), where the
+    # linear plant's split RK4 step evaluates it; this one differs only at t = t1 exactly
+    m = _LeftContinuous()
+    assert m.scalars(m.t1)[1] == m.c and float(m.accel(np.array([m.t1]))[0]) == -m.c
+    with pytest.raises(UserCodeError, match="scalars"):
+        check(m, owner="LC")
