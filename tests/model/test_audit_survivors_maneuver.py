@@ -141,19 +141,20 @@ def test_a_slew_that_starts_moving_is_not_rest_to_rest():
         check(_BangBang(w0=0.01 * 0.01 * 3.0), owner="BB")   # c t1 ~ 0.03 rad/s peak; w0 = 1 % of it
 
 
-class _LeftContinuous(_BangBang):
-    """scalars() takes the left limit at the switch time t1 (Omega0' = +c there, not -c)."""
+class _LeftContinuous(_Asymmetric):
+    """scalars() takes the left limit at the switch time t1 = tf / 3 (Omega0' = +c there, not
+    -c / 2); t1 is off the check's uniform grid, so only a probe AT the switch time sees it."""
 
     def scalars(self, t):
         w = float(self.rate(np.array([t]))[0])
-        a = self.c if 0 <= t <= self.t1 else (-self.c if t < self.tf else 0.0)
+        a = self.c if 0 <= t <= self.t1 else (-0.5 * self.c if t < self.tf else 0.0)
         return w, a
 
 
 def test_scalars_left_continuous_at_a_switch_time_is_refused():
     # audit M3: scalars() must equal accel() AT the switch times (right-continuous), where the
     # linear plant's split RK4 step evaluates it; this one differs only at t = t1 exactly
-    m = _LeftContinuous()
-    assert m.scalars(m.t1)[1] == m.c and float(m.accel(np.array([m.t1]))[0]) == -m.c
+    m = _LeftContinuous(listed=True)
+    assert m.scalars(m.t1)[1] == m.c and float(m.accel(np.array([m.t1]))[0]) == -0.5 * m.c
     with pytest.raises(UserCodeError, match="scalars"):
         check(m, owner="LC")
