@@ -150,7 +150,7 @@ def _fly_linear(s):
 def test_two_arrays_flies_with_accommodation_on_the_linear_plant():
     post = ["maneuver.post_s=1.0"]
     on, i_f = _fly_linear(scenario.load("two-arrays-closed", post + ["controller.accommodation=true"]))
-    off, _ = _fly_linear(scenario.load("two-arrays-closed", post))
+    off, _ = _fly_linear(scenario.load("two-arrays-closed", post + ["controller.accommodation=false"]))
     for k in ("px", "mx"):
         assert np.isfinite(on[k]).all()
         # measured peak 34 mm (88 mm without), at t_f 3.7 mm (52.0 mm without); before the fix

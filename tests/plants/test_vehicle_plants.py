@@ -86,7 +86,8 @@ def test_gentle_slew_linear_vs_mujoco_on_two_unequal_appendages():
 
 
 def test_two_arrays_closed_loop_on_both_plants():
-    s = scenario.load("two-arrays-closed", ["maneuver.post_s=3.0"])
+    # without accommodation (the built-in flies with it): the loop whose plants agree to 3 %
+    s = scenario.load("two-arrays-closed", ["maneuver.post_s=3.0", "controller.accommodation=false"])
     man, lin, mj = fly(s, controller=True)
     _, lin0, mj0 = fly(scenario.load("two-arrays", ["maneuver.post_s=3.0"]))
     for tr, tr0 in ((lin, lin0), (mj, mj0)):
