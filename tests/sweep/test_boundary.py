@@ -119,3 +119,20 @@ def test_killed_search_resumes_from_its_rows(sweep16, found, tmp_path):
     again = bd.find_boundaries(sweep16, KEY, cut, tol=TOL, workers=0, fly=True)
     assert again["predictions"] + again["flights"] == len(lines) - keep
     assert [(r["lo"], r["hi"]) for r in again["rows"]] == [(r["lo"], r["hi"]) for r in res["rows"]]
+
+
+def test_flights_on_a_dask_local_cluster_match_the_inline_ones(sweep16, found, tmp_path):
+    """The bracket ends flown on a real Dask LocalCluster give the same rows as in-process
+    flights: same crossings (the predictions do not depend on where flights run) and the same
+    flight statuses and growth rates (bitwise: same inputs, same outputs)."""
+    from mjslew.sweep.engine import DaskCluster
+    _, res = found
+    ex = DaskCluster(local=1)
+    ex.connect()
+    res2 = bd.find_boundaries(sweep16, KEY, tmp_path / "d", tol=TOL, workers=0, fly=True, executor=ex)
+    key = lambda r: (r["plant"], r["criterion"])
+    a, b = sorted(res["rows"], key=key), sorted(res2["rows"], key=key)
+    assert [r["crossing"] for r in a] == [r["crossing"] for r in b]
+    for ra, rb in zip(a, b):
+        for k in ("stable_flight", "unstable_flight", "stable_growth_per_s", "confirmed"):
+            assert ra.get(k) == rb.get(k) or (ra.get(k) != ra.get(k) and rb.get(k) != rb.get(k)), k

@@ -48,8 +48,19 @@ def cmd_boundary(args):
     sp = specmod.load(args.sweep)
     if args.workers is not None and args.workers < 0:
         raise UserError(f"--workers = {args.workers}: must be >= 0 (0: in this process)")
+    executor = None
+    if args.scheduler is not None or args.dask_local is not None:
+        from mjslew.sweep import engine
+        if args.scheduler is not None and args.dask_local is not None:
+            raise UserError("--scheduler and --dask-local: choose one executor for the flights")
+        if args.scheduler is not None:
+            executor = engine.DaskCluster(address=args.scheduler)
+        else:
+            executor = engine.DaskCluster(local=args.dask_local)
+        executor.connect()                 # a bad or non-Dask address fails here, before any work
     res = bd.find_boundaries(sp, args.axis, args.out, tol=args.tol, overrides=_overrides(args.set),
-                             workers=args.workers, fly=not args.no_fly, quiet=args.quiet, force=args.force)
+                             workers=args.workers, fly=not args.no_fly, quiet=args.quiet, force=args.force,
+                             executor=executor)
     if args.json:
         print(json.dumps(bd._json_ready(to_jsonable(res))))
     elif not args.quiet:
@@ -72,6 +83,8 @@ def add_parser(sub):
     q.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override on every point (TOML literal, repeatable), e.g. --set mujoco.links=16")
     q.add_argument("--workers", type=int, help="worker processes (default: cores; 0: in this process)")
+    q.add_argument("--scheduler", metavar="ADDR", help="fly the bracket ends on a Dask scheduler (tcp://HOST:PORT)")
+    q.add_argument("--dask-local", type=int, metavar="N", help="fly the bracket ends on a Dask LocalCluster of N workers")
     q.add_argument("--no-fly", action="store_true", help="predictions only, no confirming flights")
     q.add_argument("--force", action="store_true", help="lift the soft resource limits of the flights")
     q.add_argument("--json", action="store_true", help="print one JSON object instead of the table")

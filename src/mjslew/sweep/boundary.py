@@ -216,7 +216,7 @@ class _Pool:
 
 
 def find_boundaries(sp, key: str, out, *, tol: float | None = None, overrides=(), workers: int | None = None,
-                    fly: bool = True, quiet: bool = True, force: bool = False) -> dict:
+                    fly: bool = True, quiet: bool = True, force: bool = False, executor=None) -> dict:
     """Locate the stability boundary along ``key`` for every combination of the other axes.
 
     Parameters
@@ -228,6 +228,9 @@ def find_boundaries(sp, key: str, out, *, tol: float | None = None, overrides=()
     overrides : extra ``(dotted key, value)`` pairs set on every point (like the sweep's [set]).
     workers : processes (default: cores); 0 runs the predictions and the flights in this process.
     fly : confirm the final brackets by flights.
+    executor : where the flights run - a sweep executor (:class:`mjslew.sweep.engine.ProcessPool`
+        or :class:`~mjslew.sweep.engine.DaskCluster`); default a process pool of ``workers``.
+        The predictions always run here (a pool of ``workers``): each is a linearisation.
 
     Returns
     -------
@@ -359,7 +362,9 @@ def find_boundaries(sp, key: str, out, *, tol: float | None = None, overrides=()
                 if tasks:
                     if not quiet:
                         print(f"boundary: flying {len(tasks)} bracket end(s)", file=sys.stderr, flush=True)
-                    if workers == 0:
+                    if executor is not None:
+                        rows = executor.map(tasks)
+                    elif workers == 0:
                         from mjslew.sweep.worker import run_point
                         rows = (run_point(t) for t in tasks)
                     else:
