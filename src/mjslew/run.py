@@ -145,6 +145,10 @@ def run(s, plants=DEFAULT_PLANTS, *, quiet: bool = True, keep_qpos: bool = False
     if "fe" in plants:
         from mjslew.plants.fe import require_exudyn
         require_exudyn()                                # the optional extra: one line, before any work
+        if s.is_vehicle:
+            from mjslew.errors import ScenarioError
+            raise ScenarioError("plant = 'fe': the Exudyn plant flies the one-beam [beam] shorthand; a vehicle "
+                                "with [[appendages]] is checked against ANCF by mjslew.plants.fe_vehicle")
         tr = s.truth
         if tr is not None and any(getattr(tr, k) != 1.0 for k in ("EI_scale", "rho_scale", "zeta_scale",
                                                                   "hub_inertia_scale")):
