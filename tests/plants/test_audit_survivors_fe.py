@@ -33,3 +33,17 @@ def test_axial_stiffness_puts_the_first_axial_mode_at_the_stated_multiple(omega_
     # linear elements overestimate the first mode by ~(pi h / 2 L)^2 / 12 ~ 1.3e-6 at n = 400
     assert fe.AXIAL_OVER_BAND == 10.0
     assert w1 == pytest.approx(10.0 * omega_band, rel=1e-5)
+
+
+@pytest.mark.parametrize("n_modes", [3, 7])
+def test_automatic_element_count_resolves_every_modelled_mode(n_modes):
+    # audit X2: the rule max(8, 2 n_modes + 2) is there to put every modelled bending mode
+    # within FREQ_TOL = 2e-3 of the exact continuum (the transcendental equation); n_modes + 2
+    # elements leave mode 7 ~2e-2 off. (At n_modes = 10 the rule's 22 elements give 2.2e-3 on
+    # mode 10: the documented claim holds for the paper's 7 modes, not for every count.)
+    pytest.importorskip("exudyn")
+    sets = [] if n_modes == 7 else [f"model.n_modes={n_modes}", f"compensator.n_modeled={n_modes}",
+                                    "compensator.n_controlled=2"]
+    s = scenario.load("paper", sets)
+    err = fe.frequency_errors(s, fe.auto_elements(n_modes), n_modes)
+    assert np.max(np.abs(err)) <= 2e-3, err

@@ -31,3 +31,15 @@ def test_worker_count_refused_just_over_the_memory_rule_and_accepted_under_it(ca
     with pytest.raises(ScenarioError, match=f"--dask-local = {over}"):
         engine.check_worker_count(over, "--dask-local", quiet=True)
     engine.check_worker_count(under, "--dask-local", quiet=True)       # fits: no refusal
+
+
+def test_row_metrics_give_each_length_in_metres_and_feet():
+    # audit W1: 0.3048 m is exactly 1 ft; a summary that holds only one of the two units
+    from mjslew.sweep.worker import row_metrics
+    sm = {"mujoco": {"max_abs_tip_m": 0.3048, "residual_tip_rms_ft": 2.0, "settling_time_s": 3.5}}
+    row = row_metrics(sm, ("mujoco",))
+    assert row["mujoco.max_abs_tip_ft"] == pytest.approx(1.0, rel=1e-12)
+    assert row["mujoco.max_abs_tip_m"] == 0.3048
+    assert row["mujoco.residual_tip_rms_m"] == pytest.approx(0.6096, rel=1e-12)
+    assert row["mujoco.residual_tip_rms_ft"] == pytest.approx(2.0, rel=1e-12)
+    assert row["mujoco.settling_time_s"] == 3.5
