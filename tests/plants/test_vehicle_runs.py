@@ -91,3 +91,19 @@ def test_the_describe_your_spacecraft_example_flies(tmp_path):
     assert s.stations("actuators")[2] == (1, 2.0)            # "mx:1.0": appendage 2, s = L_mx
     res = run(s, ("linear",))
     assert res.summary["linear_valid"] and res.summary["linear"]["max_abs_tip_px_m"] > 0
+
+
+def test_loop_keys_act_on_a_vehicle_loop():
+    # [loop] effects wrap any controller: one step of measurement delay on the vehicle's
+    # linear loop changes the flight (delayed by one physics step, the loop reacts later)
+    # but keeps it bounded and mirror-symmetric; a seeded sensor noise is reproducible
+    base = ["maneuver.post_s=0.5"]
+    a = run(scenario.load("two-arrays-closed", base), ("linear",)).trajectories["linear"]
+    b = run(scenario.load("two-arrays-closed", base + ["loop.delay_steps=1"]), ("linear",)).trajectories["linear"]
+    pa, pb = np.asarray(a.meta["tips_m"]["px"]), np.asarray(b.meta["tips_m"]["px"])
+    assert np.isfinite(pb).all() and 0 < np.max(np.abs(pb - pa)) < 0.5 * np.max(np.abs(pa))
+    assert np.allclose(b.meta["tips_m"]["px"], b.meta["tips_m"]["mx"], rtol=0, atol=1e-9 * np.max(np.abs(pb)))
+    n = ["loop.noise_angle=1e-5", "loop.seed=7"]
+    c1 = run(scenario.load("two-arrays-closed", base + n), ("linear",)).trajectories["linear"]
+    c2 = run(scenario.load("two-arrays-closed", base + n), ("linear",)).trajectories["linear"]
+    assert c1.equals(c2) and not np.array_equal(np.asarray(c1.tip), np.asarray(a.tip))
