@@ -108,7 +108,7 @@ def main(argv=None) -> int:
         print(f"mjslew resolves to {where!r}, not to the copy under audit; stopping", file=sys.stderr)
         return 2
     first = [f for f in a.first.split(",") if f]
-    tests = first + sorted(str(p.relative_to(work)) for p in (work / "tests").glob("test_*.py")
+    tests = first + sorted(str(p.relative_to(work)) for p in (work / "tests").rglob("test_*.py")
                            if str(p.relative_to(work)) not in first) if first else []
     results = []
     try:
