@@ -107,3 +107,14 @@ def test_loop_keys_act_on_a_vehicle_loop():
     c1 = run(scenario.load("two-arrays-closed", base + n), ("linear",)).trajectories["linear"]
     c2 = run(scenario.load("two-arrays-closed", base + n), ("linear",)).trajectories["linear"]
     assert c1.equals(c2) and not np.array_equal(np.asarray(c1.tip), np.asarray(a.tip))
+
+
+@pytest.mark.parametrize("name", ["paper", "asymmetric"])
+def test_both_plants_report_the_hub_centre_in_the_world_frame(name):
+    # the undeformed mass centre sits at the world origin, so the hub centre starts at -c on
+    # every plant (MuJoCo's slides measure a displacement from the hub body's position)
+    s = scenario.load(name, ["maneuver.post_s=0.2"] + (["maneuver.tf=4.0"] if name == "paper" else []))
+    res = run(s, ("linear", "mujoco"))
+    c = np.asarray(s.cm, dtype=float)
+    for p in ("linear", "mujoco"):
+        assert np.allclose(res.trajectories[p].hub[0, :2], -c, rtol=0, atol=1e-9), p

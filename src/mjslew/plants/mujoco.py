@@ -426,7 +426,11 @@ def _trajectory(chain, man, grid, S, U, Q, V, sm, *, scenario, wall, extra_meta=
     cm = S[:, sm.cm]
     # mass-centre point and its velocity in the commanded (rotating) frame
     dx, dy = c * cm[:, 0] + s * cm[:, 1], -s * cm[:, 0] + c * cm[:, 1]
-    hub = S[:, sm.hub]
+    hub = S[:, sm.hub].copy()
+    # the slides measure the hub's displacement; the hub centre in the world frame starts at
+    # the hub body's position (-c: the undeformed mass centre is the world origin), as the
+    # linear plant's and the FE beam's hub columns do
+    hub[:, :2] += chain.model.body("hub").pos[:2]
     v_hub = np.column_stack([dx, dy, hub[:, 2] - theta0])
     sensors = np.stack([sm.angles(Q), sm.angles(V)], axis=2)
     meta = {"dt": grid.dt, "steps": grid.n_steps, "wall_s": wall,
