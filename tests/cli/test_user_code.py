@@ -68,7 +68,10 @@ class Faulty:
         if f == "kbd":
             raise KeyboardInterrupt
         if f == "slow":
+            import os
             import time
+            if not os.path.exists("in_step"):  # tells the test the flight has started (cwd)
+                open("in_step", "w").close()
             time.sleep(0.002)                  # a slow Python controller: ~10 s on the linear plant
         return u
 
@@ -220,8 +223,10 @@ def test_real_ctrl_c_during_user_code_is_an_interrupt(tmp_path):
     toml = _scenario(tmp_path, "slow")
     p = subprocess.Popen(CLI + ["run", str(toml), "--out", str(tmp_path / "o"), "--quiet", *FAST], cwd=tmp_path,
                          stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)                                  # imports and design done, inside the flight
-    assert p.poll() is None
+    t0 = time.monotonic()                            # wait until the user's step runs (any load)
+    while not (tmp_path / "in_step").exists() and time.monotonic() - t0 < 120 and p.poll() is None:
+        time.sleep(0.05)
+    assert p.poll() is None and (tmp_path / "in_step").exists()
     os.kill(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == EXIT["interrupted"] == 130, err
