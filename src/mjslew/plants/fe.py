@@ -27,7 +27,8 @@ paper spacecraft (relative frequency errors against the exact continuum,
 :func:`mjslew.model.beam.exact_frequencies`, by :func:`frequency_errors`): at 16 elements
 modes 1-4 are within 1.6e-4 and mode 7 within 1.7e-3 (8 elements: 2.2e-3 and 2.0e-2; 32:
 9.6e-6 and 1.1e-4; Hermite cubics converge at 4th order), so the rule meets
-:data:`FREQ_TOL` = 2e-3 on every modelled mode; the 180 deg open-loop slew's tip at t_1 and
+:data:`FREQ_TOL` = 2e-3 on every modelled mode up to ``model.n_modes`` = 8 (measured 1.9e-3; at
+9 and 10 modes the highest is 2.06e-3 and 2.2e-3: give ``fe.elements`` there); the 180 deg open-loop slew's tip at t_1 and
 t_f changes by 0.3 % and 0.14 % from 16 to 24 elements (12 -> 16: 0.8 %, 0.5 %).
 
 Integrator.  Exudyn's implicit generalised-alpha with spectral radius 1 (alpha_m = alpha_f =
