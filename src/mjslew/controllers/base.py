@@ -147,7 +147,9 @@ def _load_attr(kind: str) -> Callable:
         sys.modules[mod_name] = module
         try:
             spec.loader.exec_module(module)
-        except Exception as e:  # noqa: BLE001 - the user's code: report, don't crash
+        except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
+            if isinstance(e, KeyboardInterrupt) and _SIGINT.is_set():
+                raise
             sys.modules.pop(mod_name, None)
             raise ScenarioError(f"controller.kind = {kind!r}: importing {src!r} failed "
                                 f"({type(e).__name__}: {e})") from None
@@ -249,7 +251,9 @@ def _guarded_call(owner: str, method: str, fn, plant: str, t):
         raise UserCodeError(owner, method, f"raised KeyboardInterrupt{_detail(e)}", plant=plant, t=t) from None
     except SystemExit as e:
         raise UserCodeError(owner, method, f"raised SystemExit({e.code!r})", plant=plant, t=t) from None
-    except Exception as e:  # noqa: BLE001 - the user's code: one line, not a traceback
+    except GeneratorExit:
+        raise
+    except BaseException as e:  # noqa: BLE001 - the user's code (a BaseException subclass too): one line
         raise UserCodeError(owner, method, f"raised {type(e).__name__}{_detail(e)}{_where(e)}",
                             plant=plant, t=t) from None
 
