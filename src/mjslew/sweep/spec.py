@@ -253,6 +253,7 @@ def load(source: str) -> SweepSpec:
         raise ScenarioError(f"random: only allowed with mode = 'random' (mode = {mode!r})")
     if mode != "random" and not axes:
         raise ScenarioError("axes: a grid or zip sweep needs at least one axis")
+    _check_c_and_tf(fixed, axes, ranges)
     if mode == "zip":
         lens = {k: len(v) for k, v in axes.items()}
         if len(set(lens.values())) > 1:
@@ -340,6 +341,29 @@ def _compound_label(d: dict) -> str:
     if "label" in d:
         return d["label"]
     return ", ".join(f"{k}={json.dumps(_thaw(v))}" for k, v in d.items())
+
+
+def _check_c_and_tf(fixed: dict, axes: dict, ranges: dict) -> None:
+    """``maneuver.c`` and ``maneuver.tf`` both given by the sweep file ([set], an axis, a compound
+    axis or a random range) are the "give exactly one" error, as in a scenario; a [set] value
+    of 0 for one of them switches it off (the other is then swept or set)."""
+    where = {}
+    for k in ("maneuver.c", "maneuver.tf"):
+        if k in fixed and fixed[k] != 0:
+            where[k] = f"[set] {k} = {fixed[k]!r}"
+        elif k in axes:
+            where[k] = f"axes.{k}"
+        elif k in ranges:
+            where[k] = f"random.ranges.{k}"
+        else:
+            for name, v in axes.items():
+                if any(isinstance(x, dict) and k in x for x in v):
+                    where[k] = f"axes.{name} (a table sets {k})"
+                    break
+    if len(where) == 2:
+        raise ScenarioError(f"{where['maneuver.c']} and {where['maneuver.tf']}: give exactly one of "
+                            "maneuver.c and maneuver.tf (the other is derived); set the other to 0 in [set] "
+                            "to switch it off")
 
 
 def _check_key(key: str, where: str) -> None:
