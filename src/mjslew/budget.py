@@ -40,6 +40,7 @@ __all__ = ["ResourceError", "Estimate", "estimate_run", "check_run", "check_reso
 
 MAX_STEPS = 50_000_000
 MAX_BYTES = 4 * 2**30
+DEVICES_NAMED = 64            # above this many sensors or actuators a memory refusal names them first
 MAX_GRID_POINTS = 1_000_000
 MIN_STEPS_PER_HALF = 10
 FORCE_MEMORY_FRACTION = 0.8
@@ -164,6 +165,10 @@ def check_run(s, est: Estimate, *, force: bool = False, stiffest_hz: float | Non
         head = f"{dkey} = {dval:g}"
         if s.controller is not None and est.grid_points * 1.0 > est.steps:
             head = f"compensator.grid_dt = {s.compensator.grid_dt:g}"
+        n_sen, n_act = len(s.sensors.positions), len(s.actuators.positions)
+        if max(n_sen, n_act) > DEVICES_NAMED:         # wide samples: the device count is the cause
+            head = (f"sensors.positions ({n_sen} entries)" if n_sen >= n_act
+                    else f"actuators.positions ({n_act} entries)") + f" with {head}"
         what = "of this machine's memory" if force else "limit"
         raise ResourceError(
             f"{head}: the run would need about {est.bytes / 2**30:.3g} GiB of memory "

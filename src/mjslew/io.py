@@ -441,9 +441,12 @@ def output_dir(path, opt: str = "--out", *, command: str = "", quiet: bool = Tru
         Do not say on stderr that a previous run was replaced.
     """
     import shutil
-    path = Path(path)
-    if path.name in ("", ".", "..") or path.is_symlink():
-        path = path.resolve()                    # a symlinked folder: the run replaces its target
+    path = Path(path).absolute()                 # fixed now: user code may chdir during the run
+    try:
+        if path.name in ("", ".", "..") or path.is_symlink():
+            path = path.resolve()                # a symlinked folder: the run replaces its target
+    except OSError as e:                         # a name too long, a loop of links, ...
+        raise OutputError(f"{opt} {str(path)!r}: unusable path ({e.strerror or e})") from None
     _check_parent_writable(path, opt)
     with _locked(path, opt):
         _clean_orphans(path)

@@ -24,10 +24,19 @@ def cmd_compare(args):
     if args.list:
         for m in compare.METHODS:
             print(f"{m:22s} {'available' if m in compare.available_methods() else 'not registered here'}")
+        if args.scenario:                          # the scenario's own controller is a method too
+            from mjslew import scenario as scn
+            own = compare.own_method(scn.load(args.scenario, args.set or []))
+            if own is not None:
+                print(f"{own:22s} available (the scenario's own controller)")
         return 0
     if not args.out:
         raise UserError("compare: --out DIR is required")
-    methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
+    methods = None
+    if args.methods is not None:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        if not methods:
+            raise UserError(f"--methods {args.methods!r}: empty; give a comma list of methods (see --list)")
     compare.points(args.scenario, args.set or [], methods, args.band)        # every point checked first
     o = compare.run_compare(args.scenario, args.out, overrides=args.set or [], methods=methods, band=args.band,
                             executor=_executor(args), quiet=args.quiet)

@@ -86,6 +86,15 @@ def _check_requirements(reqs, s, plants) -> None:
     closed = s.controller is not None
     sk = summary_skeleton(plants, n_actuators=len(s.actuators.positions),
                           t1=s.maneuver.kind not in _NO_T1_KINDS, estimates=closed, L=s.length)
+    if s.is_vehicle:                                  # every appendage's tip keys (run.py adds them)
+        names = [a.name for a in s.vehicle.appendages]
+        for p in plants:
+            for a in names:
+                for k in (f"max_abs_tip_{a}", f"residual_tip_{a}_rms"):
+                    sk[p][k + "_m"] = sk[p][k + "_ft"] = 0.0
+        if "linear" in plants and "mujoco" in plants:
+            for a in names:
+                sk[f"tip_{a}_nrmse"] = 0.0
     require.check_keys(reqs, sk, deferred=("design", "controller") if closed else ())
 
 
