@@ -133,14 +133,14 @@ def load_attr(kind: str, key: str):
         st = path.stat()
         try:
             module = _exec_file(str(path.resolve()), st.st_mtime_ns, st.st_size)
-        except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
+        except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's code
             raise UserCodeError(path.name, "import", f"{type(e).__name__}: {_one_line(e)}") from None
     else:
         try:
             module = importlib.import_module(src)
         except ImportError as e:
             raise ScenarioError(f"{key} = {kind!r}: cannot import {src!r} ({e})") from None
-        except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's module raised
+        except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's module raised
             raise UserCodeError(src, "import", f"{type(e).__name__}: {_one_line(e)}") from None
     try:
         return getattr(module, name)

@@ -78,7 +78,7 @@ def resolve(kind: str):
     if kind in eps:
         try:
             return eps[kind].load()
-        except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's package
+        except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's package
             raise UserCodeError(kind, "import", f"entry point {eps[kind].value!r}: "
                                                 f"{type(e).__name__}: {_one_line(e)}") from None
     raise ScenarioError(f"maneuver.kind = {kind!r}: not a built-in maneuver, a FILE.py:Name, a module:Name "
@@ -112,7 +112,7 @@ def build(s) -> "Checked":
                                                      "from_scenario(s) returning the maneuver")
     try:
         man = maker(s)
-    except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
+    except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's code
         raise UserCodeError(owner, "from_scenario", f"{type(e).__name__}: {_one_line(e)}") from None
     if man is None:
         raise UserCodeError(owner, "from_scenario", "returned None, expected the maneuver")
@@ -122,7 +122,7 @@ def build(s) -> "Checked":
 def _call(owner, method, fn, *args, t=None):
     try:
         return fn(*args)
-    except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - the user's code
+    except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's code
         raise UserCodeError(owner, method, f"{type(e).__name__}: {_one_line(e)}", t=t) from None
 
 
@@ -140,7 +140,7 @@ def _attr(owner, man, name):
         return getattr(man, name)
     except AttributeError:
         raise UserCodeError(owner, name, "missing (see mjslew.maneuvers.Maneuver)") from None
-    except (Exception, SystemExit, KeyboardInterrupt) as e:  # noqa: BLE001 - a property of the user's
+    except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - a property of the user's
         raise UserCodeError(owner, name, f"{type(e).__name__}: {_one_line(e)}") from None
 
 
