@@ -899,7 +899,7 @@ def _resolve_paths(data: dict, base_dir: Path) -> None:
             tab[key] = fix(tab[key], base_dir)
 
 
-def _layers(source) -> tuple[dict, dict, str]:
+def _layers(source, _seen: tuple = ()) -> tuple[dict, dict, str]:
     """(inherited, own, label) of a scenario source.
 
     ``inherited`` is what the source builds on (a built-in's whole table; a file's or dict's
@@ -929,9 +929,25 @@ def _layers(source) -> tuple[dict, dict, str]:
     base = own.pop("extends", None)
     if base is None:
         return {}, own, label
-    if not isinstance(base, str) or base not in builtin_names():
-        raise ScenarioError(f"extends = {base!r}: must name a built-in scenario ({', '.join(builtin_names())})")
-    return _read_source(base), own, label
+    if isinstance(base, str) and base in builtin_names():
+        return _read_source(base), own, label
+    if not isinstance(base, str) or not base.endswith(".toml"):
+        raise ScenarioError(f"extends = {base!r}: must name a built-in scenario ({', '.join(builtin_names())}) "
+                            "or a TOML file (relative to the file that extends it)")
+    f = (base_dir / base).resolve()
+    here = (Path(source).resolve(),) if isinstance(source, (str, Path)) else ()
+    if f in _seen or f in here:
+        chain = " -> ".join(str(x.name) for x in (*_seen, *here, f))
+        raise ScenarioError(f"extends = {base!r}: a cycle ({chain})")
+    if not f.is_file():
+        raise ScenarioError(f"extends = {base!r}: no such file {str(f)!r} (relative to {label})")
+    if len(_seen) >= MAX_EXTENDS:
+        raise ScenarioError(f"extends = {base!r}: more than {MAX_EXTENDS} files deep")
+    inherited, parent_own, _ = _layers(str(f), (*_seen, *here))
+    return _combine(inherited, parent_own), own, label
+
+
+MAX_EXTENDS = 16     # files an extends chain may pass through
 
 
 def _read_source(source: str) -> dict:
