@@ -33,7 +33,7 @@ from __future__ import annotations
 
 __all__ = ["MjslewError", "ScenarioError", "DesignConditionError", "ResourceError", "CalibrationError",
            "RequirementError", "OutputError", "SimulationError", "GLError", "WriteError",
-           "UserCodeError", "EXIT"]
+           "UserCodeError", "Terminated", "EXIT"]
 
 EXIT = {"ok": 0, "require": 1, "input": 2, "simulation": 3, "write": 4, "user_code": 5,
         "rows": 6, "interrupted": 130, "terminated": 143}
@@ -117,3 +117,8 @@ class UserCodeError(MjslewError, RuntimeError):
         when = f" at t = {t:.4f} s" if t is not None else ""
         super().__init__(f"{owner}.{method}{where}{when}: {what}")
         self.owner, self.method, self.what, self.plant, self.t = owner, method, what, plant, t
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread by the CLI so output folders are cleaned up like on
+    Ctrl-C (exit code 143). Not an error of user code: the guards around it let it pass."""

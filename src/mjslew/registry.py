@@ -20,6 +20,9 @@ from pathlib import Path
 
 __all__ = ["Registry", "load_attr", "entry_points"]
 
+from mjslew.errors import Terminated as _Terminated  # noqa: E402
+_PASS = (GeneratorExit, _Terminated)
+
 
 class Registry:
     """Kinds of one role (``what``: "maneuver" or "controller"), discovered from ``package``."""
@@ -134,6 +137,8 @@ def load_attr(kind: str, key: str):
         try:
             module = _exec_file(str(path.resolve()), st.st_mtime_ns, st.st_size)
         except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's code
+            if isinstance(e, _PASS):                # a SIGTERM of the run, not the user's code
+                raise
             raise UserCodeError(path.name, "import", f"{type(e).__name__}: {_one_line(e)}") from None
     else:
         try:
@@ -141,6 +146,8 @@ def load_attr(kind: str, key: str):
         except ImportError as e:
             raise ScenarioError(f"{key} = {kind!r}: cannot import {src!r} ({e})") from None
         except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's module raised
+            if isinstance(e, _PASS):                # a SIGTERM of the run, not the user's code
+                raise
             raise UserCodeError(src, "import", f"{type(e).__name__}: {_one_line(e)}") from None
     try:
         return getattr(module, name)

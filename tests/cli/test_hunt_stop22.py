@@ -59,3 +59,27 @@ def test_outputs_land_at_out_even_if_user_code_changes_directory(tmp_path):
     assert (tmp_path / "out" / "summary.json").exists()
     assert not any((tmp_path / "away").iterdir())             # nothing written where it wandered
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".mjslew-tmp-")]
+
+
+def test_sigterm_while_user_code_runs_is_143_not_a_user_error(tmp_path):
+    # SIGTERM is raised as an exception in the main thread; the guards around the user's code
+    # (which turn its BaseExceptions into exit 5) must let it pass
+    import os
+    import signal
+    import time
+    (tmp_path / "c.py").write_text(
+        "import os, time\nimport numpy as np\nclass Slow:\n    def __init__(self, s, ctx):\n"
+        "        self.n = ctx.inputs.size\n    def reset(self):\n        pass\n"
+        "    def step(self, t, y):\n        if not os.path.exists('in_step'):\n"
+        "            open('in_step', 'w').close()\n        time.sleep(0.002)\n        return np.zeros(self.n)\n")
+    (tmp_path / "s.toml").write_text('extends = "paper"\n[controller]\nkind = "c.py:Slow"\n')
+    p = subprocess.Popen(CLI + ["run", "s.toml", "--plant", "linear", "--out", "o", "--quiet"], cwd=tmp_path,
+                         stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not (tmp_path / "in_step").exists() and time.monotonic() - t0 < 120 and p.poll() is None:
+        time.sleep(0.05)
+    assert p.poll() is None
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()

@@ -95,8 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so output folders are cleaned up like on Ctrl-C."""
+from mjslew.errors import Terminated  # noqa: E402 - SIGTERM as an exception (kept importable here)
 
 
 def _on_sigterm(signum, frame):

@@ -16,7 +16,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from mjslew.errors import MjslewError, UserCodeError
+from mjslew.errors import MjslewError, Terminated, UserCodeError
 from mjslew.plants.layout import InputLayout, MeasurementLayout
 from mjslew.registry import Registry
 from mjslew.scenario import ScenarioError
@@ -251,8 +251,8 @@ def _guarded_call(owner: str, method: str, fn, plant: str, t):
         raise UserCodeError(owner, method, f"raised KeyboardInterrupt{_detail(e)}", plant=plant, t=t) from None
     except SystemExit as e:
         raise UserCodeError(owner, method, f"raised SystemExit({e.code!r})", plant=plant, t=t) from None
-    except GeneratorExit:
-        raise
+    except (GeneratorExit, Terminated):
+        raise                                      # a SIGTERM of the run, not the user's code
     except BaseException as e:  # noqa: BLE001 - the user's code (a BaseException subclass too): one line
         raise UserCodeError(owner, method, f"raised {type(e).__name__}{_detail(e)}{_where(e)}",
                             plant=plant, t=t) from None

@@ -62,6 +62,9 @@ ANGLE_RTOL = 1e-6        # theta0(t0) = 0 and theta0(tf) = theta_f, relative to 
 INTEGRAL_RTOL = 1e-5
 SCALARS_RTOL = 1e-9      # scalars(t) vs (rate(t), accel(t)), relative to the peaks (round-off)
 
+from mjslew.errors import Terminated as _Terminated  # noqa: E402
+_PASS = (GeneratorExit, _Terminated)
+
 
 def is_user_kind(kind: str) -> bool:
     """True for a ``FILE.py:Name`` / ``module:Name`` form or a published entry-point name."""
@@ -79,6 +82,8 @@ def resolve(kind: str):
         try:
             return eps[kind].load()
         except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's package
+            if isinstance(e, _PASS):                # a SIGTERM of the run, not the user's code
+                raise
             raise UserCodeError(kind, "import", f"entry point {eps[kind].value!r}: "
                                                 f"{type(e).__name__}: {_one_line(e)}") from None
     raise ScenarioError(f"maneuver.kind = {kind!r}: not a built-in maneuver, a FILE.py:Name, a module:Name "
@@ -113,6 +118,8 @@ def build(s) -> "Checked":
     try:
         man = maker(s)
     except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's code
+        if isinstance(e, _PASS):                # a SIGTERM of the run, not the user's code
+            raise
         raise UserCodeError(owner, "from_scenario", f"{type(e).__name__}: {_one_line(e)}") from None
     if man is None:
         raise UserCodeError(owner, "from_scenario", "returned None, expected the maneuver")
@@ -123,6 +130,8 @@ def _call(owner, method, fn, *args, t=None):
     try:
         return fn(*args)
     except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - the user's code
+        if isinstance(e, _PASS):                # a SIGTERM of the run, not the user's code
+            raise
         raise UserCodeError(owner, method, f"{type(e).__name__}: {_one_line(e)}", t=t) from None
 
 
@@ -141,6 +150,8 @@ def _attr(owner, man, name):
     except AttributeError:
         raise UserCodeError(owner, name, "missing (see mjslew.maneuvers.Maneuver)") from None
     except BaseException as e:  # noqa: BLE001 (GeneratorExit aside: none here) - a property of the user's
+        if isinstance(e, _PASS):                # a SIGTERM of the run, not the user's code
+            raise
         raise UserCodeError(owner, name, f"{type(e).__name__}: {_one_line(e)}") from None
 
 
