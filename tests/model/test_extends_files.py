@@ -54,3 +54,15 @@ def test_a_dict_extends_a_file_relative_to_the_working_directory(tmp_path, monke
     monkeypatch.chdir(tmp_path)
     s = scenario.load({"extends": "a.toml", "name": "d"})
     assert s.maneuver.post_s == 0.25 and s.name == "d"
+
+
+def test_too_many_appendages_is_refused_before_the_model_is_built(tmp_path):
+    # 40 appendages x 40 elements: the coupled eigen-solution alone took > 20 s (hunt: silent)
+    import time
+    text = 'extends = "asymmetric"\n' + "".join(
+        f'[[appendages]]\nname = "a{i}"\nangle_deg = {i * 9.0}\nlength = 1.0\nrho = 1.0\nEI = 100.0\n'
+        for i in range(40))
+    t0 = time.perf_counter()
+    with pytest.raises(ScenarioError, match="appendages: 40 given, at most 16"):
+        scenario.load(_w(tmp_path / "many.toml", text))
+    assert time.perf_counter() - t0 < 30       # refused in validation, not after building anything

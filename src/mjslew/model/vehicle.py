@@ -261,6 +261,9 @@ def _nonneg(key, v):
         raise ScenarioError(f"{key} = {v!r}: must be a finite number >= 0")
 
 
+MAX_APPENDAGES = 16          # appendages a vehicle may have (the coupled FE eigen-solution's cost)
+
+
 def validate(v: Vehicle) -> Vehicle:
     """Check every value of a vehicle; raise :class:`ScenarioError` naming the first bad key.
 
@@ -284,6 +287,10 @@ def validate(v: Vehicle) -> Vehicle:
             f"within radius {h.radius!r} m (must be <= m r^2 = {h.mass * h.radius**2:.6g})")
     if not v.appendages:
         raise ScenarioError("appendages = []: needs at least one appendage")
+    if len(v.appendages) > MAX_APPENDAGES:
+        raise ScenarioError(f"appendages: {len(v.appendages)} given, at most {MAX_APPENDAGES} (the coupled "
+                            "free-free eigen-solution grows with the cube of all appendages' elements: "
+                            f"{len(v.appendages)} x 40 elements took over 20 s here)")
     names = set()
     for a in v.appendages:
         p = f"appendages.{a.name}"
