@@ -1,0 +1,66 @@
+"""Tests for the survivors of the stop-22 second blind audit (k15, k24, k29), each against an
+independent computation."""
+
+import numpy as np
+import pytest
+
+from mjslew import scenario
+from mjslew.errors import ScenarioError
+
+
+def test_controlled_plus_observed_beyond_the_model_is_refused():
+    # k15: n_C + n_O modes must be modelled; one more is one line naming the key (eq. 24's split)
+    s = scenario.load("paper-fig6")
+    n = s.compensator.n_modeled - s.compensator.n_controlled
+    scenario.load("paper-fig6", [f"compensator.n_observed={n}"])         # exactly fills the model
+    with pytest.raises(ScenarioError, match="compensator.n_observed"):
+        scenario.load("paper-fig6", [f"compensator.n_observed={n + 1}"])
+
+
+def test_row_gain_margin_is_the_smallest_channel_margin():
+    # k24: the row's margin_gain_db is the loop-at-a-time gain margin of smallest |dB| over the
+    # input channels, recomputed here from loop_margins on the same loop
+    from mjslew.analysis import margins as mg
+    s = scenario.load("paper-fig6", ["mujoco.links=16"])
+    row = mg.margin_metrics(s, plants=("linear",))
+    ls = mg.scenario_loops(s, times=("post",), plants=("linear",))
+    (lp,) = ls.loops.values()
+    m = mg.loop_margins(lp, outputs=False, curves=False, n_log=1500)
+    finite = [c.gain_db for c in m.inputs if np.isfinite(c.gain_db)]
+    assert len(finite) >= 2 and max(map(abs, finite)) > 1.5 * min(map(abs, finite))   # the choice matters
+    assert row["linear.margin_gain_db"] == pytest.approx(min(finite, key=abs), rel=1e-9)
+
+
+def test_mujoco_v_hub_is_the_mass_centre_point_in_the_commanded_frame():
+    # k29: v_hub[:, :2] is the hub-fixed mass-centre point rotated into the commanded frame;
+    # recomputed here from the recorded world hub position, the hub angle and the offset d
+    from mjslew.run import run
+    s = scenario.load("paper", ["maneuver.tf=4.0", "maneuver.post_s=0.2"])
+    tr = run(s, ("mujoco",)).trajectories["mujoco"]
+    x, y, th = tr.hub[:, 0], tr.hub[:, 1], tr.hub[:, 2]
+    d = s.cm_offset
+    px, py = x + d * np.cos(th), y + d * np.sin(th)          # the mass-centre point, world frame
+    c, sn = np.cos(tr.theta0), np.sin(tr.theta0)
+    dx, dy = c * px + sn * py, -sn * px + c * py
+    scale = np.max(np.abs(dy))
+    assert scale > 0
+    # tolerance: 1e-6 of the signal (the sensor site is the same point; round-off only)
+    assert np.max(np.abs(tr.v_hub[:, 1] - dy)) < 1e-6 * scale + 1e-12
+    assert np.max(np.abs(tr.v_hub[:, 0] - dx)) < 1e-6 * max(np.max(np.abs(dx)), 1e-12) + 1e-12
+
+
+def test_f_est_that_changes_length_is_one_line_exit_5(tmp_path):
+    # k09: estimates()' f_est must keep one length over the flight (a recorded (T, n_f) array)
+    import subprocess
+    import sys
+    (tmp_path / "c.py").write_text(
+        "import numpy as np\nclass Grow:\n    def __init__(self, s, ctx):\n        self.n = ctx.inputs.size\n"
+        "        self.k = 0\n    def reset(self):\n        self.k = 0\n"
+        "    def step(self, t, y):\n        self.k += 1\n        return np.zeros(self.n)\n"
+        "    def estimates(self):\n        return {'tip_est': 0.0, 'f_est': np.zeros(2 if self.k < 50 else 3)}\n")
+    (tmp_path / "s.toml").write_text('extends = "paper"\n[controller]\nkind = "c.py:Grow"\n[maneuver]\npost_s = 0.2\n')
+    r = subprocess.run([sys.executable, "-m", "mjslew.cli", "run", "s.toml", "--plant", "linear", "--out", "o"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 5 and len(lines) == 1, r.stderr
+    assert "Grow.estimates" in lines[0] and "f_est" in lines[0]
