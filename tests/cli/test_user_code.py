@@ -224,7 +224,7 @@ def test_real_ctrl_c_during_user_code_is_an_interrupt(tmp_path):
     p = subprocess.Popen(CLI + ["run", str(toml), "--out", str(tmp_path / "o"), "--quiet", *FAST], cwd=tmp_path,
                          stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()                            # wait until the user's step runs (any load)
-    while not (tmp_path / "in_step").exists() and time.monotonic() - t0 < 120 and p.poll() is None:
+    while not (tmp_path / "in_step").exists() and time.monotonic() - t0 < 300 and p.poll() is None:
         time.sleep(0.05)
     assert p.poll() is None and (tmp_path / "in_step").exists()
     os.kill(p.pid, signal.SIGINT)

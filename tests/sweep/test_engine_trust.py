@@ -444,7 +444,7 @@ def test_ctrl_c_interrupts_a_silent_scheduler(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mjslew.cli", "sweep", f, "--out", str(tmp_path / "o"),
                              "--scheduler", f"tcp://127.0.0.1:{srv.port}"], stderr=subprocess.PIPE, text=True)
     try:
-        assert srv.accepted.wait(60)
+        assert srv.accepted.wait(300)                        # a cold numba cache can take minutes
         time.sleep(0.2)
         t0 = time.perf_counter()
         proc.send_signal(signal.SIGINT)
