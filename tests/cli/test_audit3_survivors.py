@@ -64,3 +64,27 @@ def test_f_est_that_changes_length_is_one_line_exit_5(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 5 and len(lines) == 1, r.stderr
     assert "Grow.estimates" in lines[0] and "f_est" in lines[0]
+
+
+def test_summary_json_is_strict_json_with_nulls_for_non_finite_values(tmp_path):
+    # k02: NaN / inf become null (documented in io.to_jsonable), so summary.json parses under a
+    # strict reader; a run whose controller summary holds NaN and inf is the real case
+    import json
+    import subprocess
+    import sys
+    from mjslew.io import to_jsonable
+    assert to_jsonable({"a": float("nan"), "b": [float("inf"), 1.0], "c": np.array([-np.inf])}) == \
+        {"a": None, "b": [None, 1.0], "c": [None]}
+    (tmp_path / "c.py").write_text(
+        "import numpy as np\nclass Z:\n    def __init__(self, s, ctx):\n        self.n = ctx.inputs.size\n"
+        "    def reset(self):\n        pass\n    def step(self, t, y):\n        return np.zeros(self.n)\n"
+        "    def summary(self):\n        return {'gain': float('nan'), 'bound': float('inf')}\n")
+    (tmp_path / "s.toml").write_text('extends = "paper"\n[controller]\nkind = "c.py:Z"\n[maneuver]\npost_s = 0.2\n')
+    r = subprocess.run([sys.executable, "-m", "mjslew.cli", "run", "s.toml", "--plant", "linear", "--out", "o",
+                        "--quiet"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+
+    def strict(c):
+        raise ValueError(f"non-standard JSON constant {c}")
+    sm = json.loads((tmp_path / "o" / "summary.json").read_text(), parse_constant=strict)
+    assert sm["controller"] == {"gain": None, "bound": None}
