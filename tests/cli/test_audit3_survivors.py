@@ -88,3 +88,24 @@ def test_summary_json_is_strict_json_with_nulls_for_non_finite_values(tmp_path):
         raise ValueError(f"non-standard JSON constant {c}")
     sm = json.loads((tmp_path / "o" / "summary.json").read_text(), parse_constant=strict)
     assert sm["controller"] == {"gain": None, "bound": None}
+
+
+def test_diagnostics_is_part_of_a_rows_work_only_with_mujoco(tmp_path):
+    # k04: spillover diagnostics need the truth plant; a linear-only row is the same work with
+    # them on or off (toggling --no-diagnostics must not rerun it), a MuJoCo row is not
+    from mjslew.sweep import engine, spec
+    f = tmp_path / "s.toml"
+    f.write_text('base = "paper"\nplants = ["linear"]\n[axes]\n"maneuver.post_s" = [0.2]\n')
+    (p,) = list(spec.points(spec.load(str(f))))
+    on, off = (engine.work_key(engine.work(p, ("linear",), diagnostics=d)) for d in (True, False))
+    assert on == off
+    on, off = (engine.work_key(engine.work(p, ("linear", "mujoco"), diagnostics=d)) for d in (True, False))
+    assert on != off
+
+
+def test_tip_metrics_are_against_the_first_appendages_length():
+    # k16: a bare device y and every tip ratio refer to the first appendage (asymmetric: px is
+    # 1.0 + 1.5 m of stepped segments, mx 2.0 m)
+    s = scenario.load("asymmetric")
+    assert [a.name for a in s.vehicle.appendages] == ["px", "mx"]
+    assert s.length == pytest.approx(2.5) and s.vehicle.appendages[1].length == pytest.approx(2.0)
