@@ -223,25 +223,9 @@ def _make_spec(hb: HubBeam, n: int, k: np.ndarray, *, act_s=(), sen_s=(), dt=1e-
                 if V[i, j] != 0.0:
                     t.wrap_joint(f"joint_{i + 1}", float(V[i, j]))
 
-    # actuators
-    def site_motor(aname, site, gear):
-        spec.add_actuator(name=aname, trntype=mujoco.mjtTrn.mjTRN_SITE, target=site, gear=gear)
-    site_motor("T1", "cm", [1, 0, 0, 0, 0, 0])
-    site_motor("T2", "cm", [0, 1, 0, 0, 0, 0])
-    site_motor("T3", "hub", [0, 0, 0, 0, 0, 1])
-    for i in range(1, len(act_s) + 1):
-        site_motor(f"Te_{i}", f"act_{i}", [0, 0, 0, 0, 0, 1])
-
-    # sensors
+    add_rigid_devices(spec, len(act_s))
     S = mujoco.mjtSensor
     J, T_, SITE = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SITE
-    for jn in ("hub_x", "hub_y", "hub_theta"):
-        spec.add_sensor(name=f"{jn}_pos", type=S.mjSENS_JOINTPOS, objtype=J, objname=jn)
-        spec.add_sensor(name=f"{jn}_vel", type=S.mjSENS_JOINTVEL, objtype=J, objname=jn)
-    spec.add_sensor(name="cm_pos", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="cm")
-    spec.add_sensor(name="cm_vel", type=S.mjSENS_FRAMELINVEL, objtype=SITE, objname="cm")
-    spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
-                    reftype=SITE, refname="hub")
     spec.add_sensor(name="clock", type=S.mjSENS_CLOCK)          # d.time, for compiled callbacks
     for sn in (sen_names + ["tip"]) if angle_sensors else ():
         tn = f"{sn}_angle"
@@ -457,6 +441,29 @@ def _copy_chain(ch: Chain, name: str) -> Chain:
                    plain_stiffness=ch.plain_stiffness.copy(), damping_matrix=ch.damping_matrix.copy(),
                    frequencies_hz=ch.frequencies_hz.copy(), target_hz=ch.target_hz.copy(),
                    info=copy.deepcopy(ch.info))
+
+
+def add_rigid_devices(spec, n_act: int) -> None:
+    """The actuators and hub sensors every chain has, in this order: motors T1, T2 (forces [N]
+    at the mass-centre site ``cm``), T3 (torque [N m] on the hub) and Te_1..Te_n_act (torques at
+    sites ``act_i``); sensors hub_x/y/theta position and velocity, ``cm`` position and linear
+    velocity, and the ``tip`` site's position in the hub frame."""
+    def site_motor(aname, site, gear):
+        spec.add_actuator(name=aname, trntype=mujoco.mjtTrn.mjTRN_SITE, target=site, gear=gear)
+    site_motor("T1", "cm", [1, 0, 0, 0, 0, 0])
+    site_motor("T2", "cm", [0, 1, 0, 0, 0, 0])
+    site_motor("T3", "hub", [0, 0, 0, 0, 0, 1])
+    for i in range(1, n_act + 1):
+        site_motor(f"Te_{i}", f"act_{i}", [0, 0, 0, 0, 0, 1])
+    S = mujoco.mjtSensor
+    J, SITE = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE
+    for jn in ("hub_x", "hub_y", "hub_theta"):
+        spec.add_sensor(name=f"{jn}_pos", type=S.mjSENS_JOINTPOS, objtype=J, objname=jn)
+        spec.add_sensor(name=f"{jn}_vel", type=S.mjSENS_JOINTVEL, objtype=J, objname=jn)
+    spec.add_sensor(name="cm_pos", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="cm")
+    spec.add_sensor(name="cm_vel", type=S.mjSENS_FRAMELINVEL, objtype=SITE, objname="cm")
+    spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
+                    reftype=SITE, refname="hub")
 
 
 def build(scenario, *, links: int | None = None, rule: str | None = None,

@@ -1400,22 +1400,10 @@ def _chain_spec(v: Vehicle, n: int, k: np.ndarray, *, act=(), sen=(), dt=1e-3, i
                 if Vd[i, j] != 0.0:
                     t.wrap_joint(jn, float(Vd[i, j]))
 
-    def site_motor(aname, site, gear):
-        spec.add_actuator(name=aname, trntype=mujoco.mjtTrn.mjTRN_SITE, target=site, gear=gear)
-    site_motor("T1", "cm", [1, 0, 0, 0, 0, 0])
-    site_motor("T2", "cm", [0, 1, 0, 0, 0, 0])
-    site_motor("T3", "hub", [0, 0, 0, 0, 0, 1])
-    for i in range(1, len(act) + 1):
-        site_motor(f"Te_{i}", f"act_{i}", [0, 0, 0, 0, 0, 1])
+    from mjslew.model.mjcf import add_rigid_devices
+    add_rigid_devices(spec, len(act))               # T1-T3, Te_i; hub, cm and tip sensors (as mjcf)
     S = mujoco.mjtSensor
     J, T_, SITE = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SITE
-    for jn in ("hub_x", "hub_y", "hub_theta"):
-        spec.add_sensor(name=f"{jn}_pos", type=S.mjSENS_JOINTPOS, objtype=J, objname=jn)
-        spec.add_sensor(name=f"{jn}_vel", type=S.mjSENS_JOINTVEL, objtype=J, objname=jn)
-    spec.add_sensor(name="cm_pos", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="cm")
-    spec.add_sensor(name="cm_vel", type=S.mjSENS_FRAMELINVEL, objtype=SITE, objname="cm")
-    spec.add_sensor(name="tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE, objname="tip",
-                    reftype=SITE, refname="hub")
     for app in v.appendages:
         spec.add_sensor(name=f"{app.name}_tip_pos_hub", type=S.mjSENS_FRAMEPOS, objtype=SITE,
                         objname=f"{app.name}_tip", reftype=SITE, refname="hub")
